@@ -1,0 +1,66 @@
+"""The environment's settings: one flat dataclass, shared by Hydra, ``make_env`` and Gymnasium."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+
+from tb3rl import robot
+
+
+@dataclass
+class EnvConfig:
+    """Task and sensor settings. Defaults are the paper's text (paper-facts section 1).
+
+    The authors' code used ``goal_radius=0.35`` and ``collision_distance=0.18``
+    (``conf/thresholds/authors_code.yaml``).
+    """
+
+    sim: str = "torch"  # simulator backend: "torch" (vectorised) or "pymunk" (reference physics)
+    sim_dtype: str = "float32"  # precision of the torch backend ("float64" matches pymunk to 1e-9)
+    goal_radius: float = 0.25  # m, goal reached (paper text)
+    collision_distance: float = 0.12  # m, any reading below this is a collision (paper text)
+    max_steps: int = 500  # steps without goal or collision before an idle truncation (paper)
+    reward_goal: float = 200.0
+    reward_collision: float = -20.0
+    reward_step: float = 0.0  # the paper's idle and ordinary steps both give 0
+    goal_clearance: float = 0.2  # m of free space around sampled training goals
+    lidar_noise_std: float = robot.LIDAR_NOISE_STD  # m, 0 turns noise off
+    lidar_range_min: float = robot.LIDAR_RANGE_MIN
+    lidar_range_max: float = robot.LIDAR_RANGE_MAX
+    lidar_beyond_range_value: float | None = 2.5  # authors: inf -> 2.5; None clips to range max
+    lidar_below_range_value: float | None = 0.1  # authors: nan -> 0.1; None clips to range min
+    distance_decimals: int | None = 2  # authors round the goal distance to 0.01 m; None keeps it raw
+    linear_velocity: float = robot.LINEAR_VELOCITY
+    angular_velocities: list[float] = field(default_factory=lambda: list(robot.ANGULAR_VELOCITIES))
+    control_dt: float = robot.CONTROL_DT
+    physics_substeps: int = robot.PHYSICS_SUBSTEPS
+    max_wheel_acceleration: float = robot.MAX_WHEEL_ACCELERATION
+
+    @classmethod
+    def from_overrides(cls, **overrides: object) -> EnvConfig:
+        """Build from keyword overrides, naming any key that is not a field."""
+        names = {f.name for f in fields(cls)}
+        for key in overrides:
+            if key not in names:
+                raise TypeError(f"unknown environment setting '{key}' (expected one of {sorted(names)})")
+        return cls(**overrides)  # type: ignore[arg-type]
+
+    def validate(self) -> None:
+        if self.sim not in SIM_BACKENDS:
+            raise ValueError(
+                f"env.sim: unknown backend '{self.sim}' (expected one of {sorted(SIM_BACKENDS)})"
+            )
+        if self.sim_dtype not in {"float32", "float64"}:
+            raise ValueError(f"env.sim_dtype: expected 'float32' or 'float64', got '{self.sim_dtype}'")
+        for name in ("goal_radius", "control_dt", "lidar_range_max", "linear_velocity"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"env.{name}: expected a positive number, got {getattr(self, name)}")
+        if self.lidar_noise_std < 0:
+            raise ValueError(f"env.lidar_noise_std: expected >= 0, got {self.lidar_noise_std}")
+        if self.max_steps < 1 or self.physics_substeps < 1:
+            raise ValueError("env.max_steps and env.physics_substeps must be at least 1")
+        if not self.angular_velocities:
+            raise ValueError("env.angular_velocities: expected at least one action")
+
+
+SIM_BACKENDS = ("torch", "pymunk")

@@ -1,0 +1,89 @@
+"""``tb3rl/TurtleBot3Nav-v0``: the same task as a standard single-robot Gymnasium environment."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from tb3rl.envs.config import EnvConfig
+from tb3rl.envs.render import render_frame
+from tb3rl.envs.task import NavTask
+from tb3rl.worlds import World, world_from_config
+
+
+def _observation_space(config: EnvConfig, num_beams: int, world: World) -> gym.spaces.Box:
+    """Ranges lie between the substitutes and the sensor limits; heading in [-pi, pi]; distance
+    at most the arena diagonal (rounded up)."""
+    values = [config.lidar_range_min, config.lidar_range_max]
+    values += [v for v in (config.lidar_beyond_range_value, config.lidar_below_range_value) if v is not None]
+    diagonal = math.hypot(world.arena.x[1] - world.arena.x[0], world.arena.y[1] - world.arena.y[0])
+    low = np.array([min(values)] * num_beams + [-math.pi, 0.0], dtype=np.float32)
+    high = np.array([max(values)] * num_beams + [math.pi, math.ceil(diagonal)], dtype=np.float32)
+    return gym.spaces.Box(low, high, dtype=np.float32)
+
+
+class TurtleBot3NavEnv(gym.Env):
+    """One TurtleBot3 Burger; ``world`` is a name or YAML path, other kwargs set EnvConfig fields.
+
+    ``reset(options={"pose": (x, y, yaw), "goal": (gx, gy)})`` places the robot and the goal.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 5}
+
+    def __init__(self, world: str = "first", render_mode: str | None = None, **overrides: Any) -> None:
+        self.config = EnvConfig.from_overrides(**overrides)
+        self.world = world_from_config(world)
+        self.task = NavTask(self.world, self.config, num_envs=1)
+        self.render_mode = render_mode
+        self.observation_space = _observation_space(self.config, self.task.num_beams, self.world)
+        self.action_space = gym.spaces.Discrete(self.task.num_actions)
+        self._seeded = False
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        if seed is not None or not self._seeded:
+            self.task.seed(seed if seed is not None else int(self.np_random.integers(2**31)))
+            self._seeded = True
+        options = options or {}
+        poses = goals = None
+        if "pose" in options:
+            poses = torch.tensor([options["pose"]], dtype=torch.float32)
+        if "goal" in options:
+            goals = torch.tensor([options["goal"]], dtype=torch.float32)
+        unknown = set(options) - {"pose", "goal"}
+        if unknown:
+            raise ValueError(f"reset options: unknown key '{sorted(unknown)[0]}' (expected 'pose' or 'goal')")
+        result = self.task.reset(poses=poses, goals=goals)
+        return result.observation[0].numpy(), self._info(result)
+
+    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
+        result = self.task.step(torch.as_tensor([int(action)]))
+        return (
+            result.observation[0].numpy(),
+            float(result.reward[0]),
+            bool(result.terminated[0]),
+            bool(result.truncated[0]),
+            self._info(result),
+        )
+
+    @staticmethod
+    def _info(result: Any) -> dict[str, Any]:
+        return {
+            "is_success": bool(result.success[0]),
+            "collision": bool(result.collision[0]),
+            "sim_time": float(result.sim_time[0]),
+            "pose": result.pose[0].numpy().copy(),
+        }
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array":
+            return None
+        last = self.task.last
+        ranges = last.observation[0, : self.task.num_beams].tolist()
+        return render_frame(self.world, last.pose[0].tolist(), last.goal[0].tolist(), ranges)

@@ -1,0 +1,102 @@
+"""Pictures of a world: an RGB frame for ``render()`` and trajectory plots (matplotlib, Agg)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle as CirclePatch
+from matplotlib.patches import Polygon as PolygonPatch
+
+from tb3rl import robot
+from tb3rl.worlds import Circle, Segment, World
+
+OBSTACLE_COLOUR = "#555555"
+
+
+def draw_world(ax: Axes, world: World, goals: Sequence[tuple[float, float]] | None = None) -> None:
+    """Obstacles to scale, the start pose and (by default) the world's test goals."""
+    for obstacle in world.obstacles:
+        if isinstance(obstacle, Circle):
+            ax.add_patch(CirclePatch(obstacle.center, obstacle.radius, color=OBSTACLE_COLOUR))
+        elif isinstance(obstacle, Segment) and obstacle.thickness == 0:
+            (x0, y0), (x1, y1) = obstacle.start, obstacle.end
+            ax.plot([x0, x1], [y0, y1], color=OBSTACLE_COLOUR, linewidth=2)
+        else:
+            ax.add_patch(PolygonPatch(obstacle.vertices(), closed=True, color=OBSTACLE_COLOUR))
+    start = world.start
+    ax.plot(start.x, start.y, marker="o", color="tab:blue", markersize=6, zorder=5)
+    ax.arrow(
+        start.x, start.y, 0.2 * math.cos(start.yaw), 0.2 * math.sin(start.yaw), width=0.02, color="tab:blue"
+    )
+    for i, (gx, gy) in enumerate(world.test_goals if goals is None else goals):
+        ax.add_patch(CirclePatch((gx, gy), 0.06, color="tab:red", zorder=5))
+        if goals is None:
+            ax.annotate(f"G{i + 1}", (gx, gy), textcoords="offset points", xytext=(6, 6), color="tab:red")
+    ax.set_xlim(*world.arena.x)
+    ax.set_ylim(*world.arena.y)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
+def render_frame(
+    world: World,
+    pose: Sequence[float],
+    goal: Sequence[float],
+    ranges: Sequence[float] | None = None,
+    size_px: int = 400,
+) -> np.ndarray:
+    """An RGB array [H, W, 3] of the arena, obstacles, robot, lidar beams and goal."""
+    fig = Figure(figsize=(size_px / 100, size_px / 100), dpi=100)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.14, 0.1, 0.84, 0.86))
+    draw_world(ax, world, goals=[tuple(goal)])
+    x, y, yaw = (float(v) for v in pose)
+    if ranges is not None:
+        ox = x + robot.LIDAR_MOUNT_OFFSET * math.cos(yaw)
+        oy = y + robot.LIDAR_MOUNT_OFFSET * math.sin(yaw)
+        for angle, r in zip(robot.beam_angles(len(ranges)), ranges, strict=True):
+            a = yaw + angle
+            ax.plot([ox, ox + r * math.cos(a)], [oy, oy + r * math.sin(a)], color="tab:orange", linewidth=0.6)
+    ax.add_patch(CirclePatch((x, y), robot.BODY_RADIUS, color="tab:green", zorder=6))
+    ax.plot([x, x + 0.15 * math.cos(yaw)], [y, y + 0.15 * math.sin(yaw)], color="black", zorder=7)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+def plot_trajectories(
+    world: World,
+    trajectories: Sequence[np.ndarray],
+    path: str | Path,
+    outcomes: Sequence[str] | None = None,
+    title: str = "",
+) -> Path:
+    """Save the trajectories ([T, >=2] arrays of x, y) drawn over the world; colour by outcome."""
+    colours = {"success": "tab:green", "collision": "tab:red", "timeout": "tab:orange"}
+    fig = Figure(figsize=(5, 5), dpi=120)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    draw_world(ax, world)
+    for i, trajectory in enumerate(trajectories):
+        outcome = outcomes[i] if outcomes is not None else "success"
+        ax.plot(
+            trajectory[:, 0],
+            trajectory[:, 1],
+            color=colours.get(outcome, "tab:gray"),
+            linewidth=0.8,
+            alpha=0.6,
+        )
+    handles = [ax.plot([], [], color=c, label=k)[0] for k, c in colours.items()]
+    ax.legend(handles=handles, loc="upper right", fontsize=7)
+    if title:
+        ax.set_title(title)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, bbox_inches="tight")
+    return path

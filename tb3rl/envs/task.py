@@ -1,0 +1,214 @@
+"""The navigation task on top of any simulator backend: goals, sensing, reward, termination.
+
+Everything here is batched over environments and backend-agnostic, so the TorchRL and
+Gymnasium environments, and both backends, share one definition of the paper's task.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import torch
+from torch import Tensor
+
+from tb3rl.envs.config import EnvConfig
+from tb3rl.sim.base import SimParams, Simulator, wrap_angle
+from tb3rl.sim.geometry import WorldGeometry
+from tb3rl.worlds import World
+
+OBSERVATION_SIZE_EXTRA = 2  # heading and distance follow the ranges
+
+
+def make_simulator(world: World, num_envs: int, config: EnvConfig, device: torch.device) -> Simulator:
+    params = SimParams(
+        control_dt=config.control_dt,
+        substeps=config.physics_substeps,
+        max_wheel_acceleration=config.max_wheel_acceleration,
+        lidar_range_max=config.lidar_range_max,
+    )
+    if config.sim == "pymunk":
+        from tb3rl.sim.pymunk_sim import PymunkSimulator
+
+        return PymunkSimulator(world, num_envs, params, device)
+    from tb3rl.sim.torch_sim import TorchSimulator
+
+    return TorchSimulator(world, num_envs, params, device, dtype=getattr(torch, config.sim_dtype))
+
+
+@dataclass
+class StepResult:
+    observation: Tensor  # [N, beams + 2] float32
+    reward: Tensor  # [N] float32
+    terminated: Tensor  # [N] bool
+    truncated: Tensor  # [N] bool
+    success: Tensor  # [N] bool
+    collision: Tensor  # [N] bool
+    sim_time: Tensor  # [N] float32, seconds since the episode began
+    pose: Tensor  # [N, 3] float32
+    goal: Tensor  # [N, 2] float32
+
+
+class NavTask:
+    """The paper's goal-reaching task for ``num_envs`` robots in one world."""
+
+    def __init__(
+        self,
+        world: World,
+        config: EnvConfig,
+        num_envs: int,
+        device: torch.device | str = "cpu",
+        seed: int = 0,
+        fixed_goals: Tensor | None = None,
+    ) -> None:
+        config.validate()
+        self.world = world
+        self.config = config
+        self.num_envs = num_envs
+        self.device = torch.device(device)
+        self.sim = make_simulator(world, num_envs, config, self.device)
+        self.geometry = WorldGeometry.from_world(world).to(self.device, torch.float32)
+        self.num_beams = SimParams().num_beams
+        self.observation_size = self.num_beams + OBSERVATION_SIZE_EXTRA
+        self.angular_table = torch.tensor(config.angular_velocities, device=self.device)
+        self.num_actions = len(config.angular_velocities)
+        self.fixed_goals = None if fixed_goals is None else fixed_goals.to(self.device, torch.float32)
+        self.generator = torch.Generator(device=self.device)
+        self.seed(seed)
+        self.goal = torch.zeros(num_envs, 2, device=self.device)
+        self.steps = torch.zeros(num_envs, dtype=torch.long, device=self.device)
+        self.last = self._blank_result()
+
+    def seed(self, seed: int) -> None:
+        self.generator.manual_seed(int(seed))
+
+    # ------------------------------------------------------------------ goals
+
+    def sample_goals(self, count: int) -> Tensor:
+        """Uniform goals in the world's goal region, rejecting those without free-space clearance."""
+        region = self.world.goal_region
+        low = torch.tensor([region.x[0], region.y[0]], device=self.device)
+        span = torch.tensor([region.x[1] - region.x[0], region.y[1] - region.y[0]], device=self.device)
+        goals = torch.empty(count, 2, device=self.device)
+        missing = torch.ones(count, dtype=torch.bool, device=self.device)
+        for _ in range(100):
+            n = int(missing.sum())
+            if n == 0:
+                return goals
+            candidates = low + span * torch.rand(n, 2, generator=self.generator, device=self.device)
+            free = self.geometry.clearance(candidates) >= self.config.goal_clearance
+            rows = missing.nonzero().squeeze(-1)[free]
+            goals[rows] = candidates[free]
+            missing[rows] = False
+        raise RuntimeError(
+            f"world '{self.world.name}': could not sample goals with {self.config.goal_clearance} m "
+            "clearance in the goal region; lower env.goal_clearance or enlarge goal_region"
+        )
+
+    # ------------------------------------------------------------------ reset / step
+
+    def reset(
+        self, mask: Tensor | None = None, poses: Tensor | None = None, goals: Tensor | None = None
+    ) -> StepResult:
+        """Reset the environments where ``mask`` ([N] bool) is set; ``poses``/``goals`` are per reset env."""
+        if mask is None:
+            mask = torch.ones(self.num_envs, dtype=torch.bool, device=self.device)
+        ids = mask.nonzero().squeeze(-1)
+        count = ids.numel()
+        if count == 0:
+            return self.last
+        if poses is None:
+            start = self.world.start
+            poses = torch.tensor([start.x, start.y, start.yaw], device=self.device).expand(count, 3)
+        if goals is None:
+            goals = self.fixed_goals[ids] if self.fixed_goals is not None else self.sample_goals(count)
+        self.sim.reset(ids, poses)
+        self.goal[ids] = goals.to(self.device, torch.float32)
+        self.steps[ids] = 0
+        no = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
+        fresh = replace(
+            self._observe(no),
+            reward=torch.zeros_like(self.last.reward),
+            terminated=no,
+            truncated=no,
+            success=no,
+            collision=no,
+        )
+        self.last = StepResult(
+            **{
+                name: torch.where(_rows(mask, value), value, getattr(self.last, name))
+                for name, value in vars(fresh).items()
+            }
+        )
+        return self.last
+
+    def step(self, action: Tensor) -> StepResult:
+        cfg = self.config
+        angular = self.angular_table[action.long().to(self.device)]
+        linear = torch.full_like(angular, cfg.linear_velocity)
+        touched = self.sim.step(linear, angular)
+        self.steps += 1
+        self.last = self._observe(touched)
+        return self.last
+
+    def _observe(self, touched: Tensor) -> StepResult:
+        cfg = self.config
+        ranges = self._read_lidar()
+        pose = self.sim.poses().to(torch.float32)
+        offset = self.goal - pose[:, :2]
+        heading = wrap_angle(torch.atan2(offset[:, 1], offset[:, 0]) - pose[:, 2])
+        distance = torch.linalg.vector_norm(offset, dim=-1)
+        if cfg.distance_decimals is not None:
+            distance = torch.round(distance, decimals=cfg.distance_decimals)
+        collision = touched | (ranges < cfg.collision_distance).any(-1)
+        success = (distance < cfg.goal_radius) & ~collision
+        terminated = success | collision
+        truncated = (self.steps >= cfg.max_steps) & ~terminated
+        reward = torch.where(
+            success,
+            cfg.reward_goal,
+            torch.where(collision, cfg.reward_collision, cfg.reward_step),
+        ).to(torch.float32)
+        observation = torch.cat((ranges, heading[:, None], distance[:, None]), -1)
+        sim_time = self.steps.to(torch.float32) * cfg.control_dt
+        return StepResult(
+            observation, reward, terminated, truncated, success, collision, sim_time, pose, self.goal.clone()
+        )
+
+    def _read_lidar(self) -> Tensor:
+        """Noisy LDS ranges with the authors' substitutes for out-of-range readings."""
+        cfg = self.config
+        ranges = self.sim.scan().to(torch.float32)
+        if cfg.lidar_noise_std > 0:
+            noise = torch.randn(ranges.shape, generator=self.generator, device=self.device)
+            ranges = ranges + cfg.lidar_noise_std * noise
+        beyond = cfg.lidar_range_max if cfg.lidar_beyond_range_value is None else cfg.lidar_beyond_range_value
+        below = cfg.lidar_range_min if cfg.lidar_below_range_value is None else cfg.lidar_below_range_value
+        ranges = torch.where(ranges > cfg.lidar_range_max, beyond, ranges)
+        return torch.where(ranges < cfg.lidar_range_min, below, ranges)
+
+    def _blank_result(self) -> StepResult:
+        n, d = self.num_envs, self.device
+        flags = torch.zeros(n, dtype=torch.bool, device=d)
+        return StepResult(
+            observation=torch.zeros(n, self.observation_size, device=d),
+            reward=torch.zeros(n, device=d),
+            terminated=flags,
+            truncated=flags,
+            success=flags,
+            collision=flags,
+            sim_time=torch.zeros(n, device=d),
+            pose=torch.zeros(n, 3, device=d),
+            goal=torch.zeros(n, 2, device=d),
+        )
+
+    # ------------------------------------------------------------------ state for checkpoints
+
+    def state_dict(self) -> dict:
+        return {"generator": self.generator.get_state()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.generator.set_state(state["generator"])
+
+
+def _rows(mask: Tensor, like: Tensor) -> Tensor:
+    return mask.reshape(-1, *([1] * (like.dim() - 1)))

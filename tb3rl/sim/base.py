@@ -1,0 +1,66 @@
+"""The small interface every simulator backend implements, and the drive model they share.
+
+The task (goals, rewards, sensing noise, termination) lives in :mod:`tb3rl.envs.task` and talks
+to a backend only through :class:`Simulator`, so backends are interchangeable: ``pymunk`` is the
+reference physics, ``torch`` the vectorised one, and both must agree (``tests/test_backends.py``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import torch
+from torch import Tensor
+
+from tb3rl import robot
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """What a backend needs to know about the robot; defaults are the Burger's (tb3rl.robot)."""
+
+    control_dt: float = robot.CONTROL_DT
+    substeps: int = robot.PHYSICS_SUBSTEPS
+    wheel_separation: float = robot.WHEEL_SEPARATION
+    max_wheel_acceleration: float = robot.MAX_WHEEL_ACCELERATION
+    body_radius: float = robot.BODY_RADIUS
+    lidar_offset: float = robot.LIDAR_MOUNT_OFFSET
+    lidar_range_max: float = robot.LIDAR_RANGE_MAX
+    num_beams: int = robot.NUM_BEAMS
+
+    @property
+    def substep_dt(self) -> float:
+        return self.control_dt / self.substeps
+
+
+class Simulator(Protocol):
+    """A batch of ``num_envs`` independent robots in copies of one world."""
+
+    num_envs: int
+    device: torch.device
+
+    def reset(self, env_ids: Tensor, poses: Tensor) -> None:
+        """Place robots ``env_ids`` ([K] long) at ``poses`` ([K, 3] x, y, yaw), wheels at rest."""
+
+    def step(self, linear: Tensor, angular: Tensor) -> Tensor:
+        """Drive every robot for one control step towards the commanded body velocities ([N]).
+
+        Returns [N] bool: whether the body touched anything during the step.
+        """
+
+    def poses(self) -> Tensor:
+        """[N, 3] x, y, yaw (yaw wrapped to [-pi, pi])."""
+
+    def scan(self) -> Tensor:
+        """[N, num_beams] noiseless ranges from the lidar, ``inf`` past ``lidar_range_max``."""
+
+
+def wheel_targets(linear: Tensor, angular: Tensor, wheel_separation: float) -> Tensor:
+    """Wheel surface speeds [..., 2] (left, right) of a differential drive."""
+    half = angular * (wheel_separation / 2)
+    return torch.stack((linear - half, linear + half), dim=-1)
+
+
+def wrap_angle(angle: Tensor) -> Tensor:
+    return torch.atan2(torch.sin(angle), torch.cos(angle))

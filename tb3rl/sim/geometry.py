@@ -1,0 +1,121 @@
+"""Batched closed-form geometry of a world: ray casts and signed clearance, in PyTorch.
+
+Every primitive of a world reduces to boundary segments (boxes, polygons and thick walls are
+closed loops of them) and circles, so two closed forms cover all shapes: ray versus segment and
+ray versus circle. The same code serves the vectorised simulator, goal sampling and world
+validation, which keeps them consistent by construction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import torch
+from torch import Tensor
+
+if TYPE_CHECKING:
+    from tb3rl.worlds import World
+
+_PARALLEL_EPS = 1e-12
+
+
+def _cross(ax: Tensor, ay: Tensor, bx: Tensor, by: Tensor) -> Tensor:
+    return ax * by - ay * bx
+
+
+@dataclass
+class WorldGeometry:
+    segments: Tensor  # [S, 4] as x0, y0, x1, y1
+    owners: Tensor  # [S] index of the closed shape a segment bounds, -1 for an open wall
+    circles: Tensor  # [C, 3] as cx, cy, r
+    num_closed: int
+
+    @classmethod
+    def from_world(
+        cls, world: World, device: torch.device | str = "cpu", dtype: torch.dtype = torch.float64
+    ) -> WorldGeometry:
+        segments, owners, circles = world.primitives()
+        return cls(
+            segments=torch.tensor(segments, dtype=dtype, device=device).reshape(-1, 4),
+            owners=torch.tensor(owners, dtype=torch.long, device=device),
+            circles=torch.tensor(circles, dtype=dtype, device=device).reshape(-1, 3),
+            num_closed=(max(owners) + 1) if owners else 0,
+        )
+
+    def to(self, device: torch.device | str, dtype: torch.dtype) -> WorldGeometry:
+        return WorldGeometry(
+            self.segments.to(device, dtype),
+            self.owners.to(device),
+            self.circles.to(device, dtype),
+            self.num_closed,
+        )
+
+    # ------------------------------------------------------------------ rays
+
+    def cast_rays(self, origins: Tensor, angles: Tensor) -> Tensor:
+        """Distance along each ray to the nearest surface, ``inf`` where nothing is hit.
+
+        ``origins`` is [B, 2], ``angles`` [B, R] (world frame); returns [B, R].
+        """
+        dx, dy = torch.cos(angles), torch.sin(angles)  # [B, R]
+        ox, oy = origins[:, 0:1], origins[:, 1:2]  # [B, 1]
+        best = torch.full_like(angles, float("inf"))
+        if self.segments.shape[0]:
+            px, py, qx, qy = self.segments.unbind(-1)  # [S]
+            ex, ey = qx - px, qy - py
+            fx, fy = (px - ox)[:, None, :], (py - oy)[:, None, :]  # [B, 1, S]
+            dxs, dys = dx[..., None], dy[..., None]  # [B, R, 1]
+            denom = _cross(dxs, dys, ex, ey)  # [B, R, S]
+            safe = torch.where(denom.abs() > _PARALLEL_EPS, denom, torch.ones_like(denom))
+            t = _cross(fx, fy, ex, ey) / safe
+            s = _cross(fx, fy, dxs, dys) / safe
+            hit = (denom.abs() > _PARALLEL_EPS) & (t >= 0) & (s >= 0) & (s <= 1)
+            best = torch.minimum(best, torch.where(hit, t, torch.inf).amin(-1))
+        if self.circles.shape[0]:
+            cx, cy, r = self.circles.unbind(-1)  # [C]
+            fx, fy = (ox - cx)[:, None, :], (oy - cy)[:, None, :]  # [B, 1, C]
+            b = dx[..., None] * fx + dy[..., None] * fy  # [B, R, C]
+            disc = b * b - (fx * fx + fy * fy - r * r)
+            t = -b - torch.sqrt(disc.clamp_min(0))
+            hit = (disc >= 0) & (t >= 0)
+            best = torch.minimum(best, torch.where(hit, t, torch.inf).amin(-1))
+        return best
+
+    # ------------------------------------------------------------------ distances
+
+    def clearance(self, points: Tensor) -> Tensor:
+        """Signed distance from each point to the nearest surface: negative inside a shape.
+
+        ``points`` is [..., 2]; returns [...]. Open walls have no inside.
+        """
+        shape = points.shape[:-1]
+        flat = points.reshape(-1, 2)
+        x, y = flat[:, 0:1], flat[:, 1:2]  # [P, 1]
+        distance = torch.full((flat.shape[0],), float("inf"), dtype=flat.dtype, device=flat.device)
+        inside = torch.zeros(flat.shape[0], dtype=torch.bool, device=flat.device)
+        if self.segments.shape[0]:
+            px, py, qx, qy = self.segments.unbind(-1)
+            ex, ey = qx - px, qy - py
+            wx, wy = x - px, y - py  # [P, S]
+            along = ((wx * ex + wy * ey) / (ex * ex + ey * ey)).clamp(0, 1)
+            distance = torch.hypot(wx - along * ex, wy - along * ey).amin(-1)
+            if self.num_closed:
+                straddles = (py > y) != (qy > y)
+                x_cross = px + (y - py) * ex / torch.where(ey == 0, torch.ones_like(ey), ey)
+                crossing = (straddles & (x < x_cross) & (self.owners >= 0)).to(flat.dtype)
+                owner_onehot = torch.nn.functional.one_hot(self.owners.clamp_min(0), self.num_closed)
+                counts = crossing @ owner_onehot.to(flat.dtype)  # [P, K]
+                inside = (counts.round().long() % 2 == 1).any(-1)
+        if self.circles.shape[0]:
+            cx, cy, r = self.circles.unbind(-1)
+            centre_distance = torch.hypot(x - cx, y - cy)  # [P, C]
+            circle_gap = (centre_distance - r).amin(-1)
+            inside |= circle_gap < 0
+            distance = torch.minimum(distance, circle_gap.abs())
+        return torch.where(inside, -distance, distance).reshape(shape)
+
+    def clearance_of(self, point: tuple[float, float]) -> float:
+        return float(
+            self.clearance(torch.tensor([point], dtype=self.segments.dtype, device=self.segments.device))[0]
+        )

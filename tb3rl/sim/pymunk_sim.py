@@ -1,0 +1,148 @@
+"""Reference physics: one pymunk space per environment, one segment query per lidar beam."""
+
+from __future__ import annotations
+
+import math
+
+import pymunk
+import torch
+from torch import Tensor
+
+from tb3rl import robot
+from tb3rl.sim.base import SimParams, wheel_targets
+from tb3rl.worlds import Box, Circle, Polygon, Segment, World
+
+_ROBOT_CATEGORY = 0b10
+_LIDAR_FILTER = pymunk.ShapeFilter(mask=pymunk.ShapeFilter.ALL_MASKS() ^ _ROBOT_CATEGORY)
+
+
+def _is_convex(points: list[tuple[float, float]]) -> bool:
+    signs = set()
+    n = len(points)
+    for i in range(n):
+        (ax, ay), (bx, by), (cx, cy) = points[i], points[(i + 1) % n], points[(i + 2) % n]
+        cross = (bx - ax) * (cy - by) - (by - ay) * (cx - bx)
+        if abs(cross) > 1e-12:
+            signs.add(cross > 0)
+    return len(signs) <= 1
+
+
+def _static_shapes(world: World, body: pymunk.Body) -> list[pymunk.Shape]:
+    """pymunk shapes for a world's obstacles; non-convex polygons become their edges."""
+    shapes: list[pymunk.Shape] = []
+    for obstacle in world.obstacles:
+        if isinstance(obstacle, Circle):
+            shapes.append(pymunk.Circle(body, obstacle.radius, offset=obstacle.center))
+        elif isinstance(obstacle, Segment) and obstacle.thickness == 0:
+            shapes.append(pymunk.Segment(body, obstacle.start, obstacle.end, 0.0))
+        elif isinstance(obstacle, Polygon) and not _is_convex(list(obstacle.points)):
+            loop = list(obstacle.points)
+            shapes += [
+                pymunk.Segment(body, a, b, 0.0) for a, b in zip(loop, loop[1:] + loop[:1], strict=True)
+            ]
+        else:
+            assert isinstance(obstacle, Box | Polygon | Segment)
+            shapes.append(pymunk.Poly(body, obstacle.vertices()))
+    return shapes
+
+
+class _RobotSpace:
+    """One robot in its own copy of the world."""
+
+    def __init__(self, world: World, params: SimParams) -> None:
+        self.space = pymunk.Space()
+        self.space.collision_slop = 1e-4  # the default 0.1 (in metres here) would allow 10 cm overlap
+        self.space.add(*_static_shapes(world, self.space.static_body))
+        self.body = pymunk.Body(mass=1.0, moment=math.inf)
+        self.shape = pymunk.Circle(self.body, params.body_radius)
+        self.shape.filter = pymunk.ShapeFilter(categories=_ROBOT_CATEGORY)
+        self.space.add(self.body, self.shape)
+        self.body.velocity_func = self._command_velocity
+        self.wheels = [0.0, 0.0]
+        self.wheel_separation = params.wheel_separation
+        self._schedule: list[tuple[float, float]] = []
+        self._next = 0
+
+    def _set_velocity(self, left: float, right: float) -> None:
+        v = (left + right) / 2
+        heading = self.body.angle
+        self.body.velocity = (v * math.cos(heading), v * math.sin(heading))
+        self.body.angular_velocity = (right - left) / self.wheel_separation
+
+    def _command_velocity(self, body: pymunk.Body, gravity: object, damping: float, dt: float) -> None:
+        """pymunk's velocity phase: command the next sub-step's wheel speeds, then let the contact
+        solver correct them, so the next position update already respects contacts."""
+        self._next = min(self._next + 1, len(self._schedule) - 1)
+        self._set_velocity(*self._schedule[self._next])
+
+    def drive(self, schedule: list[tuple[float, float]], dt: float) -> bool:
+        """Advance one control step through the per-sub-step wheel speeds; True on any contact."""
+        self._schedule, self._next = schedule, 0
+        self._set_velocity(*schedule[0])
+        touched = False
+        for _ in schedule:
+            self.space.step(dt)
+            touched = touched or bool(self.space.shape_query(self.shape))
+        return touched
+
+
+class PymunkSimulator:
+    """Rigid-body reference: the robot is a dynamic disc that pymunk keeps out of obstacles."""
+
+    def __init__(
+        self, world: World, num_envs: int, params: SimParams | None = None, device: torch.device | str = "cpu"
+    ) -> None:
+        self.world = world
+        self.num_envs = num_envs
+        self.params = params or SimParams()
+        self.device = torch.device(device)
+        self._robots = [_RobotSpace(world, self.params) for _ in range(num_envs)]
+        self._beams = robot.beam_angles(self.params.num_beams)
+
+    def reset(self, env_ids: Tensor, poses: Tensor) -> None:
+        for env_id, (x, y, yaw) in zip(env_ids.tolist(), poses.tolist(), strict=True):
+            r = self._robots[env_id]
+            r.body.position = (x, y)
+            r.body.angle = yaw
+            r.body.velocity = (0.0, 0.0)
+            r.body.angular_velocity = 0.0
+            r.wheels = [0.0, 0.0]
+            r.space.reindex_shapes_for_body(r.body)
+
+    def step(self, linear: Tensor, angular: Tensor) -> Tensor:
+        p = self.params
+        max_change = p.max_wheel_acceleration * p.substep_dt
+        targets = wheel_targets(linear.double(), angular.double(), p.wheel_separation).tolist()
+        contacts = []
+        for r, (target_left, target_right) in zip(self._robots, targets, strict=True):
+            left, right = r.wheels
+            schedule = []
+            for _ in range(p.substeps):
+                left += min(max(target_left - left, -max_change), max_change)
+                right += min(max(target_right - right, -max_change), max_change)
+                schedule.append((left, right))
+            r.wheels = [left, right]
+            contacts.append(r.drive(schedule, p.substep_dt))
+        return torch.tensor(contacts, dtype=torch.bool, device=self.device)
+
+    def poses(self) -> Tensor:
+        rows = [
+            (r.body.position.x, r.body.position.y, math.atan2(math.sin(r.body.angle), math.cos(r.body.angle)))
+            for r in self._robots
+        ]
+        return torch.tensor(rows, dtype=torch.float64, device=self.device)
+
+    def scan(self) -> Tensor:
+        offset, reach = self.params.lidar_offset, self.params.lidar_range_max
+        rows = []
+        for r in self._robots:
+            x, y = r.body.position
+            yaw = r.body.angle
+            ox, oy = x + offset * math.cos(yaw), y + offset * math.sin(yaw)
+            row = []
+            for beam in self._beams:
+                end = (ox + reach * math.cos(yaw + beam), oy + reach * math.sin(yaw + beam))
+                hit = r.space.segment_query_first((ox, oy), end, 0.0, _LIDAR_FILTER)
+                row.append(hit.alpha * reach if hit is not None else math.inf)
+            rows.append(row)
+        return torch.tensor(rows, dtype=torch.float64, device=self.device)

@@ -1,0 +1,83 @@
+"""Vectorised simulator: every robot of the batch advances in one set of tensor operations."""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from tb3rl import robot
+from tb3rl.sim.base import SimParams, wheel_targets, wrap_angle
+from tb3rl.sim.geometry import WorldGeometry
+from tb3rl.worlds import World
+
+
+class TorchSimulator:
+    """Differential-drive kinematics with a wheel acceleration limit and closed-form lidar.
+
+    Integration matches the pymunk backend's (explicit Euler per physics sub-step, velocity from
+    the heading at the start of the sub-step). Contact is found on every sub-step pose at once;
+    a robot that touches something stops at its last free sub-step pose, so it never enters an
+    obstacle (pymunk instead pushes it back out; either way the task ends the episode).
+    """
+
+    def __init__(
+        self,
+        world: World,
+        num_envs: int,
+        params: SimParams | None = None,
+        device: torch.device | str = "cpu",
+        dtype: torch.dtype = torch.float32,
+    ) -> None:
+        self.world = world
+        self.num_envs = num_envs
+        self.params = params or SimParams()
+        self.device = torch.device(device)
+        self.dtype = dtype
+        self.geometry = WorldGeometry.from_world(world).to(self.device, dtype)
+        self._pose = torch.zeros(num_envs, 3, device=self.device, dtype=dtype)
+        self._wheels = torch.zeros(num_envs, 2, device=self.device, dtype=dtype)
+        self._beams = torch.tensor(robot.beam_angles(self.params.num_beams), device=self.device, dtype=dtype)
+
+    def reset(self, env_ids: Tensor, poses: Tensor) -> None:
+        self._pose[env_ids] = poses.to(self.device, self.dtype)
+        self._wheels[env_ids] = 0
+
+    def step(self, linear: Tensor, angular: Tensor) -> Tensor:
+        p = self.params
+        dt = p.substep_dt
+        max_change = p.max_wheel_acceleration * dt
+        target = wheel_targets(linear.to(self.dtype), angular.to(self.dtype), p.wheel_separation)
+        x, y, yaw = self._pose.unbind(-1)
+        wheels = self._wheels
+        trajectory, wheel_history = [], []
+        for _ in range(p.substeps):
+            wheels = wheels + (target - wheels).clamp(-max_change, max_change)
+            v = wheels.mean(-1)
+            w = (wheels[:, 1] - wheels[:, 0]) / p.wheel_separation
+            x = x + v * torch.cos(yaw) * dt
+            y = y + v * torch.sin(yaw) * dt
+            yaw = yaw + w * dt
+            trajectory.append(torch.stack((x, y, yaw), -1))
+            wheel_history.append(wheels)
+        poses = torch.stack(trajectory, 1)  # [N, K, 3]
+        touching = self.geometry.clearance(poses[..., :2]) < p.body_radius  # [N, K]
+        contact = touching.any(-1)
+        first = torch.where(contact, touching.int().argmax(-1), p.substeps)
+        # the pose to keep: the last sub-step before the first contact (the start pose if none)
+        history = torch.cat((self._pose[:, None], poses), 1)
+        self._pose = history[torch.arange(self.num_envs, device=self.device), first]
+        wheel_stack = torch.stack(wheel_history, 1)
+        self._wheels = torch.where(contact[:, None], torch.zeros_like(wheels), wheel_stack[:, -1])
+        return contact
+
+    def poses(self) -> Tensor:
+        pose = self._pose.clone()
+        pose[:, 2] = wrap_angle(pose[:, 2])
+        return pose
+
+    def scan(self) -> Tensor:
+        x, y, yaw = self._pose.unbind(-1)
+        offset = self.params.lidar_offset
+        origins = torch.stack((x + offset * torch.cos(yaw), y + offset * torch.sin(yaw)), -1)
+        ranges = self.geometry.cast_rays(origins, yaw[:, None] + self._beams)
+        return torch.where(ranges > self.params.lidar_range_max, torch.inf, ranges)

@@ -1,0 +1,342 @@
+"""Worlds: an arena, a start pose, goal regions and a list of tagged obstacles.
+
+A world is plain data, loaded from YAML (``conf/world/<name>.yaml`` or any path) and checked
+by :func:`parse_world`, which rejects a bad file with a one-line :class:`WorldError` naming the
+offending entry. Geometry (distances, ray casts) lives in :mod:`tb3rl.sim.geometry`; a world
+turns itself into the segments and circles those functions take with :meth:`World.primitives`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from tb3rl import robot
+
+WORLD_DIR = Path(__file__).resolve().parent.parent / "conf" / "world"
+"""The built-in worlds are the Hydra ``world`` group, so Hydra and Gymnasium read the same files."""
+
+
+class WorldError(ValueError):
+    """A world file is malformed or geometrically impossible."""
+
+
+Point = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Circle:
+    center: Point
+    radius: float
+    kind: str = "circle"
+
+    def vertices(self) -> list[Point]:
+        cx, cy = self.center
+        r = self.radius
+        return [(cx - r, cy - r), (cx + r, cy + r)]
+
+
+@dataclass(frozen=True)
+class Box:
+    """A solid rectangle: ``size`` is (length along its yaw, width); yaw in degrees, as in SDF."""
+
+    center: Point
+    size: Point
+    yaw_deg: float = 0.0
+    kind: str = "box"
+
+    def vertices(self) -> list[Point]:
+        cx, cy = self.center
+        hl, hw = self.size[0] / 2, self.size[1] / 2
+        c, s = math.cos(math.radians(self.yaw_deg)), math.sin(math.radians(self.yaw_deg))
+        corners = [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)]
+        return [(cx + c * x - s * y, cy + s * x + c * y) for x, y in corners]
+
+
+@dataclass(frozen=True)
+class Polygon:
+    """A solid simple polygon (convex or not), vertices in order."""
+
+    points: tuple[Point, ...]
+    kind: str = "polygon"
+
+    def vertices(self) -> list[Point]:
+        return list(self.points)
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A wall from ``start`` to ``end``; ``thickness`` 0 is an infinitely thin wall."""
+
+    start: Point
+    end: Point
+    thickness: float = 0.0
+    kind: str = "segment"
+
+    def as_box(self) -> Box:
+        (x0, y0), (x1, y1) = self.start, self.end
+        length = math.hypot(x1 - x0, y1 - y0)
+        yaw = math.degrees(math.atan2(y1 - y0, x1 - x0))
+        return Box(center=((x0 + x1) / 2, (y0 + y1) / 2), size=(length, self.thickness), yaw_deg=yaw)
+
+    def vertices(self) -> list[Point]:
+        return self.as_box().vertices() if self.thickness > 0 else [self.start, self.end]
+
+
+Obstacle = Circle | Box | Polygon | Segment
+
+
+@dataclass(frozen=True)
+class Bounds:
+    x: Point
+    y: Point
+
+    def contains(self, point: Point, margin: float = 0.0) -> bool:
+        px, py = point
+        eps = 1e-9
+        return (
+            self.x[0] + margin - eps <= px <= self.x[1] - margin + eps
+            and self.y[0] + margin - eps <= py <= self.y[1] - margin + eps
+        )
+
+    def __str__(self) -> str:
+        return f"x [{self.x[0]:g}, {self.x[1]:g}], y [{self.y[0]:g}, {self.y[1]:g}]"
+
+
+@dataclass(frozen=True)
+class Pose:
+    x: float
+    y: float
+    yaw: float  # radians
+
+    def as_tuple(self) -> tuple[float, float, float]:
+        return (self.x, self.y, self.yaw)
+
+
+@dataclass(frozen=True)
+class World:
+    name: str
+    arena: Bounds
+    start: Pose
+    goal_region: Bounds
+    test_goals: tuple[Point, ...]
+    obstacles: tuple[Obstacle, ...]
+    description: str = ""
+
+    def primitives(self) -> tuple[list[tuple[float, float, float, float]], list[int], list[Point | float]]:
+        """Boundary segments, the closed shape each belongs to (-1: open wall) and circles.
+
+        Returns ``(segments, owners, circles)`` with segments as (x0, y0, x1, y1) and circles
+        as (cx, cy, r); boxes, thick walls and polygons become closed loops of segments.
+        """
+        segments: list[tuple[float, float, float, float]] = []
+        owners: list[int] = []
+        circles: list = []
+        closed = 0
+        for obstacle in self.obstacles:
+            if isinstance(obstacle, Circle):
+                circles.append((*obstacle.center, obstacle.radius))
+                continue
+            if isinstance(obstacle, Segment) and obstacle.thickness == 0:
+                segments.append((*obstacle.start, *obstacle.end))
+                owners.append(-1)
+                continue
+            loop = obstacle.vertices()
+            for a, b in zip(loop, loop[1:] + loop[:1], strict=True):
+                segments.append((*a, *b))
+                owners.append(closed)
+            closed += 1
+        return segments, owners, circles
+
+
+# ----------------------------------------------------------------------------- parsing
+
+_TOP_KEYS = {"name", "description", "arena", "start", "goal_region", "test_goals", "obstacles"}
+_SHAPE_KEYS = {
+    "circle": {"kind", "center", "radius"},
+    "box": {"kind", "center", "size", "yaw_deg"},
+    "polygon": {"kind", "points"},
+    "segment": {"kind", "start", "end", "thickness"},
+}
+
+
+def _check_keys(where: str, data: Mapping[str, Any], allowed: set[str], required: set[str]) -> None:
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise WorldError(f"{where}: unknown key '{unknown[0]}' (expected one of {sorted(allowed)})")
+    missing = sorted(required - set(data))
+    if missing:
+        raise WorldError(f"{where}: missing key '{missing[0]}'")
+
+
+def _number(where: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise WorldError(f"{where}: expected a number, got {value!r}")
+    if not math.isfinite(value):
+        raise WorldError(f"{where}: expected a finite number, got {value!r}")
+    return float(value)
+
+
+def _point(where: str, value: Any) -> Point:
+    if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != 2:
+        raise WorldError(f"{where}: expected a point [x, y], got {value!r}")
+    return (_number(where, value[0]), _number(where, value[1]))
+
+
+def _interval(where: str, value: Any) -> Point:
+    low, high = _point(where, value)
+    if not low < high:
+        raise WorldError(f"{where}: expected [low, high] with low < high, got {list(value)!r}")
+    return (low, high)
+
+
+def _bounds(where: str, value: Any) -> Bounds:
+    if not isinstance(value, Mapping):
+        raise WorldError(f"{where}: expected a mapping with keys x and y, got {value!r}")
+    _check_keys(where, value, {"x", "y"}, {"x", "y"})
+    return Bounds(x=_interval(f"{where}.x", value["x"]), y=_interval(f"{where}.y", value["y"]))
+
+
+def _positive(where: str, value: Any, allow_zero: bool = False) -> float:
+    number = _number(where, value)
+    if number < 0 or (number == 0 and not allow_zero):
+        expected = "a non-negative" if allow_zero else "a positive"
+        raise WorldError(f"{where}: expected {expected} size, got {number:g}")
+    return number
+
+
+def _obstacle(where: str, data: Any) -> Obstacle:
+    if not isinstance(data, Mapping) or "kind" not in data:
+        raise WorldError(f"{where}: expected a mapping with a 'kind' key, got {data!r}")
+    kind = data["kind"]
+    if kind not in _SHAPE_KEYS:
+        raise WorldError(f"{where}: unknown shape kind '{kind}' (expected one of {sorted(_SHAPE_KEYS)})")
+    allowed = _SHAPE_KEYS[kind]
+    optional = {"yaw_deg", "thickness"}
+    _check_keys(where, data, allowed, allowed - optional)
+    if kind == "circle":
+        return Circle(_point(f"{where}.center", data["center"]), _positive(f"{where}.radius", data["radius"]))
+    if kind == "box":
+        size = _point(f"{where}.size", data["size"])
+        _positive(f"{where}.size", size[0])
+        _positive(f"{where}.size", size[1])
+        return Box(
+            _point(f"{where}.center", data["center"]),
+            size,
+            _number(f"{where}.yaw_deg", data.get("yaw_deg", 0.0)),
+        )
+    if kind == "polygon":
+        points = data["points"]
+        if not isinstance(points, Sequence) or len(points) < 3:
+            raise WorldError(f"{where}.points: expected at least 3 points, got {points!r}")
+        return Polygon(tuple(_point(f"{where}.points[{i}]", p) for i, p in enumerate(points)))
+    start, end = _point(f"{where}.start", data["start"]), _point(f"{where}.end", data["end"])
+    if start == end:
+        raise WorldError(f"{where}: a segment needs distinct start and end, got {list(start)} twice")
+    return Segment(start, end, _positive(f"{where}.thickness", data.get("thickness", 0.0), allow_zero=True))
+
+
+def _describe(obstacle: Obstacle) -> str:
+    if isinstance(obstacle, Circle | Box):
+        return f"{obstacle.kind} at ({obstacle.center[0]:g}, {obstacle.center[1]:g})"
+    if isinstance(obstacle, Segment):
+        return f"segment from ({obstacle.start[0]:g}, {obstacle.start[1]:g})"
+    return f"polygon starting at ({obstacle.points[0][0]:g}, {obstacle.points[0][1]:g})"
+
+
+def parse_world(data: Mapping[str, Any], source: str = "world") -> World:
+    """Build and validate a :class:`World` from a YAML mapping (``source`` names it in errors)."""
+    if not isinstance(data, Mapping):
+        raise WorldError(f"{source}: expected a mapping at the top level, got {type(data).__name__}")
+    _check_keys(source, data, _TOP_KEYS, _TOP_KEYS - {"description"})
+    name = str(data["name"])
+    where = f"world '{name}'"
+    arena = _bounds(f"{where}: arena", data["arena"])
+    goal_region = _bounds(f"{where}: goal_region", data["goal_region"])
+    start_data = data["start"]
+    if not isinstance(start_data, Mapping):
+        raise WorldError(f"{where}: start: expected a mapping with keys x, y, yaw_deg")
+    _check_keys(f"{where}: start", start_data, {"x", "y", "yaw_deg"}, {"x", "y"})
+    start = Pose(
+        _number(f"{where}: start.x", start_data["x"]),
+        _number(f"{where}: start.y", start_data["y"]),
+        math.radians(_number(f"{where}: start.yaw_deg", start_data.get("yaw_deg", 0.0))),
+    )
+    goals_data = data["test_goals"]
+    if not isinstance(goals_data, Sequence) or isinstance(goals_data, str) or not goals_data:
+        raise WorldError(f"{where}: test_goals: expected a non-empty list of [x, y] points")
+    test_goals = tuple(_point(f"{where}: test_goals[{i}]", g) for i, g in enumerate(goals_data))
+    obstacles_data = data["obstacles"]
+    if not isinstance(obstacles_data, Sequence) or isinstance(obstacles_data, str):
+        raise WorldError(f"{where}: obstacles: expected a list")
+    obstacles = tuple(_obstacle(f"{where}: obstacles[{i}]", o) for i, o in enumerate(obstacles_data))
+    world = World(name, arena, start, goal_region, test_goals, obstacles, str(data.get("description", "")))
+    _validate_geometry(world, where)
+    return world
+
+
+def _validate_geometry(world: World, where: str) -> None:
+    """Reject obstacles outside the arena and poses that are inside or touching obstacles."""
+    from tb3rl.sim.geometry import WorldGeometry  # torch is heavy; only needed past parsing
+
+    for i, obstacle in enumerate(world.obstacles):
+        for vertex in obstacle.vertices():
+            if not world.arena.contains(vertex):
+                raise WorldError(
+                    f"{where}: obstacles[{i}] ({_describe(obstacle)}) lies outside the arena {world.arena}"
+                )
+    if not (
+        world.arena.contains((world.goal_region.x[0], world.goal_region.y[0]))
+        and world.arena.contains((world.goal_region.x[1], world.goal_region.y[1]))
+    ):
+        raise WorldError(f"{where}: goal_region {world.goal_region} is not inside the arena {world.arena}")
+    geometry = WorldGeometry.from_world(world)
+    named = [("start pose", (world.start.x, world.start.y))]
+    named += [(f"test_goals[{i}]", goal) for i, goal in enumerate(world.test_goals)]
+    for label, point in named:
+        if not world.arena.contains(point):
+            raise WorldError(f"{where}: {label} {list(point)} is outside the arena {world.arena}")
+        clearance = float(geometry.clearance_of(point))
+        if clearance < robot.BODY_RADIUS:
+            state = "inside an obstacle" if clearance < 0 else f"{clearance:.3f} m from an obstacle"
+            raise WorldError(
+                f"{where}: {label} {list(point)} is {state}; it needs at least the robot radius "
+                f"{robot.BODY_RADIUS} m of clearance"
+            )
+
+
+def load_world(name_or_path: str | Path) -> World:
+    """Load a built-in world by name (``first``, ``second``, ``third``) or any YAML file."""
+    path = Path(name_or_path)
+    if path.suffix not in {".yaml", ".yml"}:
+        path = WORLD_DIR / f"{name_or_path}.yaml"
+        if not path.is_file():
+            known = sorted(p.stem for p in WORLD_DIR.glob("*.yaml"))
+            raise WorldError(
+                f"unknown world '{name_or_path}' (expected one of {known} or a path to a .yaml file)"
+            )
+    if not path.is_file():
+        raise WorldError(f"world file '{path}' does not exist")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise WorldError(f"world file '{path}' is not valid YAML: {str(error).splitlines()[0]}") from None
+    return parse_world(data, source=str(path))
+
+
+def world_from_config(config: Mapping[str, Any] | str | Path | World) -> World:
+    """Accept whatever a caller holds: a World, a name, a path or a (Hydra) mapping."""
+    if isinstance(config, World):
+        return config
+    if isinstance(config, str | Path):
+        return load_world(config)
+    from omegaconf import DictConfig, OmegaConf
+
+    if isinstance(config, DictConfig):
+        config = OmegaConf.to_container(config, resolve=True)
+    return parse_world(config)

@@ -1,0 +1,93 @@
+"""The vectorised torch backend against the pymunk reference, noise off."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+import tb3rl
+from tb3rl.envs.config import EnvConfig
+from tb3rl.envs.task import NavTask, make_simulator
+from tb3rl.sim.geometry import WorldGeometry
+from tb3rl.worlds import load_world
+
+WORLDS = ["first", "second", "third"]
+
+
+def free_poses(world, count: int, seed: int) -> torch.Tensor:
+    geometry = WorldGeometry.from_world(world)
+    generator = torch.Generator().manual_seed(seed)
+    low = torch.tensor([world.arena.x[0], world.arena.y[0]], dtype=torch.float64)
+    span = torch.tensor(
+        [world.arena.x[1] - world.arena.x[0], world.arena.y[1] - world.arena.y[0]], dtype=torch.float64
+    )
+    points = low + span * torch.rand(count * 4, 2, generator=generator, dtype=torch.float64)
+    points = points[geometry.clearance(points) > 0.11][:count]
+    yaw = (torch.rand(points.shape[0], 1, generator=generator, dtype=torch.float64) * 2 - 1) * math.pi
+    return torch.cat((points, yaw), -1)
+
+
+@pytest.mark.parametrize("name", WORLDS)
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+def test_scans_agree_at_random_free_poses(name: str, dtype: str) -> None:
+    world = load_world(name)
+    poses = free_poses(world, 2000, seed=WORLDS.index(name))
+    assert poses.shape[0] == 2000
+    scans = {}
+    for backend in ("torch", "pymunk"):
+        sim = make_simulator(
+            world, poses.shape[0], EnvConfig(sim=backend, sim_dtype=dtype), torch.device("cpu")
+        )
+        sim.reset(torch.arange(poses.shape[0]), poses)
+        scans[backend] = sim.scan().double()
+    torch_scan, pymunk_scan = scans["torch"], scans["pymunk"]
+    assert torch.equal(torch.isinf(torch_scan), torch.isinf(pymunk_scan))
+    finite = torch.isfinite(pymunk_scan)
+    assert (torch_scan[finite] - pymunk_scan[finite]).abs().max().item() < 1e-4
+
+
+@pytest.mark.parametrize("name", WORLDS)
+def test_same_actions_same_episodes(name: str) -> None:
+    """Full episodes under shared random actions: poses, collision and goal steps, rewards."""
+    world = load_world(name)
+    num_envs, steps = 16, 500
+    config = {"lidar_noise_std": 0.0, "sim_dtype": "float64"}
+    tasks = {b: NavTask(world, EnvConfig(sim=b, **config), num_envs, seed=5) for b in ("torch", "pymunk")}
+    generator = torch.Generator().manual_seed(11)
+    # biased towards going straight so that some episodes last, reach goals or hit things late
+    actions = torch.multinomial(
+        torch.tensor([0.1, 0.15, 0.5, 0.15, 0.1]), steps * num_envs, True, generator=generator
+    )
+    actions = actions.reshape(steps, num_envs)
+    for task in tasks.values():
+        task.reset()
+    alive = torch.ones(num_envs, dtype=torch.bool)
+    outcomes = 0
+    for t in range(steps):
+        results = {b: task.step(actions[t]) for b, task in tasks.items()}
+        a, b = results["torch"], results["pymunk"]
+        assert torch.equal(a.terminated[alive], b.terminated[alive]), f"step {t}"
+        assert torch.equal(a.collision[alive], b.collision[alive]), f"step {t}"
+        assert torch.equal(a.success[alive], b.success[alive]), f"step {t}"
+        assert torch.equal(a.reward[alive], b.reward[alive]), f"step {t}"
+        free = alive & ~a.collision  # after contact the backends resolve it differently
+        assert (a.pose[free, :2] - b.pose[free, :2]).abs().max().item() < 1e-4 if free.any() else True
+        outcomes += int(a.terminated[alive].sum())
+        alive &= ~a.terminated
+    assert outcomes >= 4
+
+
+def test_default_float32_backend_tracks_pymunk_over_an_episode() -> None:
+    world = load_world("first")
+    tasks = {
+        b: tb3rl.make_env(world, num_envs=1, sim=b, lidar_noise_std=0.0).task for b in ("torch", "pymunk")
+    }
+    for task in tasks.values():
+        task.reset(goals=torch.tensor([[1.5, 1.5]]))
+    for t in range(500):
+        action = torch.tensor([4 if (t // 20) % 2 else 0])
+        a, b = (task.step(action) for task in tasks.values())
+        assert (a.pose[0, :2] - b.pose[0, :2]).abs().max().item() < 1e-4
+        assert bool(a.truncated[0]) == bool(b.truncated[0])

@@ -1,0 +1,179 @@
+"""NavEnv (TorchRL) and the Gymnasium entry: specs, seeding, resets, rewards, robustness."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from gymnasium.utils.env_checker import check_env
+from torchrl.envs.utils import check_env_specs
+
+import tb3rl
+from tb3rl.envs.task import NavTask
+from tb3rl.worlds import load_world
+
+from .helpers import make_world
+
+
+@pytest.mark.parametrize("num_envs", [1, 8])
+def test_check_env_specs(backend: str, num_envs: int) -> None:
+    check_env_specs(tb3rl.make_env("second", num_envs=num_envs, sim=backend))
+
+
+def test_gymnasium_check_env(backend: str) -> None:
+    env = gym.make(tb3rl.GYM_ID, world="third", sim=backend, lidar_noise_std=0.0)
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+def test_gymnasium_reset_options_place_robot_and_goal() -> None:
+    env = gym.make(tb3rl.GYM_ID, world="first", lidar_noise_std=0.0, render_mode="rgb_array")
+    observation, info = env.reset(seed=1, options={"pose": (0.5, 0.0, math.pi / 2), "goal": (0.5, 1.0)})
+    assert observation.shape == (26,)
+    assert observation[24] == pytest.approx(0.0, abs=1e-6)  # goal straight ahead
+    assert observation[25] == pytest.approx(1.0)
+    assert info == {
+        "is_success": False,
+        "collision": False,
+        "sim_time": 0.0,
+        "pose": pytest.approx(np.array([0.5, 0.0, math.pi / 2])),
+    }
+    frame = env.render()
+    assert frame.shape == (400, 400, 3) and frame.dtype == np.uint8
+    with pytest.raises(ValueError, match="unknown key 'target'"):
+        env.reset(options={"target": (0, 0)})
+
+
+def test_gymnasium_rejects_unknown_setting() -> None:
+    with pytest.raises(TypeError, match="unknown environment setting 'lidar_nosie_std'"):
+        gym.make(tb3rl.GYM_ID, lidar_nosie_std=0.0)
+
+
+def rollout_actions(seed: int, backend: str = "torch", steps: int = 200) -> torch.Tensor:
+    env = tb3rl.make_env("second", num_envs=4, sim=backend, seed=seed)
+    generator = torch.Generator().manual_seed(123)
+    actions = torch.randint(0, 5, (steps, 4), generator=generator)
+    td = env.reset()
+    observations = []
+    for action in actions:
+        td["action"] = action
+        _, td = env.step_and_maybe_reset(td)
+        observations.append(td["observation"].clone())
+    return torch.stack(observations)
+
+
+def test_same_seed_same_trajectory(backend: str) -> None:
+    assert torch.equal(rollout_actions(7, backend), rollout_actions(7, backend))
+    assert not torch.equal(rollout_actions(7, backend), rollout_actions(8, backend))
+
+
+def test_partial_reset_leaves_other_envs_untouched(backend: str) -> None:
+    env = tb3rl.make_env("first", num_envs=3, sim=backend)
+    td = env.reset()
+    for _ in range(5):
+        td["action"] = torch.tensor([4, 0, 2])
+        td = env.step(td)["next"]
+    poses_before = env.task.sim.poses().clone()
+    goals_before = env.task.goal.clone()
+    steps_before = env.task.steps.clone()
+    reset_td = env.reset(td.clone().set("_reset", torch.tensor([[False], [True], [False]])))
+    poses_after = env.task.sim.poses()
+    assert torch.equal(poses_after[[0, 2]], poses_before[[0, 2]])
+    assert torch.equal(env.task.goal[[0, 2]], goals_before[[0, 2]])
+    assert env.task.steps.tolist() == [steps_before[0].item(), 0, steps_before[2].item()]
+    start = load_world("first").start
+    assert poses_after[1].tolist() == pytest.approx([start.x, start.y, start.yaw], abs=1e-6)
+    assert torch.equal(reset_td["observation"][[0, 2]], td["observation"][[0, 2]])
+
+
+def test_training_goals_lie_in_free_space_with_clearance() -> None:
+    for name in ("second", "third"):
+        task = NavTask(load_world(name), tb3rl.EnvConfig(), 1, seed=0)
+        goals = task.sample_goals(5000)
+        region = task.world.goal_region
+        assert ((goals[:, 0] >= region.x[0]) & (goals[:, 0] <= region.x[1])).all()
+        assert ((goals[:, 1] >= region.y[0]) & (goals[:, 1] <= region.y[1])).all()
+        assert (task.geometry.clearance(goals) >= 0.2).all()
+        # the region is covered, not just one corner of it
+        assert goals[:, 0].std() > 0.8
+
+
+def run_until_done(task: NavTask, action: int, limit: int = 1000):
+    for _ in range(limit):
+        result = task.step(torch.tensor([action]))
+        if result.terminated[0] or result.truncated[0]:
+            return result
+    raise AssertionError("episode never ended")
+
+
+def test_goal_reward_and_termination(backend: str) -> None:
+    task = NavTask(load_world("first"), tb3rl.EnvConfig(sim=backend, lidar_noise_std=0.0), 1)
+    task.reset(goals=torch.tensor([[1.0, 0.0]]))
+    result = run_until_done(task, action=2)
+    assert bool(result.success[0]) and bool(result.terminated[0]) and not bool(result.truncated[0])
+    assert result.reward[0].item() == 200.0
+    assert result.observation[0, 25] < 0.25
+    # about (1 - 0.25) m at 0.15 m/s plus the wheel spin-up
+    assert result.sim_time[0].item() == pytest.approx(5.2, abs=0.21)
+
+
+def test_collision_reward_and_termination(backend: str) -> None:
+    task = NavTask(load_world("first"), tb3rl.EnvConfig(sim=backend, lidar_noise_std=0.0), 1)
+    task.reset(goals=torch.tensor([[0.0, 1.5]]))
+    result = run_until_done(task, action=2)  # straight into the +x wall
+    assert bool(result.collision[0]) and bool(result.terminated[0]) and not bool(result.success[0])
+    assert result.reward[0].item() == -20.0
+    assert result.pose[0, 0] < 1.85 - 0.105 + 1e-3
+
+
+def test_authors_thresholds_end_episodes_earlier(backend: str) -> None:
+    def collision_time(**thresholds: float) -> float:
+        task = NavTask(
+            load_world("first"), tb3rl.EnvConfig(sim=backend, lidar_noise_std=0.0, **thresholds), 1
+        )
+        task.reset(goals=torch.tensor([[0.0, 1.5]]))
+        return run_until_done(task, action=2).sim_time[0].item()
+
+    assert collision_time(collision_distance=0.18) < collision_time(collision_distance=0.12)
+
+
+def test_idle_episode_is_truncated_not_terminated() -> None:
+    task = NavTask(load_world("first"), tb3rl.EnvConfig(lidar_noise_std=0.0, max_steps=500), 1)
+    task.reset(goals=torch.tensor([[1.5, 1.5]]))
+    result = run_until_done(task, action=4)  # circles on the spot forever
+    assert bool(result.truncated[0]) and not bool(result.terminated[0])
+    assert result.reward[0].item() == 0.0
+    assert task.steps[0].item() == 500
+    assert result.sim_time[0].item() == pytest.approx(100.0)
+
+
+@pytest.mark.parametrize("name", ["first", "second", "third"])
+def test_random_action_fuzz(name: str) -> None:
+    """34k random steps per world (over 100k in all): finite observations, robots in the arena."""
+    env = tb3rl.make_env(name, num_envs=256, seed=3)
+    arena = env.world.arena
+    td = env.reset()
+    generator = torch.Generator().manual_seed(0)
+    ended = 0
+    for _ in range(134):
+        td["action"] = torch.randint(0, 5, (256,), generator=generator)
+        stepped, td = env.step_and_maybe_reset(td)
+        next_td = stepped["next"]
+        assert torch.isfinite(next_td["observation"]).all()
+        assert torch.isfinite(next_td["reward"]).all()
+        pose = next_td["pose"]
+        assert ((pose[:, 0] > arena.x[0]) & (pose[:, 0] < arena.x[1])).all()
+        assert ((pose[:, 1] > arena.y[0]) & (pose[:, 1] < arena.y[1])).all()
+        assert (env.task.geometry.clearance(pose[:, :2]) > 0).all()  # never inside an obstacle
+        ended += int(next_td["done"].sum())
+    assert ended > 100  # random driving does crash: the fuzz exercised resets
+
+
+def test_fixed_goals_drive_evaluation_resets() -> None:
+    world = make_world([], half=3.0)
+    goals = torch.tensor([[1.0, 0.0], [0.0, 1.0]])
+    env = tb3rl.make_env(world, num_envs=2, fixed_goals=goals)
+    td = env.reset()
+    assert torch.equal(td["goal"], goals)

@@ -1,0 +1,124 @@
+"""World files: the built-ins load, and each kind of bad file gets its own one-line error."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from tb3rl.worlds import WORLD_DIR, WorldError, load_world, parse_world
+
+BASE: dict[str, Any] = {
+    "name": "bad",
+    "arena": {"x": [-2.0, 2.0], "y": [-2.0, 2.0]},
+    "start": {"x": 0.0, "y": 0.0},
+    "goal_region": {"x": [-1.5, 1.5], "y": [-1.5, 1.5]},
+    "test_goals": [[1.0, 1.0]],
+    "obstacles": [{"kind": "circle", "center": [-1.0, 1.0], "radius": 0.2}],
+}
+
+
+def variant(**changes: Any) -> dict[str, Any]:
+    data = copy.deepcopy(BASE)
+    data.update(changes)
+    return data
+
+
+@pytest.mark.parametrize("name", ["first", "second", "third"])
+def test_builtin_worlds_load(name: str) -> None:
+    world = load_world(name)
+    assert world.name == name
+    assert len(world.test_goals) == 4
+
+
+def test_builtin_worlds_match_the_group_folder() -> None:
+    assert sorted(p.stem for p in WORLD_DIR.glob("*.yaml")) == ["first", "second", "third"]
+
+
+def test_world_from_any_path(tmp_path: Path) -> None:
+    path = tmp_path / "mine.yaml"
+    path.write_text(yaml.safe_dump(BASE))
+    assert load_world(path).name == "bad"
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        (
+            variant(obstacles=[{"kind": "box", "center": [5.0, 0.0], "size": [0.4, 0.4]}]),
+            r"obstacles\[0\] \(box at \(5, 0\)\) lies outside the arena",
+        ),
+        (
+            variant(obstacles=[{"kind": "circle", "center": [0.0, 0.0], "radius": 0.3}]),
+            r"start pose \[0.0, 0.0\] is inside an obstacle",
+        ),
+        (
+            variant(obstacles=[{"kind": "circle", "center": [0.2, 0.0], "radius": 0.1}]),
+            r"start pose .* is 0.100 m from an obstacle; it needs at least the robot radius",
+        ),
+        (variant(test_goals=[[-1.0, 1.0]]), r"test_goals\[0\] \[-1.0, 1.0\] is inside an obstacle"),
+        (variant(test_goals=[[3.0, 0.0]]), r"test_goals\[0\] \[3.0, 0.0\] is outside the arena"),
+        (
+            variant(obstacles=[{"kind": "circle", "center": [1.0, 0.0], "radius": -0.2}]),
+            r"obstacles\[0\].radius: expected a positive size, got -0.2",
+        ),
+        (
+            variant(obstacles=[{"kind": "box", "center": [1.0, 0.0], "size": [0.4, -1]}]),
+            r"obstacles\[0\].size: expected a positive size",
+        ),
+        (
+            variant(obstacles=[{"kind": "triangle", "center": [1.0, 0.0]}]),
+            r"obstacles\[0\]: unknown shape kind 'triangle'",
+        ),
+        (
+            variant(obstacles=[{"kind": "circle", "centre": [1.0, 0.0], "radius": 0.2}]),
+            r"obstacles\[0\]: unknown key 'centre'",
+        ),
+        (variant(colour="red"), r"unknown key 'colour'"),
+        (
+            variant(obstacles=[{"kind": "polygon", "points": [[0.5, 0.5], [1.0, 0.5]]}]),
+            r"expected at least 3 points",
+        ),
+        (
+            variant(arena={"x": [2.0, -2.0], "y": [-2.0, 2.0]}),
+            r"arena.x: expected \[low, high\] with low < high",
+        ),
+        (
+            variant(obstacles=[{"kind": "segment", "start": [1.0, 0.0], "end": [1.0, 0.0]}]),
+            r"needs distinct start and end",
+        ),
+    ],
+)
+def test_bad_worlds_are_rejected_with_a_clear_message(data: dict[str, Any], message: str) -> None:
+    with pytest.raises(WorldError, match=message) as error:
+        parse_world(data)
+    assert "\n" not in str(error.value)
+
+
+def test_unknown_world_name_lists_the_known_ones() -> None:
+    with pytest.raises(
+        WorldError, match=r"unknown world 'fourth' \(expected one of \['first', 'second', 'third'\]"
+    ):
+        load_world("fourth")
+
+
+def test_corrupt_world_file(tmp_path: Path) -> None:
+    path = tmp_path / "broken.yaml"
+    path.write_text("name: [unclosed\n")
+    with pytest.raises(WorldError, match="is not valid YAML"):
+        load_world(path)
+
+
+def test_non_convex_polygon_is_solid() -> None:
+    from tb3rl.sim.geometry import WorldGeometry
+
+    l_shape = [[0.5, 0.5], [1.5, 0.5], [1.5, 0.7], [0.7, 0.7], [0.7, 1.5], [0.5, 1.5]]
+    world = parse_world(
+        variant(obstacles=[{"kind": "polygon", "points": l_shape}], test_goals=[[-1.0, -1.0]])
+    )
+    geometry = WorldGeometry.from_world(world)
+    assert geometry.clearance_of((0.6, 1.0)) < 0  # inside the upright of the L
+    assert geometry.clearance_of((1.0, 1.0)) == pytest.approx(0.3)  # in the notch, outside
