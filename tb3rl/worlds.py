@@ -17,12 +17,13 @@ from typing import Any
 import yaml
 
 from tb3rl import robot
+from tb3rl.errors import UserInputError
 
-WORLD_DIR = Path(__file__).resolve().parent.parent / "conf" / "world"
+WORLD_DIR = Path(__file__).resolve().parent.parent / "conf" / "world"  # == tb3rl.config.CONF_DIR / "world"
 """The built-in worlds are the Hydra ``world`` group, so Hydra and Gymnasium read the same files."""
 
 
-class WorldError(ValueError):
+class WorldError(UserInputError):
     """A world file is malformed or geometrically impossible."""
 
 
@@ -317,9 +318,7 @@ def load_world(name_or_path: str | Path) -> World:
         path = WORLD_DIR / f"{name_or_path}.yaml"
         if not path.is_file():
             known = sorted(p.stem for p in WORLD_DIR.glob("*.yaml"))
-            raise WorldError(
-                f"unknown world '{name_or_path}' (expected one of {known} or a path to a .yaml file)"
-            )
+            raise WorldError(f"unknown world '{name_or_path}' (expected one of {known} or a path to a .yaml file)")
     if not path.is_file():
         raise WorldError(f"world file '{path}' does not exist")
     try:

@@ -21,3 +21,28 @@ def make_world(obstacles: list[dict[str, Any]], half: float = 10.0, **extra: Any
     }
     data.update(extra)
     return parse_world(data)
+
+
+TINY_RUN = [
+    "train.episodes=null",
+    "train.frames=300",
+    "train.progress=false",
+    "train.checkpoint_every_episodes=2",
+    "train.log_every_frames=100",
+    "replay_buffer.capacity=5000",
+    "eval.trials_per_goal=2",
+    "env.max_steps=60",
+]
+"""Overrides that make a full run (train, checkpoint, evaluate, save) take a few seconds."""
+
+
+def compose_run(overrides: list[str], run_dir: Any = None, config_name: str = "config") -> Any:
+    """The real Hydra config with the given overrides, as ``launch/run.py`` would see it."""
+    from hydra import compose, initialize_config_dir
+
+    from tb3rl.config import CONF_DIR, register_configs
+
+    register_configs()
+    extra = [f"run_dir={run_dir}"] if run_dir is not None else []
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name=config_name, overrides=[*overrides, *extra])

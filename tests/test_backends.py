@@ -20,9 +20,7 @@ def free_poses(world, count: int, seed: int) -> torch.Tensor:
     geometry = WorldGeometry.from_world(world)
     generator = torch.Generator().manual_seed(seed)
     low = torch.tensor([world.arena.x[0], world.arena.y[0]], dtype=torch.float64)
-    span = torch.tensor(
-        [world.arena.x[1] - world.arena.x[0], world.arena.y[1] - world.arena.y[0]], dtype=torch.float64
-    )
+    span = torch.tensor([world.arena.x[1] - world.arena.x[0], world.arena.y[1] - world.arena.y[0]], dtype=torch.float64)
     points = low + span * torch.rand(count * 4, 2, generator=generator, dtype=torch.float64)
     points = points[geometry.clearance(points) > 0.11][:count]
     yaw = (torch.rand(points.shape[0], 1, generator=generator, dtype=torch.float64) * 2 - 1) * math.pi
@@ -37,9 +35,7 @@ def test_scans_agree_at_random_free_poses(name: str, dtype: str) -> None:
     assert poses.shape[0] == 2000
     scans = {}
     for backend in ("torch", "pymunk"):
-        sim = make_simulator(
-            world, poses.shape[0], EnvConfig(sim=backend, sim_dtype=dtype), torch.device("cpu")
-        )
+        sim = make_simulator(world, poses.shape[0], EnvConfig(sim=backend, sim_dtype=dtype), torch.device("cpu"))
         sim.reset(torch.arange(poses.shape[0]), poses)
         scans[backend] = sim.scan().double()
     torch_scan, pymunk_scan = scans["torch"], scans["pymunk"]
@@ -57,9 +53,7 @@ def test_same_actions_same_episodes(name: str) -> None:
     tasks = {b: NavTask(world, EnvConfig(sim=b, **config), num_envs, seed=5) for b in ("torch", "pymunk")}
     generator = torch.Generator().manual_seed(11)
     # biased towards going straight so that some episodes last, reach goals or hit things late
-    actions = torch.multinomial(
-        torch.tensor([0.1, 0.15, 0.5, 0.15, 0.1]), steps * num_envs, True, generator=generator
-    )
+    actions = torch.multinomial(torch.tensor([0.1, 0.15, 0.5, 0.15, 0.1]), steps * num_envs, True, generator=generator)
     actions = actions.reshape(steps, num_envs)
     for task in tasks.values():
         task.reset()
@@ -81,9 +75,7 @@ def test_same_actions_same_episodes(name: str) -> None:
 
 def test_default_float32_backend_tracks_pymunk_over_an_episode() -> None:
     world = load_world("first")
-    tasks = {
-        b: tb3rl.make_env(world, num_envs=1, sim=b, lidar_noise_std=0.0).task for b in ("torch", "pymunk")
-    }
+    tasks = {b: tb3rl.make_env(world, num_envs=1, sim=b, lidar_noise_std=0.0).task for b in ("torch", "pymunk")}
     for task in tasks.values():
         task.reset(goals=torch.tensor([[1.5, 1.5]]))
     for t in range(500):

@@ -13,6 +13,7 @@ from torchrl.envs.utils import check_env_specs
 
 import tb3rl
 from tb3rl.envs.task import NavTask
+from tb3rl.errors import ConfigError
 from tb3rl.worlds import load_world
 
 from .helpers import make_world
@@ -47,7 +48,7 @@ def test_gymnasium_reset_options_place_robot_and_goal() -> None:
 
 
 def test_gymnasium_rejects_unknown_setting() -> None:
-    with pytest.raises(TypeError, match="unknown environment setting 'lidar_nosie_std'"):
+    with pytest.raises(ConfigError, match="unknown environment setting 'lidar_nosie_std'"):
         gym.make(tb3rl.GYM_ID, lidar_nosie_std=0.0)
 
 
@@ -130,9 +131,7 @@ def test_collision_reward_and_termination(backend: str) -> None:
 
 def test_authors_thresholds_end_episodes_earlier(backend: str) -> None:
     def collision_time(**thresholds: float) -> float:
-        task = NavTask(
-            load_world("first"), tb3rl.EnvConfig(sim=backend, lidar_noise_std=0.0, **thresholds), 1
-        )
+        task = NavTask(load_world("first"), tb3rl.EnvConfig(sim=backend, lidar_noise_std=0.0, **thresholds), 1)
         task.reset(goals=torch.tensor([[0.0, 1.5]]))
         return run_until_done(task, action=2).sim_time[0].item()
 

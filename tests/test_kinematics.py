@@ -42,9 +42,7 @@ def test_turning_radius_is_v_over_omega(backend: str) -> None:
     omega = 0.75
     radius = 0.15 / omega
     period_steps = round(2 * math.pi / omega / 0.2)
-    poses = drive(
-        load_world("first"), backend, (0.0, 0.0, 0.0), omega, period_steps, max_wheel_acceleration=1e9
-    )
+    poses = drive(load_world("first"), backend, (0.0, 0.0, 0.0), omega, period_steps, max_wheel_acceleration=1e9)
     # counter-clockwise circle about (0, r): every pose is r from the centre, and the loop closes
     for pose in poses:
         assert math.hypot(pose[0], pose[1] - radius) == pytest.approx(radius, abs=2e-3)

@@ -99,9 +99,7 @@ def test_bad_worlds_are_rejected_with_a_clear_message(data: dict[str, Any], mess
 
 
 def test_unknown_world_name_lists_the_known_ones() -> None:
-    with pytest.raises(
-        WorldError, match=r"unknown world 'fourth' \(expected one of \['first', 'second', 'third'\]"
-    ):
+    with pytest.raises(WorldError, match=r"unknown world 'fourth' \(expected one of \['first', 'second', 'third'\]"):
         load_world("fourth")
 
 
@@ -116,9 +114,7 @@ def test_non_convex_polygon_is_solid() -> None:
     from tb3rl.sim.geometry import WorldGeometry
 
     l_shape = [[0.5, 0.5], [1.5, 0.5], [1.5, 0.7], [0.7, 0.7], [0.7, 1.5], [0.5, 1.5]]
-    world = parse_world(
-        variant(obstacles=[{"kind": "polygon", "points": l_shape}], test_goals=[[-1.0, -1.0]])
-    )
+    world = parse_world(variant(obstacles=[{"kind": "polygon", "points": l_shape}], test_goals=[[-1.0, -1.0]]))
     geometry = WorldGeometry.from_world(world)
     assert geometry.clearance_of((0.6, 1.0)) < 0  # inside the upright of the L
     assert geometry.clearance_of((1.0, 1.0)) == pytest.approx(0.3)  # in the notch, outside

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields
 
 from tb3rl import robot
+from tb3rl.errors import ConfigError
 
 
 @dataclass
@@ -42,25 +43,23 @@ class EnvConfig:
         names = {f.name for f in fields(cls)}
         for key in overrides:
             if key not in names:
-                raise TypeError(f"unknown environment setting '{key}' (expected one of {sorted(names)})")
+                raise ConfigError(f"unknown environment setting '{key}' (expected one of {sorted(names)})")
         return cls(**overrides)  # type: ignore[arg-type]
 
     def validate(self) -> None:
         if self.sim not in SIM_BACKENDS:
-            raise ValueError(
-                f"env.sim: unknown backend '{self.sim}' (expected one of {sorted(SIM_BACKENDS)})"
-            )
+            raise ConfigError(f"env.sim: unknown backend '{self.sim}' (expected one of {sorted(SIM_BACKENDS)})")
         if self.sim_dtype not in {"float32", "float64"}:
-            raise ValueError(f"env.sim_dtype: expected 'float32' or 'float64', got '{self.sim_dtype}'")
+            raise ConfigError(f"env.sim_dtype: expected 'float32' or 'float64', got '{self.sim_dtype}'")
         for name in ("goal_radius", "control_dt", "lidar_range_max", "linear_velocity"):
             if getattr(self, name) <= 0:
-                raise ValueError(f"env.{name}: expected a positive number, got {getattr(self, name)}")
+                raise ConfigError(f"env.{name}: expected a positive number, got {getattr(self, name)}")
         if self.lidar_noise_std < 0:
-            raise ValueError(f"env.lidar_noise_std: expected >= 0, got {self.lidar_noise_std}")
+            raise ConfigError(f"env.lidar_noise_std: expected >= 0, got {self.lidar_noise_std}")
         if self.max_steps < 1 or self.physics_substeps < 1:
-            raise ValueError("env.max_steps and env.physics_substeps must be at least 1")
+            raise ConfigError("env.max_steps and env.physics_substeps must be at least 1")
         if not self.angular_velocities:
-            raise ValueError("env.angular_velocities: expected at least one action")
+            raise ConfigError("env.angular_velocities: expected at least one action")
 
 
 SIM_BACKENDS = ("torch", "pymunk")

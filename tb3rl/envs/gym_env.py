@@ -43,9 +43,7 @@ class TurtleBot3NavEnv(gym.Env):
         self.action_space = gym.spaces.Discrete(self.task.num_actions)
         self._seeded = False
 
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[np.ndarray, dict]:
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         if seed is not None or not self._seeded:
             self.task.seed(seed if seed is not None else int(self.np_random.integers(2**31)))

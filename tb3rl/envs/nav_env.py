@@ -56,9 +56,7 @@ class NavEnv(EnvBase):
         )
         self.action_spec = Categorical(self.task.num_actions, shape=n, device=self.device)
         self.reward_spec = real(1)
-        self.done_spec = Composite(
-            done=flag(), terminated=flag(), truncated=flag(), shape=n, device=self.device
-        )
+        self.done_spec = Composite(done=flag(), terminated=flag(), truncated=flag(), shape=n, device=self.device)
 
     def _to_tensordict(self, result: StepResult, with_reward: bool) -> TensorDictBase:
         done = result.terminated | result.truncated

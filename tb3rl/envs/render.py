@@ -31,9 +31,7 @@ def draw_world(ax: Axes, world: World, goals: Sequence[tuple[float, float]] | No
             ax.add_patch(PolygonPatch(obstacle.vertices(), closed=True, color=OBSTACLE_COLOUR))
     start = world.start
     ax.plot(start.x, start.y, marker="o", color="tab:blue", markersize=6, zorder=5)
-    ax.arrow(
-        start.x, start.y, 0.2 * math.cos(start.yaw), 0.2 * math.sin(start.yaw), width=0.02, color="tab:blue"
-    )
+    ax.arrow(start.x, start.y, 0.2 * math.cos(start.yaw), 0.2 * math.sin(start.yaw), width=0.02, color="tab:blue")
     for i, (gx, gy) in enumerate(world.test_goals if goals is None else goals):
         ax.add_patch(CirclePatch((gx, gy), 0.06, color="tab:red", zorder=5))
         if goals is None:

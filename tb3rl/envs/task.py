@@ -106,9 +106,7 @@ class NavTask:
 
     # ------------------------------------------------------------------ reset / step
 
-    def reset(
-        self, mask: Tensor | None = None, poses: Tensor | None = None, goals: Tensor | None = None
-    ) -> StepResult:
+    def reset(self, mask: Tensor | None = None, poses: Tensor | None = None, goals: Tensor | None = None) -> StepResult:
         """Reset the environments where ``mask`` ([N] bool) is set; ``poses``/``goals`` are per reset env."""
         if mask is None:
             mask = torch.ones(self.num_envs, dtype=torch.bool, device=self.device)

@@ -116,6 +116,4 @@ class WorldGeometry:
         return torch.where(inside, -distance, distance).reshape(shape)
 
     def clearance_of(self, point: tuple[float, float]) -> float:
-        return float(
-            self.clearance(torch.tensor([point], dtype=self.segments.dtype, device=self.segments.device))[0]
-        )
+        return float(self.clearance(torch.tensor([point], dtype=self.segments.dtype, device=self.segments.device))[0])

@@ -37,9 +37,7 @@ def _static_shapes(world: World, body: pymunk.Body) -> list[pymunk.Shape]:
             shapes.append(pymunk.Segment(body, obstacle.start, obstacle.end, 0.0))
         elif isinstance(obstacle, Polygon) and not _is_convex(list(obstacle.points)):
             loop = list(obstacle.points)
-            shapes += [
-                pymunk.Segment(body, a, b, 0.0) for a, b in zip(loop, loop[1:] + loop[:1], strict=True)
-            ]
+            shapes += [pymunk.Segment(body, a, b, 0.0) for a, b in zip(loop, loop[1:] + loop[:1], strict=True)]
         else:
             assert isinstance(obstacle, Box | Polygon | Segment)
             shapes.append(pymunk.Poly(body, obstacle.vertices()))

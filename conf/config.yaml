@@ -1,0 +1,25 @@
+# The main job: train on one world, then evaluate with the paper's test protocol.
+# Schema: tb3rl/config.py (RunConfig). Every group below is one file per option.
+defaults:
+  - run_schema
+  - algo: dqn
+  - world: first
+  - network: paper
+  - exploration: multiplicative
+  - thresholds: paper
+  - _self_
+
+seed: 0
+device: auto
+
+hydra:
+  run:
+    dir: outputs/runs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
+  sweep:
+    dir: outputs/sweeps/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
+    subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+  job:
+    config:
+      override_dirname:
+        # resuming a sweep re-uses each job's folder, so resume must not change its name
+        exclude_keys: [resume, device, train.progress]

@@ -1,0 +1,10 @@
+# launch/evaluate.py: the paper's test protocol on a saved agent. Schema: tb3rl/config.py (EvaluateConfig).
+# world=<name> picks a world from conf/world/; without it the agent is tested where it was trained.
+defaults:
+  - evaluate_schema
+  - world: null
+  - _self_
+
+hydra:
+  run:
+    dir: outputs/evaluations/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}

@@ -1,0 +1,102 @@
+"""Command-line handling shared by the launchers, on top of Hydra.
+
+* ``seed=1..5`` is an inclusive integer range (Hydra's ``range(1,6)``) and a bare ``multirun``
+  word means ``--multirun``; everything else passes through to Hydra untouched.
+* Overrides are composed once before Hydra runs, so a typo or an unknown option is reported
+  as one line naming it, with exit status 2, before any job starts.
+* A :class:`~tb3rl.errors.UserInputError` raised by a job becomes a one-line error too.
+"""
+
+from __future__ import annotations
+
+import functools
+import re
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any, TypeVar
+
+from tb3rl.errors import UserInputError
+
+_RANGE = re.compile(r"^(?P<key>[^=\s]+)=(?P<low>-?\d+)\.\.(?P<high>-?\d+)$")
+_NOISE = ("full_key:", "reference_type", "object_type", "Config search path", "provider=", "Set the environment")
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def rewrite_argv(argv: Sequence[str]) -> list[str]:
+    """Apply the two shorthands; ``--multirun`` goes first, since argparse stops at a flag."""
+    rewritten = []
+    multirun = False
+    for arg in argv:
+        match = _RANGE.match(arg)
+        if arg == "multirun":
+            multirun = True
+        elif match:
+            low, high = int(match["low"]), int(match["high"])
+            if high < low:
+                raise SystemExit(f"error: '{arg}': the range {low}..{high} is empty (expected low <= high)")
+            rewritten.append(f"{match['key']}=range({low},{high + 1})")
+        else:
+            rewritten.append(arg)
+    return ["--multirun", *rewritten] if multirun else rewritten
+
+
+def _one_line(error: BaseException) -> str:
+    parts: list[str] = []
+    current: BaseException | None = error
+    while current is not None:
+        for line in str(current).splitlines():
+            line = line.strip()
+            if line and not line.startswith(_NOISE) and line not in parts:
+                parts.append(line)
+        current = current.__cause__
+    return " ".join(parts)
+
+
+def composition_error(config_dir: str, config_name: str, argv: Sequence[str]) -> str | None:
+    """Compose the config with the task overrides (first value of each sweep); the error, if any."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    candidates = [a for a in argv if "=" in a and not a.startswith("-") and not a.startswith("hydra")]
+    try:
+        parsed = OverridesParser.create().parse_overrides(candidates)
+        overrides = []
+        for override in parsed:
+            text = override.input_line or ""
+            if override.is_sweep_override():
+                first = next(iter(override.sweep_string_iterator()))
+                text = f"{override.get_key_element()}={first}"
+            overrides.append(text)
+        with initialize_config_dir(config_dir=config_dir, version_base="1.3"):
+            compose(config_name=config_name, overrides=overrides)
+    except Exception as error:  # Hydra and OmegaConf raise many types; all are the user's override
+        return _one_line(error)
+    return None
+
+
+def one_line_errors(function: F) -> F:
+    """Turn a user's mistake found inside a job into ``error: <message>`` and a non-zero exit."""
+
+    @functools.wraps(function)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return function(*args, **kwargs)
+        except UserInputError as error:
+            raise SystemExit(f"error: {error}") from None
+
+    return wrapper  # type: ignore[return-value]
+
+
+def launch(hydra_main: Callable[[], Any], config_name: str) -> None:
+    """Entry point of a launcher: rewrite argv, check the overrides, then hand over to Hydra."""
+    from tb3rl.config import CONF_DIR, register_configs
+
+    argv = rewrite_argv(sys.argv[1:])
+    register_configs()
+    problem = composition_error(str(CONF_DIR), config_name, argv)
+    if problem:
+        print(f"error: {problem}", file=sys.stderr)
+        raise SystemExit(2)
+    sys.argv = [sys.argv[0], *argv]
+    hydra_main()

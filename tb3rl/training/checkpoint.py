@@ -1,0 +1,91 @@
+"""Atomic checkpoints that resume a run exactly where it stopped, and refuse to load the wrong one."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from tb3rl.errors import UserInputError
+
+FORMAT = "tb3rl-checkpoint/1"
+
+# the parts of a config that must match for a checkpoint to be continued
+IDENTITY_KEYS = (
+    "algo",
+    "network",
+    "world",
+    "env",
+    "exploration",
+    "replay_buffer",
+    "optim",
+    "seed",
+    "train.num_envs",
+)
+
+
+class CheckpointError(UserInputError):
+    """A checkpoint is unreadable, not ours, or made with a different configuration."""
+
+
+def save_checkpoint(path: Path, state: Mapping[str, Any]) -> None:
+    """Write to a temporary file, fsync, then rename: a kill at any moment leaves a whole file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with open(tmp, "wb") as handle:
+        torch.save({"format": FORMAT, **state}, handle)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+
+
+def load_checkpoint(path: Path, map_location: torch.device | str = "cpu") -> dict[str, Any]:
+    try:
+        state = torch.load(path, map_location=map_location, weights_only=False)
+    except Exception as error:  # torch raises many types for a damaged file; all mean the same here
+        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
+        raise CheckpointError(f"checkpoint '{path}' is unreadable ({reason})") from None
+    if not isinstance(state, dict) or state.get("format") != FORMAT:
+        raise CheckpointError(f"checkpoint '{path}' is not a {FORMAT} file")
+    return state
+
+
+def _lookup(config: Mapping[str, Any], dotted: str) -> Any:
+    node: Any = config
+    for part in dotted.split("."):
+        node = node.get(part) if isinstance(node, Mapping) else None
+    return node
+
+
+def _first_difference(saved: Any, current: Any, prefix: str) -> str | None:
+    if isinstance(saved, Mapping) and isinstance(current, Mapping):
+        for key in sorted(set(saved) | set(current)):
+            found = _first_difference(saved.get(key), current.get(key), f"{prefix}.{key}")
+            if found:
+                return found
+        return None
+    return None if saved == current else f"{prefix}: checkpoint has {saved!r}, this run has {current!r}"
+
+
+def check_compatible(saved_config: Mapping[str, Any], config: Mapping[str, Any], path: Path) -> None:
+    for key in IDENTITY_KEYS:
+        difference = _first_difference(_lookup(saved_config, key), _lookup(config, key), key)
+        if difference:
+            raise CheckpointError(f"checkpoint '{path}' was made with another configuration ({difference})")
+
+
+def csv_row_counts(directory: Path) -> dict[str, int]:
+    """Rows in each CSV scalar file, so a resumed run can cut what was written after the checkpoint."""
+    return {str(p.relative_to(directory)): sum(1 for _ in p.open()) for p in sorted(directory.rglob("*.csv"))}
+
+
+def truncate_csv_files(directory: Path, counts: Mapping[str, int]) -> None:
+    """Drop rows logged after the checkpoint (files new since then are removed)."""
+    for path in directory.rglob("*.csv"):
+        keep = counts.get(str(path.relative_to(directory)), 0)
+        lines = path.read_text().splitlines(keepends=True)
+        if len(lines) > keep:
+            path.write_text("".join(lines[:keep]))

@@ -1,0 +1,195 @@
+"""The paper's test protocol: fixed goals, N trials each in order, epsilon 0.1, dropout off.
+
+All trials run at once as one batch of environments (each trial is an independent episode
+from the start pose, so batching changes nothing but the wall-clock time).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import torch
+from tensordict.nn import TensorDictModuleBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
+from torchrl.modules import EGreedyModule
+
+from tb3rl.envs.config import EnvConfig
+from tb3rl.envs.nav_env import NavEnv
+from tb3rl.envs.render import plot_trajectories
+from tb3rl.worlds import World
+
+OUTCOMES = ("success", "collision", "timeout")
+
+
+def _mean_std(values: Sequence[float]) -> tuple[float | None, float | None]:
+    """Mean and population standard deviation (the paper's convention), None when empty."""
+    if not values:
+        return None, None
+    mean = sum(values) / len(values)
+    return mean, math.sqrt(sum((v - mean) ** 2 for v in values) / len(values))
+
+
+def summarise_trials(trials: Sequence[dict[str, Any]], goals: Sequence[Sequence[float]]) -> dict[str, Any]:
+    """Success rate and episode time over all trials (failures included) and over successes."""
+    times = [t["time"] for t in trials]
+    success_times = [t["time"] for t in trials if t["outcome"] == "success"]
+    mean_all, std_all = _mean_std(times)
+    mean_success, std_success = _mean_std(success_times)
+    per_goal = []
+    for index, goal in enumerate(goals):
+        mine = [t for t in trials if t["goal_index"] == index]
+        won = [t["time"] for t in mine if t["outcome"] == "success"]
+        per_goal.append(
+            {
+                "goal": list(goal),
+                "trials": len(mine),
+                "successes": len(won),
+                "success_rate": len(won) / len(mine) if mine else None,
+                "time_mean_all": _mean_std([t["time"] for t in mine])[0],
+                "time_mean_success": _mean_std(won)[0],
+                "outcomes": {o: sum(t["outcome"] == o for t in mine) for o in OUTCOMES},
+            }
+        )
+    return {
+        "trials": len(trials),
+        "success_rate": len(success_times) / len(trials) if trials else None,
+        "time_mean_all": mean_all,
+        "time_std_all": std_all,
+        "time_mean_success": mean_success,
+        "time_std_success": std_success,
+        "per_goal": per_goal,
+    }
+
+
+@torch.no_grad()
+def run_test_protocol(
+    actor: TensorDictModuleBase,
+    world: World,
+    env_config: EnvConfig,
+    *,
+    trials_per_goal: int = 25,
+    epsilon: float = 0.1,
+    seed: int = 0,
+    device: torch.device | str = "cpu",
+) -> tuple[dict[str, Any], list[list[list[float]]]]:
+    """Run the protocol; returns (summary with per-trial outcomes, per-trial x/y trajectories)."""
+    device = torch.device(device)
+    goals = torch.tensor(world.test_goals, dtype=torch.float32).repeat_interleave(trials_per_goal, 0)
+    num_trials = goals.shape[0]
+    env = NavEnv(world, env_config, num_envs=num_trials, device=device, seed=seed, fixed_goals=goals)
+    explore = EGreedyModule(env.action_spec_unbatched.to(device), eps_init=epsilon, eps_end=epsilon, device=device)
+    was_training = actor.training
+    actor.eval()  # dropout off, as the authors test
+    active = torch.ones(num_trials, dtype=torch.bool, device=device)
+    outcome = ["timeout"] * num_trials
+    end_time = [0.0] * num_trials
+    end_step = [env_config.max_steps] * num_trials
+    positions = []
+    fork_devices = [device] if device.type == "cuda" else []
+    try:
+        with torch.random.fork_rng(devices=fork_devices), set_exploration_type(ExplorationType.RANDOM):
+            torch.manual_seed(seed)
+            td = env.reset()
+            positions.append(td["pose"][:, :2].cpu())
+            for step in range(1, env_config.max_steps + 1):
+                td = env.step(explore(actor(td)))
+                after = td["next"]
+                positions.append(after["pose"][:, :2].cpu())
+                ended = active & after["done"].squeeze(-1)
+                for i in ended.nonzero().squeeze(-1).tolist():
+                    if bool(after["success"][i]):
+                        outcome[i] = "success"
+                    elif bool(after["collision"][i]):
+                        outcome[i] = "collision"
+                    end_time[i] = float(after["sim_time"][i])
+                    end_step[i] = step
+                active &= ~ended
+                if not active.any():
+                    break
+                td = step_mdp(td)
+    finally:
+        actor.train(was_training)
+    path = torch.stack(positions, 1)  # [trials, T + 1, 2]
+    trials = [
+        {"goal_index": i // trials_per_goal, "outcome": outcome[i], "time": end_time[i]} for i in range(num_trials)
+    ]
+    trajectories = [path[i, : end_step[i] + 1].round(decimals=3).tolist() for i in range(num_trials)]
+    summary = summarise_trials(trials, world.test_goals)
+    summary.update({"epsilon": epsilon, "trials_per_goal": trials_per_goal, "trial_outcomes": trials})
+    return summary, trajectories
+
+
+def save_evaluation(
+    out_dir: Path,
+    results: dict[str, Any],
+    trajectories: list,
+    world: World,
+    label: str,
+    save_trajectories: bool,
+) -> None:
+    """Write ``results.json``, the trajectories and their picture (the paper's Figure 5) to ``out_dir``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "results.json").write_text(json.dumps(results, indent=1))
+    if save_trajectories:
+        (out_dir / "trajectories.json").write_text(json.dumps(trajectories))
+    summary = results["eval"]
+    plot_trajectories(
+        world,
+        [torch.tensor(t).numpy() for t in trajectories],
+        out_dir / "test_trajectories.png",
+        [t["outcome"] for t in summary["trial_outcomes"]],
+        title=f"{label}: {100 * summary['success_rate']:.0f} % success",
+    )
+
+
+def one_line_summary(results: dict[str, Any], where: Path) -> str:
+    ev = results["eval"]
+    return (
+        f"{results['algo']} on {results['world']} (seed {results['seed']}): SR {100 * ev['success_rate']:.0f} %, "
+        f"ET {ev['time_mean_all']:.2f} +- {ev['time_std_all']:.2f} s over all trials -> {where}"
+    )
+
+
+def evaluate_checkpoint(cfg: Any, out_dir: Path) -> dict[str, Any]:
+    """Rebuild the agent a checkpoint holds and run the test protocol in ``cfg.world``."""
+    from omegaconf import OmegaConf
+
+    from tb3rl.training import factories
+    from tb3rl.training.checkpoint import load_checkpoint
+    from tb3rl.worlds import world_from_config
+
+    device = factories.resolve_device(cfg.device)
+    state = load_checkpoint(Path(cfg.checkpoint), map_location=device)
+    trained = OmegaConf.create(state["config"])
+    world = world_from_config(cfg.world if cfg.world is not None else trained.world)
+    env_config = EnvConfig(**OmegaConf.to_container(trained.env, resolve=True))
+    env = NavEnv(world, env_config, num_envs=1, device=device)
+    actor = factories.make_actor(trained.network, env, device)
+    actor.load_state_dict(state["actor"])
+    summary, trajectories = run_test_protocol(
+        actor,
+        world,
+        env_config,
+        trials_per_goal=cfg.eval.trials_per_goal,
+        epsilon=cfg.eval.epsilon,
+        seed=cfg.seed,
+        device=device,
+    )
+    results = {
+        "algo": trained.algo.name,
+        "world": world.name,
+        "seed": cfg.seed,
+        "checkpoint": str(cfg.checkpoint),
+        "trained_in": trained.world.name,
+        "counters": state["counters"],
+        "eval": summary,
+    }
+    save_evaluation(
+        out_dir, results, trajectories, world, f"{trained.algo.name} on {world.name}", cfg.eval.save_trajectories
+    )
+    print(one_line_summary(results, out_dir))
+    return results

@@ -1,0 +1,151 @@
+"""Factories that turn config nodes into TorchRL components (the torchrl sota-implementations style).
+
+Shapes always come from the environment's specs, never from hand-typed numbers.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torchrl.collectors import Collector
+from torchrl.data import LazyTensorStorage, TensorDictPrioritizedReplayBuffer, TensorDictReplayBuffer
+from torchrl.envs import Compose, EnvBase, InitTracker, RewardSum, StepCounter, TransformedEnv
+from torchrl.modules import MLP, EGreedyModule, QValueActor
+from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
+from torchrl.objectives.utils import TargetNetUpdater
+
+from tb3rl.config import (
+    AlgoConfig,
+    ExplorationConfig,
+    NetworkConfig,
+    OptimConfig,
+    ReplayBufferConfig,
+)
+from tb3rl.envs.nav_env import NavEnv
+from tb3rl.errors import ConfigError
+from tb3rl.training.exploration import MultiplicativeEGreedy
+
+# what the loss reads from a transition; the rest (poses, goals, flags) stays out of the buffer
+TRANSITION_KEYS = (
+    "observation",
+    "action",
+    ("next", "observation"),
+    ("next", "reward"),
+    ("next", "done"),
+    ("next", "terminated"),
+)
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    device = torch.device(name)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ConfigError(f"device: '{name}' was asked for but CUDA is not available (use cpu or auto)")
+    return device
+
+
+def with_episode_stats(env: NavEnv) -> TransformedEnv:
+    """InitTracker for the collector, RewardSum and StepCounter for per-episode logging."""
+    return TransformedEnv(env, Compose(InitTracker(), RewardSum(), StepCounter()))
+
+
+def make_q_network(config: NetworkConfig, num_inputs: int, num_actions: int) -> nn.Module:
+    """An MLP with the authors' layout: dropout only before the output layer."""
+    activations = {name.lower(): getattr(nn, name) for name in ("ReLU", "Tanh", "ELU", "GELU", "SiLU", "LeakyReLU")}
+    activation = activations.get(config.activation.lower())
+    if activation is None:
+        raise ConfigError(
+            f"network.activation: unknown activation '{config.activation}' (expected one of {sorted(activations)})"
+        )
+    if not config.hidden_sizes:
+        raise ConfigError("network.hidden_sizes: expected at least one hidden layer")
+    *inner, last = config.hidden_sizes
+    body = MLP(
+        in_features=num_inputs,
+        out_features=last,
+        num_cells=inner,
+        activation_class=activation,
+        activate_last_layer=True,
+    )
+    layers: list[nn.Module] = [body]
+    if config.dropout > 0:
+        layers.append(nn.Dropout(config.dropout))
+    layers.append(nn.Linear(last, num_actions))
+    return nn.Sequential(*layers)
+
+
+def make_actor(config: NetworkConfig, env: EnvBase, device: torch.device) -> QValueActor:
+    spec = env.action_spec_unbatched
+    network = make_q_network(config, env.observation_spec["observation"].shape[-1], spec.n)
+    return QValueActor(network.to(device), in_keys=["observation"], spec=spec.to(device))
+
+
+def make_exploration(config: ExplorationConfig, env: EnvBase, device: torch.device) -> EGreedyModule:
+    spec = env.action_spec_unbatched.to(device)
+    if config.schedule == "multiplicative":
+        return MultiplicativeEGreedy(
+            spec, eps_init=config.eps_init, eps_end=config.eps_end, decay=config.decay, device=device
+        )
+    if config.schedule == "linear":
+        return EGreedyModule(
+            spec,
+            eps_init=config.eps_init,
+            eps_end=config.eps_end,
+            annealing_num_steps=config.annealing_steps,
+            device=device,
+        )
+    raise ConfigError(f"exploration.schedule: unknown '{config.schedule}' (expected 'multiplicative' or 'linear')")
+
+
+def make_loss(config: AlgoConfig, actor: QValueActor) -> DQNLoss:
+    loss = DQNLoss(
+        actor,
+        loss_function=config.loss.loss_function,
+        delay_value=config.loss.delay_value,
+        double_dqn=config.loss.double_dqn,
+    )
+    loss.make_value_estimator("td0", gamma=config.gamma)
+    return loss
+
+
+def make_target_updater(config: AlgoConfig, loss: DQNLoss) -> TargetNetUpdater:
+    target = config.target_update
+    if target.kind == "hard":
+        if target.period < 1:
+            raise ConfigError(f"algo.target_update.period: expected >= 1, got {target.period}")
+        # torchrl's HardUpdate copies on every (interval + 1)-th step()
+        return HardUpdate(loss, value_network_update_interval=target.period - 1)
+    if target.kind == "soft":
+        if not 0 < target.tau <= 1:
+            raise ConfigError(f"algo.target_update.tau: expected 0 < tau <= 1, got {target.tau}")
+        return SoftUpdate(loss, tau=target.tau)
+    raise ConfigError(f"algo.target_update.kind: unknown '{target.kind}' (expected 'hard' or 'soft')")
+
+
+def copy_target(loss: DQNLoss) -> None:
+    """Hard-copy the online parameters into the target network now (the authors' episode-end copy)."""
+    loss.target_value_network_params.data.update_(loss.value_network_params.data)
+
+
+def make_optimizer(config: OptimConfig, loss: DQNLoss, device: torch.device) -> torch.optim.Optimizer:
+    return torch.optim.Adam(loss.parameters(), lr=config.lr, fused=config.fused or None)
+
+
+def make_replay_buffer(
+    config: ReplayBufferConfig, device: torch.device
+) -> TensorDictReplayBuffer | TensorDictPrioritizedReplayBuffer:
+    storage = LazyTensorStorage(config.capacity, device=device)
+    if config.prioritized:
+        return TensorDictPrioritizedReplayBuffer(
+            alpha=config.alpha,
+            beta=config.beta,
+            storage=storage,
+            batch_size=config.batch_size,
+            priority_key="td_error",
+        )
+    return TensorDictReplayBuffer(storage=storage, batch_size=config.batch_size)
+
+
+def make_collector(env: EnvBase, policy: nn.Module, frames_per_batch: int, device: torch.device) -> Collector:
+    return Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=-1, device=device)

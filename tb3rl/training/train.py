@@ -1,0 +1,329 @@
+"""``train(cfg) -> metrics``: train a DQN-family agent, evaluate it by the paper's protocol.
+
+The loop reads as a story: seed, environments, networks, loss, buffer, collector, (resume),
+collect-and-learn, checkpoint, evaluate, save. ``launch/run.py`` is only a Hydra wrapper.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import deque
+from pathlib import Path
+from typing import Any
+
+import torch
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictSequential
+from torchrl.record.loggers.csv import CSVLogger
+from tqdm import tqdm
+
+from tb3rl.envs.config import EnvConfig
+from tb3rl.envs.nav_env import NavEnv
+from tb3rl.errors import ConfigError
+from tb3rl.training import factories
+from tb3rl.training.checkpoint import (
+    CheckpointError,
+    check_compatible,
+    csv_row_counts,
+    load_checkpoint,
+    save_checkpoint,
+    truncate_csv_files,
+)
+from tb3rl.training.evaluate import one_line_summary, run_test_protocol, save_evaluation
+from tb3rl.training.plots import plot_learning_curve
+from tb3rl.worlds import World, world_from_config
+
+CHECKPOINT_NAME = "checkpoint.pt"
+
+
+def resolve_run_dir(cfg: DictConfig) -> Path:
+    if cfg.run_dir:
+        return Path(cfg.run_dir)
+    return Path(HydraConfig.get().runtime.output_dir)
+
+
+def env_config_from(cfg: DictConfig) -> EnvConfig:
+    config = EnvConfig(**OmegaConf.to_container(cfg.env, resolve=True))  # type: ignore[arg-type]
+    config.validate()
+    return config
+
+
+def _check_budget(cfg: DictConfig) -> None:
+    train = cfg.train
+    if train.episodes is None and train.frames is None:
+        raise ConfigError("train: set train.episodes or train.frames (both are null)")
+    for key in ("episodes", "frames"):
+        value = train[key]
+        if value is not None and value < 1:
+            raise ConfigError(f"train.{key}: expected a positive number or null, got {value}")
+    if train.num_envs < 1:
+        raise ConfigError(f"train.num_envs: expected >= 1, got {train.num_envs}")
+    if train.updates_per_frame < 0:
+        raise ConfigError(f"train.updates_per_frame: expected >= 0, got {train.updates_per_frame}")
+
+
+class _Run:
+    """The mutable state of one training run: everything a checkpoint must carry."""
+
+    def __init__(self, cfg: DictConfig, run_dir: Path, world: World, env_config: EnvConfig) -> None:
+        self.cfg = cfg
+        self.run_dir = run_dir
+        self.world = world
+        self.env_config = env_config
+        self.device = factories.resolve_device(cfg.device)
+        # ---- seed, environments, networks
+        torch.manual_seed(cfg.seed)
+        num_envs = cfg.train.num_envs
+        self.nav_env = NavEnv(world, env_config, num_envs=num_envs, device=self.device, seed=cfg.seed)
+        self.env = factories.with_episode_stats(self.nav_env)
+        self.actor = factories.make_actor(cfg.network, self.env, self.device)
+        self.exploration = factories.make_exploration(cfg.exploration, self.env, self.device)
+        self.policy = TensorDictSequential(self.actor, self.exploration)
+        # ---- loss, target network, optimiser, replay buffer
+        self.loss = factories.make_loss(cfg.algo, self.actor)
+        self.target_updater = factories.make_target_updater(cfg.algo, self.loss)
+        self.optimizer = factories.make_optimizer(cfg.optim, self.loss, self.device)
+        self.buffer = factories.make_replay_buffer(cfg.replay_buffer, self.device)
+        self.logger = CSVLogger(exp_name="csv", log_dir=str(run_dir))
+        self.csv_dir = run_dir / "csv" / "scalars"
+        self.counters = {"frames": 0, "episodes": 0, "updates": 0}
+        self.update_credit = 0.0
+        self.recent_success: deque[float] = deque(maxlen=100)
+        self.periodic_eval: list[dict[str, Any]] = []
+        self.last_loss = float("nan")
+
+    # ------------------------------------------------------------------ checkpoints
+
+    def state_dict(self) -> dict[str, Any]:
+        filled = len(self.buffer)
+        return {
+            "config": OmegaConf.to_container(self.cfg, resolve=True),
+            "actor": self.actor.state_dict(),
+            "loss": self.loss.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "target_updater": getattr(self.target_updater, "counter", None),
+            "exploration": self.exploration.state_dict(),
+            # only the filled part of the (lazily allocated, possibly 1M-row) storage
+            "buffer": self.buffer.storage.get(torch.arange(filled)).cpu() if filled else None,
+            "buffer_writer": self.buffer._writer.state_dict(),
+            "counters": dict(self.counters),
+            "update_credit": self.update_credit,
+            "recent_success": list(self.recent_success),
+            "periodic_eval": self.periodic_eval,
+            "rng": {"torch": torch.get_rng_state(), "task": self.nav_env.task.state_dict()},
+            "csv_rows": csv_row_counts(self.csv_dir) if self.csv_dir.exists() else {},
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.actor.load_state_dict(state["actor"])
+        self.loss.load_state_dict(state["loss"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        if state["target_updater"] is not None:
+            self.target_updater.counter = state["target_updater"]
+        self.exploration.load_state_dict(state["exploration"])
+        if state["buffer"] is not None:
+            self.buffer.extend(state["buffer"].to(self.device))
+        self.buffer._writer.load_state_dict(state["buffer_writer"])
+        self.counters = dict(state["counters"])
+        self.update_credit = state["update_credit"]
+        self.recent_success.extend(state["recent_success"])
+        self.periodic_eval = list(state["periodic_eval"])
+        torch.set_rng_state(state["rng"]["torch"])
+        self.nav_env.task.load_state_dict(state["rng"]["task"])
+        if self.csv_dir.exists():
+            truncate_csv_files(self.csv_dir, state["csv_rows"])
+
+    # ------------------------------------------------------------------ the loop
+
+    def budget_left(self) -> bool:
+        train = self.cfg.train
+        if train.episodes is not None and self.counters["episodes"] >= train.episodes:
+            return False
+        return not (train.frames is not None and self.counters["frames"] >= train.frames)
+
+    def record_episodes(self, data: TensorDictBase) -> int:
+        after = data["next"]
+        ended = after["done"].squeeze(-1)
+        if not ended.any():
+            return 0
+        finished = after[ended]
+        for reward, length, success in zip(
+            finished["episode_reward"].squeeze(-1).tolist(),
+            finished["step_count"].squeeze(-1).tolist(),
+            finished["success"].squeeze(-1).tolist(),
+            strict=True,
+        ):
+            self.counters["episodes"] += 1
+            episode = self.counters["episodes"]
+            self.recent_success.append(float(success))
+            self.logger.log_scalar("train/episode_reward", reward, step=episode)
+            self.logger.log_scalar("train/episode_length", length, step=episode)
+            self.logger.log_scalar("train/success", float(success), step=episode)
+        return int(ended.sum())
+
+    def learn(self, new_frames: int) -> None:
+        if len(self.buffer) < self.cfg.train.learning_starts:
+            return
+        self.update_credit += new_frames * self.cfg.train.updates_per_frame
+        count = int(self.update_credit)
+        self.update_credit -= count
+        max_norm = self.cfg.optim.max_grad_norm
+        for _ in range(count):
+            sample = self.buffer.sample()
+            losses = self.loss(sample)
+            self.optimizer.zero_grad(set_to_none=True)
+            losses["loss"].backward()
+            if max_norm is not None:
+                torch.nn.utils.clip_grad_norm_(self.loss.parameters(), max_norm)
+            self.optimizer.step()
+            self.target_updater.step()
+            if self.cfg.replay_buffer.prioritized:
+                self.buffer.update_tensordict_priority(sample)
+            self.last_loss = losses["loss"].detach()
+        self.counters["updates"] += count
+        self.exploration.step(count)
+
+    def evaluate(self, seed_offset: int = 1) -> tuple[dict[str, Any], list]:
+        ev = self.cfg.eval
+        return run_test_protocol(
+            self.actor,
+            self.world,
+            self.env_config,
+            trials_per_goal=ev.trials_per_goal,
+            epsilon=ev.epsilon,
+            seed=self.cfg.seed + seed_offset,
+            device=self.device,
+        )
+
+
+def train(cfg: DictConfig) -> dict[str, Any]:
+    """Train, evaluate by the paper's protocol, write the run folder; returns the eval summary."""
+    _check_budget(cfg)
+    run_dir = resolve_run_dir(cfg)
+    world = world_from_config(cfg.world)
+    env_config = env_config_from(cfg)
+    run = _Run(cfg, run_dir, world, env_config)
+    checkpoint_path = run_dir / CHECKPOINT_NAME
+
+    # ---- resume
+    if checkpoint_path.exists():
+        if not cfg.resume:
+            raise CheckpointError(
+                f"run folder '{run_dir}' already holds a checkpoint; pass resume=true to continue it "
+                "or choose another folder"
+            )
+        state = load_checkpoint(checkpoint_path, map_location=run.device)
+        check_compatible(state["config"], OmegaConf.to_container(cfg, resolve=True), checkpoint_path)
+        run.load_state_dict(state)
+        print(f"resumed from {checkpoint_path} at episode {run.counters['episodes']}")
+    elif cfg.resume:
+        print(f"resume=true but '{checkpoint_path}' does not exist yet: starting from scratch")
+
+    # ---- collect and learn
+    train_cfg = cfg.train
+    frames_per_batch = train_cfg.frames_per_batch or train_cfg.num_envs
+    collector = factories.make_collector(run.env, run.policy, frames_per_batch, run.device)
+    next_checkpoint = _next_multiple(run.counters["episodes"], train_cfg.checkpoint_every_episodes)
+    next_eval = _next_multiple(run.counters["episodes"], train_cfg.eval_every_episodes)
+    next_log = _next_multiple(run.counters["frames"], train_cfg.log_every_frames)
+    total = train_cfg.episodes if train_cfg.episodes is not None else train_cfg.frames
+    progress = tqdm(
+        total=total,
+        initial=run.counters["episodes"] if train_cfg.episodes is not None else run.counters["frames"],
+        unit="ep" if train_cfg.episodes is not None else "frame",
+        disable=not train_cfg.progress,
+        dynamic_ncols=True,
+    )
+    started, frames_at_start = time.perf_counter(), run.counters["frames"]
+    batches = iter(collector)
+    try:
+        while run.budget_left():
+            data = next(batches)
+            episodes_ended = run.record_episodes(data)
+            if episodes_ended and cfg.algo.target_update.copy_on_episode_end:
+                factories.copy_target(run.loss)
+            run.buffer.extend(data.reshape(-1).select(*factories.TRANSITION_KEYS))
+            run.counters["frames"] += data.numel()
+            run.learn(data.numel())
+            progress.update(episodes_ended if train_cfg.episodes is not None else data.numel())
+            frames = run.counters["frames"]
+            if frames >= next_log:
+                next_log = _next_multiple(frames, train_cfg.log_every_frames)
+                rate = (frames - frames_at_start) / max(time.perf_counter() - started, 1e-9)
+                success = sum(run.recent_success) / max(len(run.recent_success), 1)
+                run.logger.log_scalar("train/epsilon", float(run.exploration.eps), step=frames)
+                run.logger.log_scalar("loss/td", float(run.last_loss), step=frames)
+                progress.set_postfix(
+                    frames=frames,
+                    success=f"{success:.2f}",
+                    eps=f"{float(run.exploration.eps):.3f}",
+                    sps=f"{rate:.0f}",
+                    refresh=False,
+                )
+            episodes = run.counters["episodes"]
+            if next_eval is not None and episodes >= next_eval:
+                next_eval = _next_multiple(episodes, train_cfg.eval_every_episodes)
+                summary, _ = run.evaluate(seed_offset=episodes)
+                _log_eval(run, summary, episodes)
+                run.periodic_eval.append({"episode": episodes, **_headline(summary)})
+            if next_checkpoint is not None and episodes >= next_checkpoint:
+                next_checkpoint = _next_multiple(episodes, train_cfg.checkpoint_every_episodes)
+                save_checkpoint(checkpoint_path, run.state_dict())
+    finally:
+        progress.close()
+        collector.shutdown()
+    train_seconds = time.perf_counter() - started
+    save_checkpoint(checkpoint_path, run.state_dict())
+
+    # ---- evaluate by the paper's protocol and save
+    summary, trajectories = run.evaluate()
+    _log_eval(run, summary, run.counters["episodes"])
+    results = {
+        "algo": cfg.algo.name,
+        "world": world.name,
+        "seed": cfg.seed,
+        "counters": run.counters,
+        "final_train_success_rate_100": sum(run.recent_success) / max(len(run.recent_success), 1),
+        "eval": summary,
+        "periodic_eval": run.periodic_eval,
+    }
+    save_evaluation(
+        run_dir, results, trajectories, world, f"{cfg.algo.name} on {world.name}", cfg.eval.save_trajectories
+    )
+    (run_dir / "timing.json").write_text(
+        json.dumps(
+            {
+                "train_seconds_this_session": train_seconds,
+                "frames_this_session": run.counters["frames"] - frames_at_start,
+                "device": str(run.device),
+            },
+            indent=1,
+        )
+    )
+    plot_learning_curve(
+        run.csv_dir / "train" / "episode_reward.csv",
+        run_dir / "learning_curve.png",
+        title=f"{cfg.algo.name} on {world.name}, seed {cfg.seed}",
+    )
+    print(one_line_summary(results, run_dir))
+    return {"run_dir": str(run_dir), **_headline(summary)}
+
+
+def _next_multiple(value: int, every: int | None) -> int | None:
+    if not every:
+        return None
+    return (value // every + 1) * every
+
+
+def _headline(summary: dict[str, Any]) -> dict[str, Any]:
+    keys = ("success_rate", "time_mean_all", "time_std_all", "time_mean_success", "time_std_success")
+    return {k: summary[k] for k in keys}
+
+
+def _log_eval(run: _Run, summary: dict[str, Any], episode: int) -> None:
+    for key, value in _headline(summary).items():
+        if value is not None:
+            run.logger.log_scalar(f"eval/{key}", value, step=episode)

@@ -1,0 +1,126 @@
+"""Composition: every option of every group builds; typos fail at compose time; variants are YAML."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from hydra.errors import ConfigCompositionException
+from omegaconf import OmegaConf
+from omegaconf.errors import ConfigKeyError, ValidationError
+
+from tb3rl.cli import composition_error, rewrite_argv
+from tb3rl.config import CONF_DIR
+from tb3rl.envs.nav_env import NavEnv
+from tb3rl.training import factories
+from tb3rl.training.train import env_config_from
+from tb3rl.worlds import world_from_config
+
+from .helpers import compose_run
+
+GROUPS = {
+    group: sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+    for group in ("algo", "world", "network", "exploration", "thresholds")
+}
+
+
+def build_everything(cfg) -> None:
+    device = torch.device("cpu")
+    env = factories.with_episode_stats(NavEnv(world_from_config(cfg.world), env_config_from(cfg), num_envs=2))
+    actor = factories.make_actor(cfg.network, env, device)
+    exploration = factories.make_exploration(cfg.exploration, env, device)
+    loss = factories.make_loss(cfg.algo, actor)
+    factories.make_target_updater(cfg.algo, loss)
+    factories.make_optimizer(cfg.optim, loss, device)
+    buffer = factories.make_replay_buffer(cfg.replay_buffer, device)
+    td = env.rollout(3)
+    buffer.extend(td.reshape(-1).select(*factories.TRANSITION_KEYS))
+    actor(env.reset())
+    exploration(actor(env.reset()))
+    assert loss(buffer.sample(2))["loss"].isfinite()
+
+
+def test_groups_hold_the_expected_options() -> None:
+    assert GROUPS["algo"] == ["ddqn", "ddqn_huber", "ddqn_soft", "dqn"]
+    assert GROUPS["world"] == ["first", "second", "third"]
+    assert GROUPS["network"] == ["mlp3x256", "paper"]
+    assert GROUPS["exploration"] == ["linear", "multiplicative"]
+    assert GROUPS["thresholds"] == ["authors_code", "paper"]
+
+
+@pytest.mark.parametrize(("group", "option"), [(g, o) for g, options in GROUPS.items() for o in options])
+def test_every_option_composes_and_instantiates(group: str, option: str) -> None:
+    build_everything(compose_run([f"{group}={option}", "replay_buffer.capacity=100"]))
+
+
+def test_defaults_are_the_authors_hyperparameters() -> None:
+    cfg = compose_run([])
+    assert cfg.algo.gamma == 0.99 and cfg.algo.loss.loss_function == "l2" and not cfg.algo.loss.double_dqn
+    assert cfg.algo.target_update.period == 2000 and cfg.algo.target_update.copy_on_episode_end
+    assert cfg.optim.lr == 2.5e-4 and cfg.replay_buffer.batch_size == 64 and cfg.replay_buffer.capacity == 1_000_000
+    assert cfg.train.learning_starts == 64 and cfg.train.updates_per_frame == 1.0
+    assert (cfg.exploration.eps_init, cfg.exploration.decay, cfg.exploration.eps_end) == (1.0, 0.99, 0.05)
+    assert list(cfg.network.hidden_sizes) == [256, 256] and cfg.network.dropout == 0.2
+    assert (cfg.env.goal_radius, cfg.env.collision_distance) == (0.25, 0.12)
+    authors = compose_run(["thresholds=authors_code"])
+    assert (authors.env.goal_radius, authors.env.collision_distance) == (0.35, 0.18)
+
+
+def _leaves(node, prefix=""):
+    if isinstance(node, dict):
+        for key, value in node.items():
+            yield from _leaves(value, f"{prefix}.{key}" if prefix else key)
+    else:
+        yield prefix, node
+
+
+def test_ddqn_is_dqn_plus_one_behaviour_key() -> None:
+    dqn = dict(_leaves(OmegaConf.to_container(compose_run(["algo=dqn"]).algo)))
+    ddqn = dict(_leaves(OmegaConf.to_container(compose_run(["algo=ddqn"]).algo)))
+    changed = {k for k in dqn if dqn[k] != ddqn[k]}
+    assert changed == {"name", "loss.double_dqn"}
+
+
+def test_yaml_only_variants_change_what_they_say() -> None:
+    soft = compose_run(["algo=ddqn_soft"])
+    assert soft.algo.loss.double_dqn and soft.algo.target_update.kind == "soft"
+    huber = compose_run(["algo=ddqn_huber"])
+    assert huber.algo.loss.double_dqn and huber.algo.loss.loss_function == "smooth_l1"
+    from torchrl.objectives import SoftUpdate
+
+    env = NavEnv(world_from_config(soft.world))
+    loss = factories.make_loss(soft.algo, factories.make_actor(soft.network, env, torch.device("cpu")))
+    assert isinstance(factories.make_target_updater(soft.algo, loss), SoftUpdate)
+
+
+@pytest.mark.parametrize(
+    ("override", "error"),
+    [
+        ("algo.gama=0.9", ConfigCompositionException),
+        ("train.episodes=many", ConfigCompositionException),
+        ("world=fourth", ConfigCompositionException),
+        ("netwrk=paper", ConfigCompositionException),
+    ],
+)
+def test_schema_rejects_typos_at_compose_time(override: str, error: type) -> None:
+    with pytest.raises((error, ConfigKeyError, ValidationError)):
+        compose_run([override])
+
+
+def test_composition_error_is_one_line_naming_the_key() -> None:
+    message = composition_error(str(CONF_DIR), "config", ["algo.gama=0.9"])
+    assert message is not None and "gama" in message and "\n" not in message
+    assert "first second third" in composition_error(str(CONF_DIR), "config", ["world=fourth"])
+    assert composition_error(str(CONF_DIR), "config", ["algo=ddqn", "seed=range(1,6)", "--multirun"]) is None
+
+
+def test_rewrite_argv_ranges_and_multirun() -> None:
+    assert rewrite_argv(["algo=ddqn", "world=third", "seed=1..5", "multirun"]) == [
+        "--multirun",
+        "algo=ddqn",
+        "world=third",
+        "seed=range(1,6)",
+    ]
+    assert rewrite_argv(["multirun", "seed=0..1", "train.frames=10"])[0] == "--multirun"
+    assert rewrite_argv(["seed=1,2", "train.lr=1e-3"]) == ["seed=1,2", "train.lr=1e-3"]
+    with pytest.raises(SystemExit, match="empty"):
+        rewrite_argv(["seed=5..1"])

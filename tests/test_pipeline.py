@@ -1,0 +1,159 @@
+"""End to end: the literal sweep command, run artefacts, determinism, resume, bad checkpoints."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tb3rl.training.checkpoint import CheckpointError
+from tb3rl.training.train import train
+
+from .helpers import TINY_RUN, compose_run
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def run_launcher(args: list[str], cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    return subprocess.run(
+        [sys.executable, str(ROOT / "launch" / "run.py"), *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+    )
+
+
+def test_literal_multirun_command_makes_five_seeded_runs(tmp_path: Path) -> None:
+    result = run_launcher(
+        ["algo=ddqn", "world=third", "seed=1..5", "multirun", *TINY_RUN, f"hydra.sweep.dir={tmp_path}/sweep"],
+        cwd=tmp_path,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    results = sorted((tmp_path / "sweep").glob("*/results.json"))
+    assert len(results) == 5
+    seeds = sorted(json.loads(p.read_text())["seed"] for p in results)
+    assert seeds == [1, 2, 3, 4, 5]
+    assert len({p.parent for p in results}) == 5
+    for path in results:
+        data = json.loads(path.read_text())
+        assert data["algo"] == "ddqn" and data["world"] == "third"
+        assert data["eval"]["trials"] == 8
+
+
+def test_run_folder_holds_every_artefact(tmp_path: Path) -> None:
+    metrics = train(compose_run(TINY_RUN, run_dir=tmp_path))
+    for name in ("results.json", "checkpoint.pt", "learning_curve.png", "test_trajectories.png", "trajectories.json"):
+        assert (tmp_path / name).is_file(), name
+    scalars = tmp_path / "csv" / "scalars"
+    for name in ("train/episode_reward", "train/success", "train/epsilon", "loss/td", "eval/success_rate"):
+        assert (scalars / f"{name}.csv").is_file(), name
+    results = json.loads((tmp_path / "results.json").read_text())
+    ev = results["eval"]
+    assert metrics["success_rate"] == ev["success_rate"]
+    assert ev["trials"] == 8 and len(ev["per_goal"]) == 4 and all(g["trials"] == 2 for g in ev["per_goal"])
+    assert [t["goal_index"] for t in ev["trial_outcomes"]] == [0, 0, 1, 1, 2, 2, 3, 3]
+    assert len(json.loads((tmp_path / "trajectories.json").read_text())) == 8
+    assert results["counters"]["frames"] >= 300
+
+
+def test_same_seed_same_results_on_cpu(tmp_path: Path) -> None:
+    first = tmp_path / "a"
+    second = tmp_path / "b"
+    train(compose_run([*TINY_RUN, "seed=3"], run_dir=first))
+    train(compose_run([*TINY_RUN, "seed=3"], run_dir=second))
+    assert (first / "results.json").read_text() == (second / "results.json").read_text()
+    other = tmp_path / "c"
+    train(compose_run([*TINY_RUN, "seed=4"], run_dir=other))
+    a = (first / "csv/scalars/train/episode_reward.csv").read_text()
+    assert a == (second / "csv/scalars/train/episode_reward.csv").read_text()
+    assert a != (other / "csv/scalars/train/episode_reward.csv").read_text()
+
+
+def test_resume_after_sigkill_finishes_without_duplicate_rows(tmp_path: Path) -> None:
+    overrides = [
+        "train.episodes=40",
+        "train.progress=false",
+        "train.checkpoint_every_episodes=5",
+        "replay_buffer.capacity=20000",
+        "eval.trials_per_goal=2",
+        "env.max_steps=60",
+        f"hydra.run.dir={tmp_path}",
+    ]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    process = subprocess.Popen(
+        [sys.executable, str(ROOT / "launch" / "run.py"), *overrides],
+        cwd=tmp_path,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=env,
+    )
+    checkpoint = tmp_path / "checkpoint.pt"
+    deadline = time.time() + 240
+    while not checkpoint.exists() and time.time() < deadline and process.poll() is None:
+        time.sleep(0.2)
+    assert process.poll() is None, "the run finished before it could be killed"
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert not (tmp_path / "results.json").exists()
+    refused = run_launcher(overrides, cwd=tmp_path)
+    assert refused.returncode != 0 and "resume=true" in refused.stderr
+    resumed = run_launcher([*overrides, "resume=true"], cwd=tmp_path)
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    assert "resumed from" in resumed.stdout
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert results["counters"]["episodes"] >= 40
+    for csv in (tmp_path / "csv" / "scalars").rglob("*.csv"):
+        steps = [line.split(",")[0] for line in csv.read_text().splitlines()]
+        assert len(steps) == len(set(steps)), f"duplicated steps in {csv}"
+    episodes = [
+        int(float(line.split(",")[0]))
+        for line in (tmp_path / "csv/scalars/train/episode_reward.csv").read_text().splitlines()
+    ]
+    assert episodes == list(range(1, len(episodes) + 1))
+
+
+def test_corrupt_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
+    (tmp_path / "checkpoint.pt").write_bytes(b"not a checkpoint at all")
+    with pytest.raises(CheckpointError, match="is unreadable"):
+        train(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))
+    result = run_launcher([*TINY_RUN, "resume=true", f"run_dir={tmp_path}"], cwd=tmp_path)
+    assert result.returncode != 0
+    assert result.stderr.strip().splitlines()[-1].startswith("error: checkpoint")
+    assert (tmp_path / "checkpoint.pt").read_bytes() == b"not a checkpoint at all"  # nothing overwritten
+
+
+def test_mismatched_checkpoint_names_the_difference(tmp_path: Path) -> None:
+    train(compose_run(TINY_RUN, run_dir=tmp_path))
+    with pytest.raises(CheckpointError, match=r"network.dropout: checkpoint has 0.2, this run has 0.0"):
+        train(compose_run([*TINY_RUN, "network=mlp3x256", "resume=true"], run_dir=tmp_path))
+
+
+def test_evaluate_launcher_on_a_saved_agent(tmp_path: Path) -> None:
+    train(compose_run(TINY_RUN, run_dir=tmp_path / "run"))
+    result = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "launch" / "evaluate.py"),
+            f"checkpoint={tmp_path}/run/checkpoint.pt",
+            "world=second",
+            "eval.trials_per_goal=1",
+            f"out_dir={tmp_path}/eval",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    results = json.loads((tmp_path / "eval" / "results.json").read_text())
+    assert results["world"] == "second" and results["trained_in"] == "first"
+    assert results["eval"]["trials"] == 4
