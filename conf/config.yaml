@@ -2,7 +2,7 @@
 # Schema: tb3rl/config.py (RunConfig). Every group below is one file per option.
 defaults:
   - run_schema
-  - algo: dqn
+  - algo: ddqn
   - world: first
   - network: paper
   - exploration: multiplicative

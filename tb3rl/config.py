@@ -86,7 +86,7 @@ class OptimConfig:
 class TrainConfig:
     """Training budget and loop settings; the budget is episodes or frames, whichever ends first."""
 
-    episodes: int | None = 400  # quick-start budget; the paper used 3000 (first) and 5000 (others)
+    episodes: int | None = 300  # quick-start budget (~4 min on 2 cores); the paper: 3000 first, 5000 others
     frames: int | None = None  # environment steps over all environments
     num_envs: int = 1  # environments stepped together; each env step is one transition
     frames_per_batch: int | None = None  # per collector batch; default one step of every env
@@ -96,6 +96,8 @@ class TrainConfig:
     eval_every_episodes: int | None = None  # also run the test protocol every K episodes
     log_every_frames: int = 1000
     progress: bool = True  # tqdm progress bar
+    compile: bool = False  # torch.compile the loss (about 2x faster updates after ~10 s of compiling)
+    torch_threads: int | None = 1  # intra-op threads; 1 is fastest for batch-64 updates on a 2-core machine
 
 
 @dataclass
@@ -134,6 +136,15 @@ class EvaluateConfig:
     seed: int = 0
     device: str = "auto"
     out_dir: str | None = None  # None uses Hydra's output directory
+
+
+def compose_config(overrides: list[str] | None = None, config_name: str = "config") -> Any:
+    """The config ``launch/run.py`` would see with these overrides (for notebooks, tests, benchmarks)."""
+    from hydra import compose, initialize_config_dir
+
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name=config_name, overrides=list(overrides or []))
 
 
 def register_configs() -> None:

@@ -38,11 +38,7 @@ TINY_RUN = [
 
 def compose_run(overrides: list[str], run_dir: Any = None, config_name: str = "config") -> Any:
     """The real Hydra config with the given overrides, as ``launch/run.py`` would see it."""
-    from hydra import compose, initialize_config_dir
+    from tb3rl.config import compose_config
 
-    from tb3rl.config import CONF_DIR, register_configs
-
-    register_configs()
     extra = [f"run_dir={run_dir}"] if run_dir is not None else []
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return compose(config_name=config_name, overrides=[*overrides, *extra])
+    return compose_config([*overrides, *extra], config_name)

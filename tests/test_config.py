@@ -53,7 +53,8 @@ def test_every_option_composes_and_instantiates(group: str, option: str) -> None
 
 
 def test_defaults_are_the_authors_hyperparameters() -> None:
-    cfg = compose_run([])
+    assert compose_run([]).algo.name == "ddqn"  # the paper's headline algorithm is the main job
+    cfg = compose_run(["algo=dqn"])
     assert cfg.algo.gamma == 0.99 and cfg.algo.loss.loss_function == "l2" and not cfg.algo.loss.double_dqn
     assert cfg.algo.target_update.period == 2000 and cfg.algo.target_update.copy_on_episode_end
     assert cfg.optim.lr == 2.5e-4 and cfg.replay_buffer.batch_size == 64 and cfg.replay_buffer.capacity == 1_000_000

@@ -34,7 +34,7 @@ def build(double: bool, online: torch.Tensor, target: torch.Tensor):
     actor = QValueActor(TableQ(online), in_keys=["observation"], spec=Categorical(2))
     loss = make_loss(AlgoConfig(name="x", gamma=GAMMA, loss=LossConfig(double_dqn=double)), actor)
     # put the hand-chosen target table into the target network
-    for key, value in loss.target_value_network_params.items(True, True):
+    for value in loss.target_value_network_params.values(True, True):
         value.data.copy_(target)
     return loss
 

@@ -91,7 +91,7 @@ def plot_trajectories(
             alpha=0.6,
         )
     handles = [ax.plot([], [], color=c, label=k)[0] for k, c in colours.items()]
-    ax.legend(handles=handles, loc="upper right", fontsize=7)
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=3, fontsize=7, frameon=False)
     if title:
         ax.set_title(title)
     path = Path(path)

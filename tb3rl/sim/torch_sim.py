@@ -15,7 +15,8 @@ class TorchSimulator:
     """Differential-drive kinematics with a wheel acceleration limit and closed-form lidar.
 
     Integration matches the pymunk backend's (explicit Euler per physics sub-step, velocity from
-    the heading at the start of the sub-step). Contact is found on every sub-step pose at once;
+    the heading at the start of the sub-step), with all sub-steps of a control step computed at
+    once by cumulative sums. Contact is found on every sub-step pose at once;
     a robot that touches something stops at its last free sub-step pose, so it never enters an
     obstacle (pymunk instead pushes it back out; either way the task ends the episode).
     """
@@ -37,6 +38,9 @@ class TorchSimulator:
         self._pose = torch.zeros(num_envs, 3, device=self.device, dtype=dtype)
         self._wheels = torch.zeros(num_envs, 2, device=self.device, dtype=dtype)
         self._beams = torch.tensor(robot.beam_angles(self.params.num_beams), device=self.device, dtype=dtype)
+        steps = torch.arange(1, self.params.substeps + 1, device=self.device, dtype=dtype)
+        self._substep_index = steps[:, None]  # [K, 1], broadcast over the two wheels
+        self._rows = torch.arange(num_envs, device=self.device)
 
     def reset(self, env_ids: Tensor, poses: Tensor) -> None:
         self._pose[env_ids] = poses.to(self.device, self.dtype)
@@ -45,29 +49,27 @@ class TorchSimulator:
     def step(self, linear: Tensor, angular: Tensor) -> Tensor:
         p = self.params
         dt = p.substep_dt
-        max_change = p.max_wheel_acceleration * dt
-        target = wheel_targets(linear.to(self.dtype), angular.to(self.dtype), p.wheel_separation)
-        x, y, yaw = self._pose.unbind(-1)
-        wheels = self._wheels
-        trajectory, wheel_history = [], []
-        for _ in range(p.substeps):
-            wheels = wheels + (target - wheels).clamp(-max_change, max_change)
-            v = wheels.mean(-1)
-            w = (wheels[:, 1] - wheels[:, 0]) / p.wheel_separation
-            x = x + v * torch.cos(yaw) * dt
-            y = y + v * torch.sin(yaw) * dt
-            yaw = yaw + w * dt
-            trajectory.append(torch.stack((x, y, yaw), -1))
-            wheel_history.append(wheels)
-        poses = torch.stack(trajectory, 1)  # [N, K, 3]
+        target = wheel_targets(linear.to(self.dtype), angular.to(self.dtype), p.wheel_separation)  # [N, 2]
+        # the commanded speeds are constant over a control step, so the rate-limited ramp has a
+        # closed form at every sub-step k: w_k = w_0 + clamp(target - w_0, -k a dt, k a dt)
+        reach = self._substep_index * (p.max_wheel_acceleration * dt)  # [K, 1]
+        gap = (target - self._wheels)[:, None, :]  # [N, 1, 2]
+        wheels = self._wheels[:, None, :] + torch.maximum(torch.minimum(gap, reach), -reach)  # [N, K, 2]
+        v = wheels.mean(-1)  # [N, K]
+        w = (wheels[..., 1] - wheels[..., 0]) / p.wheel_separation
+        x0, y0, yaw0 = self._pose.unbind(-1)
+        yaw_after = yaw0[:, None] + torch.cumsum(w * dt, -1)  # heading after each sub-step
+        yaw_before = torch.cat((yaw0[:, None], yaw_after[:, :-1]), -1)  # Euler: velocity from the old heading
+        x = x0[:, None] + torch.cumsum(v * torch.cos(yaw_before) * dt, -1)
+        y = y0[:, None] + torch.cumsum(v * torch.sin(yaw_before) * dt, -1)
+        poses = torch.stack((x, y, yaw_after), -1)  # [N, K, 3]
         touching = self.geometry.clearance(poses[..., :2]) < p.body_radius  # [N, K]
         contact = touching.any(-1)
         first = torch.where(contact, touching.int().argmax(-1), p.substeps)
-        # the pose to keep: the last sub-step before the first contact (the start pose if none)
+        # keep the last sub-step pose before the first contact (the start pose if none)
         history = torch.cat((self._pose[:, None], poses), 1)
-        self._pose = history[torch.arange(self.num_envs, device=self.device), first]
-        wheel_stack = torch.stack(wheel_history, 1)
-        self._wheels = torch.where(contact[:, None], torch.zeros_like(wheels), wheel_stack[:, -1])
+        self._pose = history[self._rows, first]
+        self._wheels = torch.where(contact[:, None], torch.zeros_like(self._wheels), wheels[:, -1])
         return contact
 
     def poses(self) -> Tensor:

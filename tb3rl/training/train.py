@@ -75,6 +75,8 @@ class _Run:
         self.env_config = env_config
         self.device = factories.resolve_device(cfg.device)
         # ---- seed, environments, networks
+        if cfg.train.torch_threads:
+            torch.set_num_threads(cfg.train.torch_threads)
         torch.manual_seed(cfg.seed)
         num_envs = cfg.train.num_envs
         self.nav_env = NavEnv(world, env_config, num_envs=num_envs, device=self.device, seed=cfg.seed)
@@ -84,6 +86,7 @@ class _Run:
         self.policy = TensorDictSequential(self.actor, self.exploration)
         # ---- loss, target network, optimiser, replay buffer
         self.loss = factories.make_loss(cfg.algo, self.actor)
+        self.loss_fn = torch.compile(self.loss) if cfg.train.compile else self.loss
         self.target_updater = factories.make_target_updater(cfg.algo, self.loss)
         self.optimizer = factories.make_optimizer(cfg.optim, self.loss, self.device)
         self.buffer = factories.make_replay_buffer(cfg.replay_buffer, self.device)
@@ -173,7 +176,7 @@ class _Run:
         max_norm = self.cfg.optim.max_grad_norm
         for _ in range(count):
             sample = self.buffer.sample()
-            losses = self.loss(sample)
+            losses = self.loss_fn(sample)
             self.optimizer.zero_grad(set_to_none=True)
             losses["loss"].backward()
             if max_norm is not None:
@@ -238,6 +241,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         dynamic_ncols=True,
     )
     started, frames_at_start = time.perf_counter(), run.counters["frames"]
+    window_start, window_frames, window_updates = started, run.counters["frames"], run.counters["updates"]
     batches = iter(collector)
     try:
         while run.budget_left():
@@ -252,9 +256,15 @@ def train(cfg: DictConfig) -> dict[str, Any]:
             frames = run.counters["frames"]
             if frames >= next_log:
                 next_log = _next_multiple(frames, train_cfg.log_every_frames)
-                rate = (frames - frames_at_start) / max(time.perf_counter() - started, 1e-9)
+                now = time.perf_counter()
+                elapsed = max(now - window_start, 1e-9)
+                rate = (frames - window_frames) / elapsed
+                update_rate = (run.counters["updates"] - window_updates) / elapsed
+                window_start, window_frames, window_updates = now, frames, run.counters["updates"]
                 success = sum(run.recent_success) / max(len(run.recent_success), 1)
                 run.logger.log_scalar("train/epsilon", float(run.exploration.eps), step=frames)
+                run.logger.log_scalar("train/steps_per_second", rate, step=frames)
+                run.logger.log_scalar("train/updates_per_second", update_rate, step=frames)
                 run.logger.log_scalar("loss/td", float(run.last_loss), step=frames)
                 progress.set_postfix(
                     frames=frames,

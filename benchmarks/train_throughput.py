@@ -1,0 +1,84 @@
+"""Training throughput: tb3rl against Stable-Baselines3 DQN, identical hyperparameters, one run.
+
+Both train on ``tb3rl/TurtleBot3Nav-v0`` (first world) with the authors' settings: batch 64, one
+gradient step per environment step, Adam 2.5e-4, gamma 0.99, 1M buffer, learning starts at 64,
+target copy every 2000 steps, a 256x256 ReLU MLP (no dropout: SB3's MlpPolicy has none).
+Prints env-steps/s (updates included) and updates/s after a warm-up, and the ratio to SB3.
+
+    python benchmarks/train_throughput.py [--frames 4000] [--warmup 1000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from tb3rl.config import compose_config
+from tb3rl.training.plots import read_scalar_csv
+from tb3rl.training.train import train
+
+
+def sb3_steps_per_second(frames: int, warmup: int) -> tuple[float, float]:
+    import gymnasium as gym
+    from stable_baselines3 import DQN
+
+    import tb3rl
+
+    env = gym.make(tb3rl.GYM_ID, world="first")
+    model = DQN(
+        "MlpPolicy", env, learning_rate=2.5e-4, buffer_size=1_000_000, learning_starts=64, batch_size=64,
+        gamma=0.99, train_freq=1, gradient_steps=1, target_update_interval=2000, exploration_fraction=0.01,
+        exploration_final_eps=0.05, policy_kwargs={"net_arch": [256, 256]}, device="cpu", seed=0, verbose=0,
+    )
+    model.learn(total_timesteps=warmup)
+    start = time.perf_counter()
+    model.learn(total_timesteps=frames, reset_num_timesteps=False)
+    rate = frames / (time.perf_counter() - start)
+    return rate, rate  # one update per step
+
+
+def tb3rl_steps_per_second(frames: int, warmup: int, extra: list[str]) -> tuple[float, float]:
+    with tempfile.TemporaryDirectory() as run_dir:
+        cfg = compose_config([
+            "network.dropout=0", "train.episodes=null", f"train.frames={frames + warmup}",
+            "train.progress=false", f"train.log_every_frames={max(frames // 8, 100)}",
+            "train.checkpoint_every_episodes=0", "eval.trials_per_goal=1", f"run_dir={run_dir}", *extra,
+        ])
+        train(cfg)
+        steps, rates = read_scalar_csv(Path(run_dir) / "csv/scalars/train/steps_per_second.csv")
+        _, updates = read_scalar_csv(Path(run_dir) / "csv/scalars/train/updates_per_second.csv")
+        steady = steps > warmup
+        return float(np.mean(rates[steady])), float(np.mean(updates[steady]))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--frames", type=int, default=4000)
+    parser.add_argument("--warmup", type=int, default=1000)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    print(f"machine: {platform.processor() or platform.machine()}, {torch.get_num_threads()} torch thread(s), "
+          f"torch {torch.__version__}")
+    rows = [("stable-baselines3 DQN (1 env)", *sb3_steps_per_second(args.frames, args.warmup))]
+    variants = {
+        "tb3rl, 1 env, eager": ["train.num_envs=1"],
+        "tb3rl, 1 env, compiled": ["train.num_envs=1", "train.compile=true"],
+        "tb3rl, 8 envs, compiled": ["train.num_envs=8", "train.compile=true", "algo.target_update.copy_on_episode_end=false"],
+        "tb3rl, 16 envs, compiled": ["train.num_envs=16", "train.compile=true", "algo.target_update.copy_on_episode_end=false"],
+    }
+    for name, extra in variants.items():
+        rows.append((name, *tb3rl_steps_per_second(args.frames, args.warmup, extra)))
+    baseline = rows[0][1]
+    print(f"\n{'trainer':34s} {'env-steps/s':>12s} {'updates/s':>10s} {'vs SB3':>7s}")
+    for name, rate, updates in rows:
+        print(f"{name:34s} {rate:12.0f} {updates:10.0f} {rate / baseline:6.2f}x")
+
+
+if __name__ == "__main__":
+    main()
