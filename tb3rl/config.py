@@ -88,6 +88,7 @@ class TrainConfig:
 
     episodes: int | None = 300  # quick-start budget (~4 min on 2 cores); the paper: 3000 first, 5000 others
     frames: int | None = None  # environment steps over all environments
+    budget_scale: float = 1.0  # multiplies both budgets (0.1: a tenth of the paper's episodes)
     num_envs: int = 1  # environments stepped together; each env step is one transition
     frames_per_batch: int | None = None  # per collector batch; default one step of every env
     learning_starts: int = 64  # transitions in the buffer before the first update (authors)

@@ -128,6 +128,7 @@ class World:
     test_goals: tuple[Point, ...]
     obstacles: tuple[Obstacle, ...]
     description: str = ""
+    paper_episodes: int | None = None  # the paper's training budget in this world (3000 / 5000 / 5000)
 
     def primitives(self) -> tuple[list[tuple[float, float, float, float]], list[int], list[Point | float]]:
         """Boundary segments, the closed shape each belongs to (-1: open wall) and circles.
@@ -157,7 +158,8 @@ class World:
 
 # ----------------------------------------------------------------------------- parsing
 
-_TOP_KEYS = {"name", "description", "arena", "start", "goal_region", "test_goals", "obstacles"}
+_TOP_KEYS = {"name", "description", "arena", "start", "goal_region", "test_goals", "obstacles", "paper_episodes"}
+_OPTIONAL_TOP_KEYS = {"description", "paper_episodes"}
 _SHAPE_KEYS = {
     "circle": {"kind", "center", "radius"},
     "box": {"kind", "center", "size", "yaw_deg"},
@@ -254,7 +256,7 @@ def parse_world(data: Mapping[str, Any], source: str = "world") -> World:
     """Build and validate a :class:`World` from a YAML mapping (``source`` names it in errors)."""
     if not isinstance(data, Mapping):
         raise WorldError(f"{source}: expected a mapping at the top level, got {type(data).__name__}")
-    _check_keys(source, data, _TOP_KEYS, _TOP_KEYS - {"description"})
+    _check_keys(source, data, _TOP_KEYS, _TOP_KEYS - _OPTIONAL_TOP_KEYS)
     name = str(data["name"])
     where = f"world '{name}'"
     arena = _bounds(f"{where}: arena", data["arena"])
@@ -276,7 +278,11 @@ def parse_world(data: Mapping[str, Any], source: str = "world") -> World:
     if not isinstance(obstacles_data, Sequence) or isinstance(obstacles_data, str):
         raise WorldError(f"{where}: obstacles: expected a list")
     obstacles = tuple(_obstacle(f"{where}: obstacles[{i}]", o) for i, o in enumerate(obstacles_data))
-    world = World(name, arena, start, goal_region, test_goals, obstacles, str(data.get("description", "")))
+    paper_episodes = data.get("paper_episodes")
+    if paper_episodes is not None and (not isinstance(paper_episodes, int) or paper_episodes < 1):
+        raise WorldError(f"{where}: paper_episodes: expected a positive integer, got {paper_episodes!r}")
+    description = str(data.get("description", ""))
+    world = World(name, arena, start, goal_region, test_goals, obstacles, description, paper_episodes)
     _validate_geometry(world, where)
     return world
 

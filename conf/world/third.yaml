@@ -3,6 +3,7 @@
 name: third
 description: "4.1 m arena with five boxes in the middle; the robot starts near the (0, 0) corner."
 arena: {x: [0.0, 4.1], y: [-4.1, 0.0]}
+paper_episodes: 5000  # the paper's training budget here
 start: {x: 0.5, y: -0.5, yaw_deg: 0.0}
 goal_region: {x: [0.25, 3.75], y: [-3.75, -0.25]}
 test_goals: [[0.5, -3.5], [3.5, -3.5], [3.5, -0.5], [2.7, -2.0]]

@@ -51,6 +51,12 @@ def env_config_from(cfg: DictConfig) -> EnvConfig:
     return config
 
 
+def scaled_budget(cfg: DictConfig) -> tuple[int | None, int | None]:
+    """(episodes, frames) after ``train.budget_scale``; None where that budget is not set."""
+    scale = cfg.train.budget_scale
+    return tuple(None if v is None else max(1, round(v * scale)) for v in (cfg.train.episodes, cfg.train.frames))
+
+
 def _check_budget(cfg: DictConfig) -> None:
     train = cfg.train
     if train.episodes is None and train.frames is None:
@@ -61,6 +67,8 @@ def _check_budget(cfg: DictConfig) -> None:
             raise ConfigError(f"train.{key}: expected a positive number or null, got {value}")
     if train.num_envs < 1:
         raise ConfigError(f"train.num_envs: expected >= 1, got {train.num_envs}")
+    if train.budget_scale <= 0:
+        raise ConfigError(f"train.budget_scale: expected > 0, got {train.budget_scale}")
     if train.updates_per_frame < 0:
         raise ConfigError(f"train.updates_per_frame: expected >= 0, got {train.updates_per_frame}")
 
@@ -142,10 +150,10 @@ class _Run:
     # ------------------------------------------------------------------ the loop
 
     def budget_left(self) -> bool:
-        train = self.cfg.train
-        if train.episodes is not None and self.counters["episodes"] >= train.episodes:
+        episodes, frames = scaled_budget(self.cfg)
+        if episodes is not None and self.counters["episodes"] >= episodes:
             return False
-        return not (train.frames is not None and self.counters["frames"] >= train.frames)
+        return not (frames is not None and self.counters["frames"] >= frames)
 
     def record_episodes(self, data: TensorDictBase) -> int:
         after = data["next"]
@@ -212,6 +220,10 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     checkpoint_path = run_dir / CHECKPOINT_NAME
 
     # ---- resume
+    finished = run_dir / "results.json"
+    if cfg.resume and finished.exists() and checkpoint_path.exists():
+        print(f"{run_dir} already finished; not training again (delete results.json to re-evaluate)")
+        return {"run_dir": str(run_dir), **_headline(json.loads(finished.read_text())["eval"])}
     if checkpoint_path.exists():
         if not cfg.resume:
             raise CheckpointError(
@@ -232,11 +244,12 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     next_checkpoint = _next_multiple(run.counters["episodes"], train_cfg.checkpoint_every_episodes)
     next_eval = _next_multiple(run.counters["episodes"], train_cfg.eval_every_episodes)
     next_log = _next_multiple(run.counters["frames"], train_cfg.log_every_frames)
-    total = train_cfg.episodes if train_cfg.episodes is not None else train_cfg.frames
+    budget_episodes, budget_frames = scaled_budget(cfg)
+    by_episode = budget_episodes is not None
     progress = tqdm(
-        total=total,
-        initial=run.counters["episodes"] if train_cfg.episodes is not None else run.counters["frames"],
-        unit="ep" if train_cfg.episodes is not None else "frame",
+        total=budget_episodes if by_episode else budget_frames,
+        initial=run.counters["episodes"] if by_episode else run.counters["frames"],
+        unit="ep" if by_episode else "frame",
         disable=not train_cfg.progress,
         dynamic_ncols=True,
     )
@@ -252,7 +265,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
             run.buffer.extend(data.reshape(-1).select(*factories.TRANSITION_KEYS))
             run.counters["frames"] += data.numel()
             run.learn(data.numel())
-            progress.update(episodes_ended if train_cfg.episodes is not None else data.numel())
+            progress.update(episodes_ended if by_episode else data.numel())
             frames = run.counters["frames"]
             if frames >= next_log:
                 next_log = _next_multiple(frames, train_cfg.log_every_frames)

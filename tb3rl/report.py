@@ -1,0 +1,274 @@
+"""Table 1 and Figures 4-5 of the paper from any set of run folders, next to the published numbers.
+
+Each run folder holds ``results.json`` (the test protocol), ``trajectories.json`` and the CSV
+scalars; runs are grouped by (world, algorithm), one run per seed.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from tb3rl.envs.render import draw_world
+from tb3rl.errors import UserInputError
+from tb3rl.training.plots import default_window, moving_average, read_scalar_csv
+from tb3rl.worlds import load_world
+
+# The paper's Table 1 (ET in Gazebo seconds, mean +- std over 100 trials; SR in %), paper-facts section 3.
+PAPER_TABLE = {
+    ("first", "dqn"): (16.02, 1.67, 100.0),
+    ("first", "ddqn"): (15.72, 1.06, 100.0),
+    ("second", "dqn"): (17.13, 0.28, 100.0),
+    ("second", "ddqn"): (17.39, 1.15, 100.0),
+    ("third", "dqn"): (26.05, 6.94, 89.0),
+    ("third", "ddqn"): (25.60, 7.73, 97.0),
+}
+WORLD_ORDER = ("first", "second", "third")
+ALGO_COLOURS = {"dqn": "tab:blue", "ddqn": "tab:orange"}
+
+# two-sided 95 % Student-t quantiles t(0.975, df) for df = 1..30 (standard tables); normal beyond
+_T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145,
+         2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048,
+         2.045, 2.042)
+
+
+@dataclass
+class Run:
+    path: Path
+    results: dict[str, Any]
+
+    @property
+    def key(self) -> tuple[str, str]:
+        return self.results["world"], self.results["algo"]
+
+
+def find_runs(paths: list[Path]) -> list[Run]:
+    """Every run folder (one holding results.json) under the given folders."""
+    runs = []
+    for root in paths:
+        if not root.exists():
+            raise UserInputError(f"report: '{root}' does not exist")
+        found = [root / "results.json"] if (root / "results.json").is_file() else sorted(root.rglob("results.json"))
+        runs += [Run(p.parent, json.loads(p.read_text())) for p in found]
+    if not runs:
+        raise UserInputError(f"report: no results.json under {', '.join(map(str, paths))}")
+    return runs
+
+
+def mean_ci(values: list[float]) -> tuple[float, float | None]:
+    """Mean and the half-width of its 95 % t confidence interval (None for a single value)."""
+    n = len(values)
+    mean = float(np.mean(values))
+    if n < 2:
+        return mean, None
+    t = _T975[n - 2] if n - 1 <= len(_T975) else 1.96
+    return mean, t * float(np.std(values, ddof=1)) / math.sqrt(n)
+
+
+def sign_test_p(wins: int, losses: int) -> float:
+    """Two-sided exact sign test (ties dropped)."""
+    n = wins + losses
+    if n == 0:
+        return 1.0
+    k = min(wins, losses)
+    tail = sum(math.comb(n, i) for i in range(k + 1)) / 2**n
+    return min(1.0, 2 * tail)
+
+
+def _fmt(mean: float | None, half: float | None, digits: int = 2) -> str:
+    if mean is None or (isinstance(mean, float) and math.isnan(mean)):
+        return "-"
+    return f"{mean:.{digits}f}" + (f" +- {half:.{digits}f}" if half is not None else "")
+
+
+def summarise(runs: list[Run]) -> list[dict[str, Any]]:
+    """One row per (world, algorithm): seed-level means with 95 % CIs and the paper's numbers."""
+    groups: dict[tuple[str, str], list[Run]] = defaultdict(list)
+    for run in runs:
+        groups[run.key].append(run)
+    rows = []
+    for (world, algo), members in sorted(groups.items(), key=lambda kv: (_world_rank(kv[0][0]), kv[0][1])):
+        members.sort(key=lambda r: r.results["seed"])
+        ev = [m.results["eval"] for m in members]
+        sr = [100 * e["success_rate"] for e in ev]
+        et_all = [e["time_mean_all"] for e in ev]
+        et_std = [e["time_std_all"] for e in ev]
+        et_success = [e["time_mean_success"] for e in ev if e["time_mean_success"] is not None]
+        paper = PAPER_TABLE.get((world, algo))
+        rows.append({
+            "world": world,
+            "algo": algo,
+            "seeds": [m.results["seed"] for m in members],
+            "episodes": [m.results["counters"]["episodes"] for m in members],
+            "sr": mean_ci(sr),
+            "et_all": mean_ci(et_all),
+            "et_std_all": float(np.mean(et_std)),
+            "et_success": mean_ci(et_success) if et_success else (None, None),
+            "per_seed_sr": sr,
+            "per_seed_et_all": et_all,
+            "per_goal_sr": [
+                float(np.mean([100 * e["per_goal"][g]["success_rate"] for e in ev])) for g in range(len(ev[0]["per_goal"]))
+            ],
+            "paper": paper,
+        })
+    return rows
+
+
+def _world_rank(world: str) -> int:
+    return WORLD_ORDER.index(world) if world in WORLD_ORDER else len(WORLD_ORDER)
+
+
+def write_tables(rows: list[dict[str, Any]], out_dir: Path) -> tuple[Path, Path]:
+    header = ["world", "algorithm", "seeds", "ET all trials (s)", "mean per-seed ET std (s)",
+              "ET successes (s)", "SR (%)", "SR per goal (%)", "paper ET (s)", "paper SR (%)"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    csv_rows = []
+    for row in rows:
+        paper = row["paper"]
+        cells = [
+            row["world"], row["algo"], str(len(row["seeds"])), _fmt(*row["et_all"]), f"{row['et_std_all']:.2f}",
+            _fmt(*row["et_success"]), _fmt(*row["sr"], digits=1), " / ".join(f"{v:.0f}" for v in row["per_goal_sr"]),
+            f"{paper[0]:.2f} +- {paper[1]:.2f}" if paper else "-", f"{paper[2]:.0f}" if paper else "-",
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+        csv_rows.append({
+            "world": row["world"], "algo": row["algo"], "seeds": len(row["seeds"]),
+            "et_all_mean": row["et_all"][0], "et_all_ci95": row["et_all"][1], "et_std_all_mean": row["et_std_all"],
+            "et_success_mean": row["et_success"][0], "et_success_ci95": row["et_success"][1],
+            "sr_mean": row["sr"][0], "sr_ci95": row["sr"][1],
+            "paper_et_mean": paper[0] if paper else None, "paper_et_std": paper[1] if paper else None,
+            "paper_sr": paper[2] if paper else None,
+        })
+    markdown = out_dir / "table1.md"
+    markdown.write_text(
+        "ET: episode time in simulated seconds, mean over seeds of each seed's mean over all 100 trials "
+        "(failures included, the paper's convention) +- 95 % t-interval over seeds; SR likewise. "
+        "The paper's ET is Gazebo wall-clock of one model.\n\n" + "\n".join(lines) + "\n"
+    )
+    table_csv = out_dir / "table1.csv"
+    with table_csv.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(csv_rows[0]))
+        writer.writeheader()
+        writer.writerows(csv_rows)
+    return markdown, table_csv
+
+
+def compare_algorithms(rows: list[dict[str, Any]], runs: list[Run]) -> list[str]:
+    """Paired by seed: DDQN minus DQN in SR and ET, with a t-interval and an exact sign test."""
+    by_key = {(r.results["world"], r.results["algo"], r.results["seed"]): r.results["eval"] for r in runs}
+    statements = []
+    for world in sorted({row["world"] for row in rows}, key=_world_rank):
+        seeds = sorted(s for (w, a, s) in by_key if w == world and a == "ddqn" and (w, "dqn", s) in by_key)
+        if not seeds:
+            continue
+        sr_diff = [100 * (by_key[(world, "ddqn", s)]["success_rate"] - by_key[(world, "dqn", s)]["success_rate"])
+                   for s in seeds]
+        et_diff = [by_key[(world, "ddqn", s)]["time_mean_all"] - by_key[(world, "dqn", s)]["time_mean_all"]
+                   for s in seeds]
+        wins = sum(d > 0 for d in sr_diff)
+        losses = sum(d < 0 for d in sr_diff)
+        sr_mean, sr_half = mean_ci(sr_diff)
+        et_mean, et_half = mean_ci(et_diff)
+        significant = sr_half is not None and (sr_mean - sr_half > 0 or sr_mean + sr_half < 0)
+        if significant:
+            verdict = "DDQN beats DQN" if sr_mean > 0 else "DQN beats DDQN"
+        else:
+            verdict = "no significant difference in SR between DDQN and DQN"
+        statements.append(
+            f"- **{world}**: {verdict} over {len(seeds)} paired seeds. SR difference (DDQN - DQN) "
+            f"{_fmt(sr_mean, sr_half, 1)} points (95 % t-interval), DDQN higher on {wins}, lower on {losses} seeds "
+            f"(exact sign test p = {sign_test_p(wins, losses):.3f}); ET difference {_fmt(et_mean, et_half)} s."
+        )
+    return statements
+
+
+def plot_learning_curves(runs: list[Run], out_path: Path) -> Path:
+    """Figure 4: moving average of episode reward per world, mean over seeds with a min-max band."""
+    worlds = sorted({r.results["world"] for r in runs}, key=_world_rank)
+    fig = Figure(figsize=(4.2 * len(worlds), 3.4), dpi=120)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, len(worlds), squeeze=False)[0]
+    for ax, world in zip(axes, worlds, strict=True):
+        for algo in sorted({r.results["algo"] for r in runs if r.results["world"] == world}):
+            curves = []
+            for run in runs:
+                if run.key == (world, algo):
+                    _, rewards = read_scalar_csv(run.path / "csv" / "scalars" / "train" / "episode_reward.csv")
+                    if rewards.size:
+                        curves.append(moving_average(rewards, default_window(rewards.size)))
+            if not curves:
+                continue
+            length = min(c.size for c in curves)
+            stack = np.stack([c[:length] for c in curves])
+            episodes = np.arange(1, length + 1)
+            colour = ALGO_COLOURS.get(algo)
+            ax.plot(episodes, stack.mean(0), color=colour, label=f"{algo} ({len(curves)} seeds)")
+            ax.fill_between(episodes, stack.min(0), stack.max(0), color=colour, alpha=0.2)
+        ax.set_title(f"{world} world")
+        ax.set_xlabel("training episode")
+        ax.set_ylabel("episode reward (moving average)")
+        ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_path)
+    return out_path
+
+
+def plot_trajectories_grid(runs: list[Run], out_path: Path) -> Path:
+    """Figure 5: each algorithm's test trajectories in each world (the lowest seed's run)."""
+    worlds = sorted({r.results["world"] for r in runs}, key=_world_rank)
+    algos = sorted({r.results["algo"] for r in runs})
+    fig = Figure(figsize=(3.6 * len(worlds), 3.8 * len(algos)), dpi=110)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(len(algos), len(worlds), squeeze=False)
+    colours = {"success": "tab:green", "collision": "tab:red", "timeout": "tab:orange"}
+    for i, algo in enumerate(algos):
+        for j, world in enumerate(worlds):
+            ax = axes[i][j]
+            candidates = sorted((r for r in runs if r.key == (world, algo)), key=lambda r: r.results["seed"])
+            if not candidates:
+                ax.axis("off")
+                continue
+            run = candidates[0]
+            draw_world(ax, load_world(world))
+            trajectories_path = run.path / "trajectories.json"
+            trials = run.results["eval"]["trial_outcomes"]
+            if trajectories_path.exists():
+                for path, trial in zip(json.loads(trajectories_path.read_text()), trials, strict=True):
+                    xy = np.asarray(path)
+                    ax.plot(xy[:, 0], xy[:, 1], color=colours[trial["outcome"]], linewidth=0.6, alpha=0.5)
+            sr = 100 * run.results["eval"]["success_rate"]
+            ax.set_title(f"{algo}, {world} (seed {run.results['seed']}): SR {sr:.0f} %", fontsize=9)
+    handles = [axes[0][0].plot([], [], color=c, label=k)[0] for k, c in colours.items()]
+    fig.legend(handles=handles, loc="lower center", ncol=3, frameon=False)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    fig.savefig(out_path)
+    return out_path
+
+
+def write_report(paths: list[Path], out_dir: Path) -> dict[str, Any]:
+    runs = find_runs(paths)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = summarise(runs)
+    markdown, table_csv = write_tables(rows, out_dir)
+    statements = compare_algorithms(rows, runs)
+    figure4 = plot_learning_curves(runs, out_dir / "figure4_learning_curves.png")
+    figure5 = plot_trajectories_grid(runs, out_dir / "figure5_trajectories.png")
+    report = out_dir / "report.md"
+    report.write_text(
+        "# tb3rl reproduction of Table 1 and Figures 4-5\n\n"
+        f"{len(runs)} runs from: {', '.join(str(p) for p in paths)}\n\n## Table 1\n\n"
+        + markdown.read_text()
+        + "\n## DDQN versus DQN\n\n"
+        + ("\n".join(statements) if statements else "No world has both algorithms with matching seeds.")
+        + "\n\n## Figures\n\n![Figure 4](figure4_learning_curves.png)\n\n![Figure 5](figure5_trajectories.png)\n"
+    )
+    return {"runs": len(runs), "rows": rows, "statements": statements, "files": [report, markdown, table_csv, figure4, figure5]}

@@ -1,0 +1,70 @@
+"""The report on a tiny synthetic sweep: files exist and the table matches the runs' results.json."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tb3rl.errors import UserInputError
+from tb3rl.report import mean_ci, sign_test_p, write_report
+from tb3rl.training.train import train
+
+from .helpers import TINY_RUN, compose_run
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("sweep")
+    for algo in ("dqn", "ddqn"):
+        for seed in (1, 2):
+            train(compose_run([*TINY_RUN, f"algo={algo}", "world=second", f"seed={seed}"], run_dir=root / f"{algo}_{seed}"))
+    return root
+
+
+def test_report_files_and_numbers_match_results(sweep: Path, tmp_path: Path) -> None:
+    report = write_report([sweep], tmp_path)
+    for name in ("report.md", "table1.md", "table1.csv", "figure4_learning_curves.png", "figure5_trajectories.png"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    rows = {(r["world"], r["algo"]): r for r in csv.DictReader((tmp_path / "table1.csv").open())}
+    assert set(rows) == {("second", "dqn"), ("second", "ddqn")}
+    for algo in ("dqn", "ddqn"):
+        results = [json.loads((sweep / f"{algo}_{s}" / "results.json").read_text())["eval"] for s in (1, 2)]
+        row = rows[("second", algo)]
+        assert float(row["sr_mean"]) == pytest.approx(np.mean([100 * r["success_rate"] for r in results]))
+        assert float(row["et_all_mean"]) == pytest.approx(np.mean([r["time_mean_all"] for r in results]))
+        assert float(row["et_std_all_mean"]) == pytest.approx(np.mean([r["time_std_all"] for r in results]))
+        assert float(row["paper_sr"]) == 100.0
+    assert len(report["statements"]) == 1 and "second" in report["statements"][0]
+    assert "sign test" in (tmp_path / "report.md").read_text()
+
+
+def test_report_launcher(sweep: Path, tmp_path: Path) -> None:
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "launch" / "report.py"), str(sweep), "--out", str(tmp_path / "r")],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "| second | ddqn |" in result.stdout
+    missing = subprocess.run(
+        [sys.executable, str(ROOT / "launch" / "report.py"), str(tmp_path / "nothing")],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert missing.returncode == 2 and missing.stderr.startswith("error: report:")
+
+
+def test_statistics_helpers() -> None:
+    mean, half = mean_ci([1.0, 2.0, 3.0])
+    assert mean == 2.0 and half == pytest.approx(4.303 * 1.0 / np.sqrt(3))
+    assert mean_ci([5.0]) == (5.0, None)
+    assert sign_test_p(5, 0) == pytest.approx(2 / 32)
+    assert sign_test_p(0, 0) == 1.0
+    with pytest.raises(UserInputError):
+        write_report([Path("/nonexistent-sweep")], Path("/tmp/unused"))
