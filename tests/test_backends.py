@@ -83,3 +83,20 @@ def test_default_float32_backend_tracks_pymunk_over_an_episode() -> None:
         a, b = (task.step(action) for task in tasks.values())
         assert (a.pose[0, :2] - b.pose[0, :2]).abs().max().item() < 1e-4
         assert bool(a.truncated[0]) == bool(b.truncated[0])
+
+
+@pytest.mark.parametrize("name", WORLDS)
+def test_broadcast_and_looped_geometry_agree(name: str) -> None:
+    world = load_world(name)
+    geometry = WorldGeometry.from_world(world)
+    poses = free_poses(world, 300, seed=9)
+    angles = poses[:, 2:3] + torch.linspace(0, 2 * math.pi, 24, dtype=torch.float64)
+    broadcast = geometry._cast_rays_broadcast(poses[:, :2], angles)
+    looped = geometry._cast_rays_looped(poses[:, :2], angles)
+    assert torch.equal(torch.isinf(broadcast), torch.isinf(looped))
+    finite = torch.isfinite(broadcast)
+    assert torch.allclose(broadcast[finite], looped[finite], atol=1e-9)
+    region = torch.tensor([[world.arena.x[0], world.arena.y[0]]], dtype=torch.float64)
+    span = torch.tensor([[world.arena.x[1] - world.arena.x[0], world.arena.y[1] - world.arena.y[0]]], dtype=torch.float64)
+    points = region + span * torch.rand(5000, 2, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
+    assert torch.allclose(geometry._clearance_broadcast(points), geometry._clearance_looped(points), atol=1e-9)
