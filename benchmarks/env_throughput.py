@@ -60,11 +60,15 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=3.0)
     args = parser.parse_args()
     print(f"machine: {platform.machine()}, one torch thread per process, world {args.world}, noise on")
-    print(f"{'envs':>6s} {'torch steps/s':>14s} {'peak MB':>8s} {'pymunk steps/s':>15s} {'peak MB':>8s} {'torch/pymunk':>13s}")
+    print(
+        f"{'envs':>6s} {'torch steps/s':>14s} {'peak MB':>8s} {'pymunk steps/s':>15s} {'peak MB':>8s} {'torch/pymunk':>13s}"
+    )
     for n in args.sizes:
         torch_rate, torch_mb = measure("torch", n, args.world, args.seconds)
         pymunk_rate, pymunk_mb = measure("pymunk", n, args.world, args.seconds)
-        print(f"{n:6d} {torch_rate:14.0f} {torch_mb:8.0f} {pymunk_rate:15.0f} {pymunk_mb:8.0f} {torch_rate / pymunk_rate:12.1f}x")
+        print(
+            f"{n:6d} {torch_rate:14.0f} {torch_mb:8.0f} {pymunk_rate:15.0f} {pymunk_mb:8.0f} {torch_rate / pymunk_rate:12.1f}x"
+        )
 
 
 if __name__ == "__main__":

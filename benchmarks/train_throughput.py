@@ -32,9 +32,22 @@ def sb3_steps_per_second(frames: int, warmup: int) -> tuple[float, float]:
 
     env = gym.make(tb3rl.GYM_ID, world="first")
     model = DQN(
-        "MlpPolicy", env, learning_rate=2.5e-4, buffer_size=1_000_000, learning_starts=64, batch_size=64,
-        gamma=0.99, train_freq=1, gradient_steps=1, target_update_interval=2000, exploration_fraction=0.01,
-        exploration_final_eps=0.05, policy_kwargs={"net_arch": [256, 256]}, device="cpu", seed=0, verbose=0,
+        "MlpPolicy",
+        env,
+        learning_rate=2.5e-4,
+        buffer_size=1_000_000,
+        learning_starts=64,
+        batch_size=64,
+        gamma=0.99,
+        train_freq=1,
+        gradient_steps=1,
+        target_update_interval=2000,
+        exploration_fraction=0.01,
+        exploration_final_eps=0.05,
+        policy_kwargs={"net_arch": [256, 256]},
+        device="cpu",
+        seed=0,
+        verbose=0,
     )
     model.learn(total_timesteps=warmup)
     start = time.perf_counter()
@@ -45,11 +58,19 @@ def sb3_steps_per_second(frames: int, warmup: int) -> tuple[float, float]:
 
 def tb3rl_steps_per_second(frames: int, warmup: int, extra: list[str]) -> tuple[float, float]:
     with tempfile.TemporaryDirectory() as run_dir:
-        cfg = compose_config([
-            "network.dropout=0", "train.episodes=null", f"train.frames={frames + warmup}",
-            "train.progress=false", f"train.log_every_frames={max(frames // 8, 100)}",
-            "train.checkpoint_every_episodes=0", "eval.trials_per_goal=1", f"run_dir={run_dir}", *extra,
-        ])
+        cfg = compose_config(
+            [
+                "network.dropout=0",
+                "train.episodes=null",
+                f"train.frames={frames + warmup}",
+                "train.progress=false",
+                f"train.log_every_frames={max(frames // 8, 100)}",
+                "train.checkpoint_every_episodes=0",
+                "eval.trials_per_goal=1",
+                f"run_dir={run_dir}",
+                *extra,
+            ]
+        )
         train(cfg)
         steps, rates = read_scalar_csv(Path(run_dir) / "csv/scalars/train/steps_per_second.csv")
         _, updates = read_scalar_csv(Path(run_dir) / "csv/scalars/train/updates_per_second.csv")
@@ -63,14 +84,24 @@ def main() -> None:
     parser.add_argument("--warmup", type=int, default=1000)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    print(f"machine: {platform.processor() or platform.machine()}, {torch.get_num_threads()} torch thread(s), "
-          f"torch {torch.__version__}")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {torch.get_num_threads()} torch thread(s), "
+        f"torch {torch.__version__}"
+    )
     rows = [("stable-baselines3 DQN (1 env)", *sb3_steps_per_second(args.frames, args.warmup))]
     variants = {
         "tb3rl, 1 env, eager": ["train.num_envs=1"],
         "tb3rl, 1 env, compiled": ["train.num_envs=1", "train.compile=true"],
-        "tb3rl, 8 envs, compiled": ["train.num_envs=8", "train.compile=true", "algo.target_update.copy_on_episode_end=false"],
-        "tb3rl, 16 envs, compiled": ["train.num_envs=16", "train.compile=true", "algo.target_update.copy_on_episode_end=false"],
+        "tb3rl, 8 envs, compiled": [
+            "train.num_envs=8",
+            "train.compile=true",
+            "algo.target_update.copy_on_episode_end=false",
+        ],
+        "tb3rl, 16 envs, compiled": [
+            "train.num_envs=16",
+            "train.compile=true",
+            "algo.target_update.copy_on_episode_end=false",
+        ],
     }
     for name, extra in variants.items():
         rows.append((name, *tb3rl_steps_per_second(args.frames, args.warmup, extra)))

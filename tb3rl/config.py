@@ -78,7 +78,7 @@ class ReplayBufferConfig:
 @dataclass
 class OptimConfig:
     lr: float = 2.5e-4  # Adam, authors' learning rate
-    fused: bool = False  # torch's fused Adam kernel (CUDA, or CPU with torch >= 2.4)
+    fused: bool = True  # torch's fused Adam kernel (CPU and CUDA): measured ~0.1 ms vs ~1 ms per step here
     max_grad_norm: float | None = None  # the authors do not clip
 
 
@@ -95,6 +95,7 @@ class TrainConfig:
     updates_per_frame: float = 1.0  # gradient steps per collected transition (authors: 1)
     checkpoint_every_episodes: int = 100
     eval_every_episodes: int | None = None  # also run the test protocol every K episodes
+    stop_at_success_rate: float | None = None  # end training once a periodic eval reaches this SR (0-1)
     log_every_frames: int = 1000
     progress: bool = True  # tqdm progress bar
     compile: bool = False  # torch.compile the loss (about 2x faster updates after ~10 s of compiling)

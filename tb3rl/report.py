@@ -36,9 +36,38 @@ WORLD_ORDER = ("first", "second", "third")
 ALGO_COLOURS = {"dqn": "tab:blue", "ddqn": "tab:orange"}
 
 # two-sided 95 % Student-t quantiles t(0.975, df) for df = 1..30 (standard tables); normal beyond
-_T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145,
-         2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048,
-         2.045, 2.042)
+_T975 = (
+    12.706,
+    4.303,
+    3.182,
+    2.776,
+    2.571,
+    2.447,
+    2.365,
+    2.306,
+    2.262,
+    2.228,
+    2.201,
+    2.179,
+    2.160,
+    2.145,
+    2.131,
+    2.120,
+    2.110,
+    2.101,
+    2.093,
+    2.086,
+    2.080,
+    2.074,
+    2.069,
+    2.064,
+    2.060,
+    2.056,
+    2.052,
+    2.048,
+    2.045,
+    2.042,
+)
 
 
 @dataclass
@@ -104,22 +133,25 @@ def summarise(runs: list[Run]) -> list[dict[str, Any]]:
         et_std = [e["time_std_all"] for e in ev]
         et_success = [e["time_mean_success"] for e in ev if e["time_mean_success"] is not None]
         paper = PAPER_TABLE.get((world, algo))
-        rows.append({
-            "world": world,
-            "algo": algo,
-            "seeds": [m.results["seed"] for m in members],
-            "episodes": [m.results["counters"]["episodes"] for m in members],
-            "sr": mean_ci(sr),
-            "et_all": mean_ci(et_all),
-            "et_std_all": float(np.mean(et_std)),
-            "et_success": mean_ci(et_success) if et_success else (None, None),
-            "per_seed_sr": sr,
-            "per_seed_et_all": et_all,
-            "per_goal_sr": [
-                float(np.mean([100 * e["per_goal"][g]["success_rate"] for e in ev])) for g in range(len(ev[0]["per_goal"]))
-            ],
-            "paper": paper,
-        })
+        rows.append(
+            {
+                "world": world,
+                "algo": algo,
+                "seeds": [m.results["seed"] for m in members],
+                "episodes": [m.results["counters"]["episodes"] for m in members],
+                "sr": mean_ci(sr),
+                "et_all": mean_ci(et_all),
+                "et_std_all": float(np.mean(et_std)),
+                "et_success": mean_ci(et_success) if et_success else (None, None),
+                "per_seed_sr": sr,
+                "per_seed_et_all": et_all,
+                "per_goal_sr": [
+                    float(np.mean([100 * e["per_goal"][g]["success_rate"] for e in ev]))
+                    for g in range(len(ev[0]["per_goal"]))
+                ],
+                "paper": paper,
+            }
+        )
     return rows
 
 
@@ -128,26 +160,52 @@ def _world_rank(world: str) -> int:
 
 
 def write_tables(rows: list[dict[str, Any]], out_dir: Path) -> tuple[Path, Path]:
-    header = ["world", "algorithm", "seeds", "ET all trials (s)", "mean per-seed ET std (s)",
-              "ET successes (s)", "SR (%)", "SR per goal (%)", "paper ET (s)", "paper SR (%)"]
+    header = [
+        "world",
+        "algorithm",
+        "seeds",
+        "ET all trials (s)",
+        "mean per-seed ET std (s)",
+        "ET successes (s)",
+        "SR (%)",
+        "SR per goal (%)",
+        "paper ET (s)",
+        "paper SR (%)",
+    ]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     csv_rows = []
     for row in rows:
         paper = row["paper"]
         cells = [
-            row["world"], row["algo"], str(len(row["seeds"])), _fmt(*row["et_all"]), f"{row['et_std_all']:.2f}",
-            _fmt(*row["et_success"]), _fmt(*row["sr"], digits=1), " / ".join(f"{v:.0f}" for v in row["per_goal_sr"]),
-            f"{paper[0]:.2f} +- {paper[1]:.2f}" if paper else "-", f"{paper[2]:.0f}" if paper else "-",
+            row["world"],
+            row["algo"],
+            str(len(row["seeds"])),
+            _fmt(*row["et_all"]),
+            f"{row['et_std_all']:.2f}",
+            _fmt(*row["et_success"]),
+            _fmt(*row["sr"], digits=1),
+            " / ".join(f"{v:.0f}" for v in row["per_goal_sr"]),
+            f"{paper[0]:.2f} +- {paper[1]:.2f}" if paper else "-",
+            f"{paper[2]:.0f}" if paper else "-",
         ]
         lines.append("| " + " | ".join(cells) + " |")
-        csv_rows.append({
-            "world": row["world"], "algo": row["algo"], "seeds": len(row["seeds"]),
-            "et_all_mean": row["et_all"][0], "et_all_ci95": row["et_all"][1], "et_std_all_mean": row["et_std_all"],
-            "et_success_mean": row["et_success"][0], "et_success_ci95": row["et_success"][1],
-            "sr_mean": row["sr"][0], "sr_ci95": row["sr"][1],
-            "paper_et_mean": paper[0] if paper else None, "paper_et_std": paper[1] if paper else None,
-            "paper_sr": paper[2] if paper else None,
-        })
+        csv_rows.append(
+            {
+                "world": row["world"],
+                "algo": row["algo"],
+                "seeds": len(row["seeds"]),
+                "et_all_mean": row["et_all"][0],
+                "et_all_ci95": row["et_all"][1],
+                "et_std_all_mean": row["et_std_all"],
+                "et_success_mean": row["et_success"][0],
+                "et_success_ci95": row["et_success"][1],
+                "sr_mean": row["sr"][0],
+                "sr_ci95": row["sr"][1],
+                "paper_et_mean": paper[0] if paper else None,
+                "paper_et_std": paper[1] if paper else None,
+                "paper_sr": paper[2] if paper else None,
+            }
+        )
     markdown = out_dir / "table1.md"
     markdown.write_text(
         "ET: episode time in simulated seconds, mean over seeds of each seed's mean over all 100 trials "
@@ -170,10 +228,13 @@ def compare_algorithms(rows: list[dict[str, Any]], runs: list[Run]) -> list[str]
         seeds = sorted(s for (w, a, s) in by_key if w == world and a == "ddqn" and (w, "dqn", s) in by_key)
         if not seeds:
             continue
-        sr_diff = [100 * (by_key[(world, "ddqn", s)]["success_rate"] - by_key[(world, "dqn", s)]["success_rate"])
-                   for s in seeds]
-        et_diff = [by_key[(world, "ddqn", s)]["time_mean_all"] - by_key[(world, "dqn", s)]["time_mean_all"]
-                   for s in seeds]
+        sr_diff = [
+            100 * (by_key[(world, "ddqn", s)]["success_rate"] - by_key[(world, "dqn", s)]["success_rate"])
+            for s in seeds
+        ]
+        et_diff = [
+            by_key[(world, "ddqn", s)]["time_mean_all"] - by_key[(world, "dqn", s)]["time_mean_all"] for s in seeds
+        ]
         wins = sum(d > 0 for d in sr_diff)
         losses = sum(d < 0 for d in sr_diff)
         sr_mean, sr_half = mean_ci(sr_diff)
@@ -271,4 +332,9 @@ def write_report(paths: list[Path], out_dir: Path) -> dict[str, Any]:
         + ("\n".join(statements) if statements else "No world has both algorithms with matching seeds.")
         + "\n\n## Figures\n\n![Figure 4](figure4_learning_curves.png)\n\n![Figure 5](figure5_trajectories.png)\n"
     )
-    return {"runs": len(runs), "rows": rows, "statements": statements, "files": [report, markdown, table_csv, figure4, figure5]}
+    return {
+        "runs": len(runs),
+        "rows": rows,
+        "statements": statements,
+        "files": [report, markdown, table_csv, figure4, figure5],
+    }

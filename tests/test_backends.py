@@ -97,6 +97,8 @@ def test_broadcast_and_looped_geometry_agree(name: str) -> None:
     finite = torch.isfinite(broadcast)
     assert torch.allclose(broadcast[finite], looped[finite], atol=1e-9)
     region = torch.tensor([[world.arena.x[0], world.arena.y[0]]], dtype=torch.float64)
-    span = torch.tensor([[world.arena.x[1] - world.arena.x[0], world.arena.y[1] - world.arena.y[0]]], dtype=torch.float64)
+    span = torch.tensor(
+        [[world.arena.x[1] - world.arena.x[0], world.arena.y[1] - world.arena.y[0]]], dtype=torch.float64
+    )
     points = region + span * torch.rand(5000, 2, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
     assert torch.allclose(geometry._clearance_broadcast(points), geometry._clearance_looped(points), atol=1e-9)

@@ -25,7 +25,11 @@ def sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("sweep")
     for algo in ("dqn", "ddqn"):
         for seed in (1, 2):
-            train(compose_run([*TINY_RUN, f"algo={algo}", "world=second", f"seed={seed}"], run_dir=root / f"{algo}_{seed}"))
+            train(
+                compose_run(
+                    [*TINY_RUN, f"algo={algo}", "world=second", f"seed={seed}"], run_dir=root / f"{algo}_{seed}"
+                )
+            )
     return root
 
 
@@ -49,13 +53,17 @@ def test_report_files_and_numbers_match_results(sweep: Path, tmp_path: Path) -> 
 def test_report_launcher(sweep: Path, tmp_path: Path) -> None:
     result = subprocess.run(
         [sys.executable, str(ROOT / "launch" / "report.py"), str(sweep), "--out", str(tmp_path / "r")],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert result.returncode == 0, result.stderr
     assert "| second | ddqn |" in result.stdout
     missing = subprocess.run(
         [sys.executable, str(ROOT / "launch" / "report.py"), str(tmp_path / "nothing")],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert missing.returncode == 2 and missing.stderr.startswith("error: report:")
 

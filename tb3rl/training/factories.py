@@ -129,7 +129,7 @@ def copy_target(loss: DQNLoss) -> None:
 
 
 def make_optimizer(config: OptimConfig, loss: DQNLoss, device: torch.device) -> torch.optim.Optimizer:
-    return torch.optim.Adam(loss.parameters(), lr=config.lr, fused=config.fused or None)
+    return torch.optim.Adam(loss.parameters(), lr=config.lr, fused=config.fused)
 
 
 def make_replay_buffer(

@@ -255,6 +255,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     )
     started, frames_at_start = time.perf_counter(), run.counters["frames"]
     window_start, window_frames, window_updates = started, run.counters["frames"], run.counters["updates"]
+    eval_seconds: list[dict[str, float]] = []  # wall-clock of periodic evals, kept out of results.json
     batches = iter(collector)
     try:
         while run.budget_left():
@@ -292,6 +293,16 @@ def train(cfg: DictConfig) -> dict[str, Any]:
                 summary, _ = run.evaluate(seed_offset=episodes)
                 _log_eval(run, summary, episodes)
                 run.periodic_eval.append({"episode": episodes, **_headline(summary)})
+                eval_seconds.append(
+                    {
+                        "episode": episodes,
+                        "seconds": time.perf_counter() - started,
+                        "success_rate": summary["success_rate"],
+                    }
+                )
+                target = train_cfg.stop_at_success_rate
+                if target is not None and summary["success_rate"] >= target:
+                    break
             if next_checkpoint is not None and episodes >= next_checkpoint:
                 next_checkpoint = _next_multiple(episodes, train_cfg.checkpoint_every_episodes)
                 save_checkpoint(checkpoint_path, run.state_dict())
@@ -322,6 +333,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
                 "train_seconds_this_session": train_seconds,
                 "frames_this_session": run.counters["frames"] - frames_at_start,
                 "device": str(run.device),
+                "periodic_eval": eval_seconds,
             },
             indent=1,
         )
