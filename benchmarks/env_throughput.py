@@ -60,15 +60,14 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=3.0)
     args = parser.parse_args()
     print(f"machine: {platform.machine()}, one torch thread per process, world {args.world}, noise on")
-    print(
-        f"{'envs':>6s} {'torch steps/s':>14s} {'peak MB':>8s} {'pymunk steps/s':>15s} {'peak MB':>8s} {'torch/pymunk':>13s}"
-    )
+    columns = ("envs", "torch steps/s", "peak MB", "pymunk steps/s", "peak MB", "torch/pymunk")
+    widths = (6, 14, 8, 15, 8, 13)
+    print(" ".join(f"{c:>{w}s}" for c, w in zip(columns, widths, strict=True)))
     for n in args.sizes:
         torch_rate, torch_mb = measure("torch", n, args.world, args.seconds)
         pymunk_rate, pymunk_mb = measure("pymunk", n, args.world, args.seconds)
-        print(
-            f"{n:6d} {torch_rate:14.0f} {torch_mb:8.0f} {pymunk_rate:15.0f} {pymunk_mb:8.0f} {torch_rate / pymunk_rate:12.1f}x"
-        )
+        ratio = torch_rate / pymunk_rate
+        print(f"{n:6d} {torch_rate:14.0f} {torch_mb:8.0f} {pymunk_rate:15.0f} {pymunk_mb:8.0f} {ratio:12.1f}x")
 
 
 if __name__ == "__main__":
