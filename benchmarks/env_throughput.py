@@ -16,6 +16,7 @@ import time
 
 
 def _measure(backend: str, num_envs: int, world: str, seconds: float, queue: mp.Queue) -> None:
+    """Steps/s and peak RSS of one backend ("torch", "torch+compile" or "pymunk") at one batch size."""
     import torch
 
     from tb3rl.envs.config import EnvConfig
@@ -23,7 +24,8 @@ def _measure(backend: str, num_envs: int, world: str, seconds: float, queue: mp.
     from tb3rl.worlds import load_world
 
     torch.set_num_threads(1)
-    task = NavTask(load_world(world), EnvConfig(sim=backend), num_envs, seed=0)
+    config = EnvConfig(sim=backend.split("+")[0], sim_compile=backend.endswith("+compile"))
+    task = NavTask(load_world(world), config, num_envs, seed=0)
     task.reset()
     generator = torch.Generator().manual_seed(0)
 
@@ -33,7 +35,8 @@ def _measure(backend: str, num_envs: int, world: str, seconds: float, queue: mp.
         if done.any():
             task.reset(done)
 
-    step()
+    for _ in range(3):  # warm-up, and compilation where asked for
+        step()
     steps, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds or steps < 3:
         step()
@@ -60,14 +63,18 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=3.0)
     args = parser.parse_args()
     print(f"machine: {platform.machine()}, one torch thread per process, world {args.world}, noise on")
-    columns = ("envs", "torch steps/s", "peak MB", "pymunk steps/s", "peak MB", "torch/pymunk")
-    widths = (6, 14, 8, 15, 8, 13)
-    print(" ".join(f"{c:>{w}s}" for c, w in zip(columns, widths, strict=True)))
+    backends = ("pymunk", "torch", "torch+compile")
+    print(
+        f"{'envs':>6s}" + "".join(f" {b + ' steps/s':>22s} {'peak MB':>8s}" for b in backends) + "  best torch / pymunk"
+    )
     for n in args.sizes:
-        torch_rate, torch_mb = measure("torch", n, args.world, args.seconds)
-        pymunk_rate, pymunk_mb = measure("pymunk", n, args.world, args.seconds)
-        ratio = torch_rate / pymunk_rate
-        print(f"{n:6d} {torch_rate:14.0f} {torch_mb:8.0f} {pymunk_rate:15.0f} {pymunk_mb:8.0f} {ratio:12.1f}x")
+        rates = {}
+        cells = []
+        for backend in backends:
+            rates[backend], peak = measure(backend, n, args.world, args.seconds)
+            cells.append(f" {rates[backend]:22.0f} {peak:8.0f}")
+        best = max(rates["torch"], rates["torch+compile"]) / rates["pymunk"]
+        print(f"{n:6d}" + "".join(cells) + f"  {best:18.1f}x")
 
 
 if __name__ == "__main__":

@@ -102,3 +102,18 @@ def test_broadcast_and_looped_geometry_agree(name: str) -> None:
     )
     points = region + span * torch.rand(5000, 2, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
     assert torch.allclose(geometry._clearance_broadcast(points), geometry._clearance_looped(points), atol=1e-9)
+
+
+def test_compiled_torch_backend_matches_eager() -> None:
+    world = load_world("second")
+    results = {}
+    for compiled in (False, True):
+        task = NavTask(world, EnvConfig(sim_compile=compiled, lidar_noise_std=0.0), 64, seed=2)
+        task.reset()
+        generator = torch.Generator().manual_seed(4)
+        trace = []
+        for _ in range(40):
+            result = task.step(torch.randint(0, 5, (64,), generator=generator))
+            trace.append(torch.cat((result.observation, result.pose, result.reward[:, None]), -1))
+        results[compiled] = torch.stack(trace)
+    assert torch.allclose(results[False], results[True], atol=1e-4)

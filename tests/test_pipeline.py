@@ -63,6 +63,10 @@ def test_run_folder_holds_every_artefact(tmp_path: Path) -> None:
     assert [t["goal_index"] for t in ev["trial_outcomes"]] == [0, 0, 1, 1, 2, 2, 3, 3]
     assert len(json.loads((tmp_path / "trajectories.json").read_text())) == 8
     assert results["counters"]["frames"] >= 300
+    # resuming a finished run (as a resumed sweep does) returns its results without training again
+    before = (tmp_path / "results.json").stat().st_mtime_ns
+    again = train(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))
+    assert again == metrics and (tmp_path / "results.json").stat().st_mtime_ns == before
 
 
 def test_same_seed_same_results_on_cpu(tmp_path: Path) -> None:

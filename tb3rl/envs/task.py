@@ -32,7 +32,9 @@ def make_simulator(world: World, num_envs: int, config: EnvConfig, device: torch
         return PymunkSimulator(world, num_envs, params, device)
     from tb3rl.sim.torch_sim import TorchSimulator
 
-    return TorchSimulator(world, num_envs, params, device, dtype=getattr(torch, config.sim_dtype))
+    return TorchSimulator(
+        world, num_envs, params, device, dtype=getattr(torch, config.sim_dtype), compile=config.sim_compile
+    )
 
 
 @dataclass

@@ -28,6 +28,7 @@ class TorchSimulator:
         params: SimParams | None = None,
         device: torch.device | str = "cpu",
         dtype: torch.dtype = torch.float32,
+        compile: bool = False,
     ) -> None:
         self.world = world
         self.num_envs = num_envs
@@ -41,6 +42,13 @@ class TorchSimulator:
         steps = torch.arange(1, self.params.substeps + 1, device=self.device, dtype=dtype)
         self._substep_index = steps[:, None]  # [K, 1], broadcast over the two wheels
         self._rows = torch.arange(num_envs, device=self.device)
+        # compiled, the lidar and the kinematics each fuse into a few kernels: ~10x faster at 4096
+        # envs on 2 CPU cores after ~30 s of compiling (benchmarks/env_throughput.py --compile)
+        self._cast = self.geometry.cast_rays
+        self._integrate = self._integrate_eager
+        if compile:
+            self._cast = torch.compile(self._cast, dynamic=False)
+            self._integrate = torch.compile(self._integrate_eager, dynamic=False)
 
     def reset(self, env_ids: Tensor, poses: Tensor) -> None:
         self._pose[env_ids] = poses.to(self.device, self.dtype)
@@ -48,29 +56,44 @@ class TorchSimulator:
 
     def step(self, linear: Tensor, angular: Tensor) -> Tensor:
         p = self.params
-        dt = p.substep_dt
         target = wheel_targets(linear.to(self.dtype), angular.to(self.dtype), p.wheel_separation)  # [N, 2]
-        # the commanded speeds are constant over a control step, so the rate-limited ramp has a
-        # closed form at every sub-step k: w_k = w_0 + clamp(target - w_0, -k a dt, k a dt)
-        reach = self._substep_index * (p.max_wheel_acceleration * dt)  # [K, 1]
-        gap = (target - self._wheels)[:, None, :]  # [N, 1, 2]
-        wheels = self._wheels[:, None, :] + torch.maximum(torch.minimum(gap, reach), -reach)  # [N, K, 2]
-        v = wheels.mean(-1)  # [N, K]
-        w = (wheels[..., 1] - wheels[..., 0]) / p.wheel_separation
-        x0, y0, yaw0 = self._pose.unbind(-1)
-        yaw_after = yaw0[:, None] + torch.cumsum(w * dt, -1)  # heading after each sub-step
-        yaw_before = torch.cat((yaw0[:, None], yaw_after[:, :-1]), -1)  # Euler: velocity from the old heading
-        x = x0[:, None] + torch.cumsum(v * torch.cos(yaw_before) * dt, -1)
-        y = y0[:, None] + torch.cumsum(v * torch.sin(yaw_before) * dt, -1)
-        poses = torch.stack((x, y, yaw_after), -1)  # [N, K, 3]
-        touching = self.geometry.clearance(poses[..., :2]) < p.body_radius  # [N, K]
-        contact = touching.any(-1)
-        first = torch.where(contact, touching.int().argmax(-1), p.substeps)
+        poses, wheels, near = self._integrate(self._pose, self._wheels, target)
+        first = torch.full((self.num_envs,), p.substeps, device=self.device)
+        contact = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
+        if near.any():
+            rows = near.nonzero().squeeze(-1)
+            touching = self.geometry.clearance(poses[rows, :, :2]) < p.body_radius  # [M, K]
+            touched = touching.any(-1)
+            contact[rows] = touched
+            first[rows] = torch.where(touched, touching.int().argmax(-1), p.substeps)
         # keep the last sub-step pose before the first contact (the start pose if none)
         history = torch.cat((self._pose[:, None], poses), 1)
         self._pose = history[self._rows, first]
         self._wheels = torch.where(contact[:, None], torch.zeros_like(self._wheels), wheels[:, -1])
         return contact
+
+    def _integrate_eager(self, pose: Tensor, wheels0: Tensor, target: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """Sub-step poses [N, K, 3] and wheel speeds [N, K, 2], and which robots may touch something."""
+        p = self.params
+        dt = p.substep_dt
+        # the commanded speeds are constant over a control step, so the rate-limited ramp has a
+        # closed form at every sub-step k: w_k = w_0 + clamp(target - w_0, -k a dt, k a dt)
+        reach = self._substep_index * (p.max_wheel_acceleration * dt)  # [K, 1]
+        gap = (target - wheels0)[:, None, :]  # [N, 1, 2]
+        wheels = wheels0[:, None, :] + torch.maximum(torch.minimum(gap, reach), -reach)  # [N, K, 2]
+        v = wheels.mean(-1)  # [N, K]
+        w = (wheels[..., 1] - wheels[..., 0]) / p.wheel_separation
+        x0, y0, yaw0 = pose.unbind(-1)
+        yaw_after = yaw0[:, None] + torch.cumsum(w * dt, -1)  # heading after each sub-step
+        yaw_before = torch.cat((yaw0[:, None], yaw_after[:, :-1]), -1)  # Euler: velocity from the old heading
+        x = x0[:, None] + torch.cumsum(v * torch.cos(yaw_before) * dt, -1)
+        y = y0[:, None] + torch.cumsum(v * torch.sin(yaw_before) * dt, -1)
+        poses = torch.stack((x, y, yaw_after), -1)
+        # only robots that could reach something need their sub-steps checked: the body moves at
+        # most max(|wheel speed|) * control_dt in a step, so the others are culled exactly
+        travel = torch.maximum(wheels.abs().amax((1, 2)), wheels0.abs().amax(-1)) * p.control_dt
+        near = self.geometry.clearance(pose[:, :2]) < p.body_radius + travel + 1e-6
+        return poses, wheels, near
 
     def poses(self) -> Tensor:
         pose = self._pose.clone()
@@ -81,5 +104,5 @@ class TorchSimulator:
         x, y, yaw = self._pose.unbind(-1)
         offset = self.params.lidar_offset
         origins = torch.stack((x + offset * torch.cos(yaw), y + offset * torch.sin(yaw)), -1)
-        ranges = self.geometry.cast_rays(origins, yaw[:, None] + self._beams)
+        ranges = self._cast(origins, yaw[:, None] + self._beams)
         return torch.where(ranges > self.params.lidar_range_max, torch.inf, ranges)

@@ -220,10 +220,6 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     checkpoint_path = run_dir / CHECKPOINT_NAME
 
     # ---- resume
-    finished = run_dir / "results.json"
-    if cfg.resume and finished.exists() and checkpoint_path.exists():
-        print(f"{run_dir} already finished; not training again (delete results.json to re-evaluate)")
-        return {"run_dir": str(run_dir), **_headline(json.loads(finished.read_text())["eval"])}
     if checkpoint_path.exists():
         if not cfg.resume:
             raise CheckpointError(
@@ -232,6 +228,10 @@ def train(cfg: DictConfig) -> dict[str, Any]:
             )
         state = load_checkpoint(checkpoint_path, map_location=run.device)
         check_compatible(state["config"], OmegaConf.to_container(cfg, resolve=True), checkpoint_path)
+        finished = run_dir / "results.json"
+        if finished.exists():
+            print(f"{run_dir} already finished; not training again (delete results.json to re-evaluate)")
+            return {"run_dir": str(run_dir), **_headline(json.loads(finished.read_text())["eval"])}
         run.load_state_dict(state)
         print(f"resumed from {checkpoint_path} at episode {run.counters['episodes']}")
     elif cfg.resume:
