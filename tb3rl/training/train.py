@@ -314,7 +314,8 @@ def train(cfg: DictConfig) -> dict[str, Any]:
 
     # ---- evaluate by the paper's protocol and save
     summary, trajectories = run.evaluate()
-    _log_eval(run, summary, run.counters["episodes"])
+    if not run.periodic_eval or run.periodic_eval[-1]["episode"] != run.counters["episodes"]:
+        _log_eval(run, summary, run.counters["episodes"])  # one eval row per episode step
     results = {
         "algo": cfg.algo.name,
         "world": world.name,
