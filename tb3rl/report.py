@@ -164,6 +164,7 @@ def write_tables(rows: list[dict[str, Any]], out_dir: Path) -> tuple[Path, Path]
         "world",
         "algorithm",
         "seeds",
+        "train episodes",
         "ET all trials (s)",
         "mean per-seed ET std (s)",
         "ET successes (s)",
@@ -180,6 +181,7 @@ def write_tables(rows: list[dict[str, Any]], out_dir: Path) -> tuple[Path, Path]
             row["world"],
             row["algo"],
             str(len(row["seeds"])),
+            "/".join(str(e) for e in sorted(set(row["episodes"]))),
             _fmt(*row["et_all"]),
             f"{row['et_std_all']:.2f}",
             _fmt(*row["et_success"]),
@@ -244,10 +246,12 @@ def compare_algorithms(rows: list[dict[str, Any]], runs: list[Run]) -> list[str]
             verdict = "DDQN beats DQN" if sr_mean > 0 else "DQN beats DDQN"
         else:
             verdict = "no significant difference in SR between DDQN and DQN"
+        interval = "95 % t-interval over seeds" if sr_half is not None else "one seed: no interval"
         statements.append(
-            f"- **{world}**: {verdict} over {len(seeds)} paired seeds. SR difference (DDQN - DQN) "
-            f"{_fmt(sr_mean, sr_half, 1)} points (95 % t-interval), DDQN higher on {wins}, lower on {losses} seeds "
-            f"(exact sign test p = {sign_test_p(wins, losses):.3f}); ET difference {_fmt(et_mean, et_half)} s."
+            f"- **{world}**: {verdict} ({len(seeds)} paired seed{'s' if len(seeds) != 1 else ''}). "
+            f"SR difference (DDQN - DQN) {_fmt(sr_mean, sr_half, 1)} points ({interval}); DDQN higher on "
+            f"{wins}, lower on {losses} seeds (exact two-sided sign test p = {sign_test_p(wins, losses):.3f}); "
+            f"ET difference {_fmt(et_mean, et_half)} s."
         )
     return statements
 
