@@ -15,7 +15,7 @@ import resource
 import time
 
 
-def _measure(backend: str, num_envs: int, world: str, seconds: float, queue: mp.Queue) -> None:
+def _measure(backend: str, num_envs: int, world: str, seconds: float, threads: int, queue: mp.Queue) -> None:
     """Steps/s and peak RSS of one backend ("torch", "torch+compile" or "pymunk") at one batch size."""
     import torch
 
@@ -23,7 +23,7 @@ def _measure(backend: str, num_envs: int, world: str, seconds: float, queue: mp.
     from tb3rl.envs.task import NavTask
     from tb3rl.worlds import load_world
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(threads)
     config = EnvConfig(sim=backend.split("+")[0], sim_compile=backend.endswith("+compile"))
     task = NavTask(load_world(world), config, num_envs, seed=0)
     task.reset()
@@ -46,10 +46,10 @@ def _measure(backend: str, num_envs: int, world: str, seconds: float, queue: mp.
     queue.put((rate, peak_mb))
 
 
-def measure(backend: str, num_envs: int, world: str, seconds: float) -> tuple[float, float]:
+def measure(backend: str, num_envs: int, world: str, seconds: float, threads: int) -> tuple[float, float]:
     context = mp.get_context("spawn")
     queue = context.Queue()
-    process = context.Process(target=_measure, args=(backend, num_envs, world, seconds, queue))
+    process = context.Process(target=_measure, args=(backend, num_envs, world, seconds, threads, queue))
     process.start()
     result = queue.get()
     process.join()
@@ -61,8 +61,9 @@ def main() -> None:
     parser.add_argument("--world", default="second")
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 256, 4096])
     parser.add_argument("--seconds", type=float, default=3.0)
+    parser.add_argument("--threads", type=int, default=1, help="torch threads per process")
     args = parser.parse_args()
-    print(f"machine: {platform.machine()}, one torch thread per process, world {args.world}, noise on")
+    print(f"machine: {platform.machine()}, {args.threads} torch thread(s) per process, world {args.world}, noise on")
     backends = ("pymunk", "torch", "torch+compile")
     print(
         f"{'envs':>6s}" + "".join(f" {b + ' steps/s':>22s} {'peak MB':>8s}" for b in backends) + "  best torch / pymunk"
@@ -71,7 +72,7 @@ def main() -> None:
         rates = {}
         cells = []
         for backend in backends:
-            rates[backend], peak = measure(backend, n, args.world, args.seconds)
+            rates[backend], peak = measure(backend, n, args.world, args.seconds, args.threads)
             cells.append(f" {rates[backend]:22.0f} {peak:8.0f}")
         best = max(rates["torch"], rates["torch+compile"]) / rates["pymunk"]
         print(f"{n:6d}" + "".join(cells) + f"  {best:18.1f}x")
