@@ -161,3 +161,12 @@ def test_evaluate_launcher_on_a_saved_agent(tmp_path: Path) -> None:
     results = json.loads((tmp_path / "eval" / "results.json").read_text())
     assert results["world"] == "second" and results["trained_in"] == "first"
     assert results["eval"]["trials"] == 4
+
+
+def test_checkpoint_from_an_older_schema_still_resumes(tmp_path: Path) -> None:
+    from tb3rl.training.checkpoint import check_compatible
+
+    saved = {"env": {"goal_radius": 0.25}, "seed": 1}
+    check_compatible(saved, {"env": {"goal_radius": 0.25, "sim_compile": False}, "seed": 1}, tmp_path)
+    with pytest.raises(CheckpointError, match="env.goal_radius"):
+        check_compatible(saved, {"env": {"goal_radius": 0.35, "sim_compile": False}, "seed": 1}, tmp_path)

@@ -62,7 +62,9 @@ def _lookup(config: Mapping[str, Any], dotted: str) -> Any:
 
 def _first_difference(saved: Any, current: Any, prefix: str) -> str | None:
     if isinstance(saved, Mapping) and isinstance(current, Mapping):
-        for key in sorted(set(saved) | set(current)):
+        # settings added to (or dropped from) the schema since the checkpoint was written are not
+        # compared, so an upgrade of tb3rl does not strand older runs
+        for key in sorted(set(saved) & set(current)):
             found = _first_difference(saved.get(key), current.get(key), f"{prefix}.{key}")
             if found:
                 return found
