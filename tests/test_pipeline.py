@@ -168,5 +168,5 @@ def test_checkpoint_from_an_older_schema_still_resumes(tmp_path: Path) -> None:
 
     saved = {"env": {"goal_radius": 0.25}, "seed": 1}
     check_compatible(saved, {"env": {"goal_radius": 0.25, "sim_compile": False}, "seed": 1}, tmp_path)
-    with pytest.raises(CheckpointError, match="env.goal_radius"):
+    with pytest.raises(CheckpointError, match=r"env\.goal_radius"):
         check_compatible(saved, {"env": {"goal_radius": 0.35, "sim_compile": False}, "seed": 1}, tmp_path)
