@@ -34,7 +34,6 @@ def build_everything(cfg) -> None:
     buffer = factories.make_replay_buffer(cfg.replay_buffer, device)
     td = env.rollout(3)
     buffer.extend(td.reshape(-1).select(*factories.TRANSITION_KEYS))
-    actor(env.reset())
     exploration(actor(env.reset()))
     assert loss(buffer.sample(2))["loss"].isfinite()
 
@@ -125,3 +124,14 @@ def test_rewrite_argv_ranges_and_multirun() -> None:
     assert rewrite_argv(["seed=1,2", "train.lr=1e-3"]) == ["seed=1,2", "train.lr=1e-3"]
     with pytest.raises(SystemExit, match="empty"):
         rewrite_argv(["seed=5..1"])
+
+
+@pytest.mark.parametrize(("world", "episodes"), [("first", 3000), ("second", 5000), ("third", 5000)])
+def test_paper_experiments_carry_each_worlds_budget(world: str, episodes: int) -> None:
+    from tb3rl.training.train import scaled_budget
+
+    full = compose_run(["+experiment=paper", f"world={world}"])
+    assert full.train.episodes == episodes and scaled_budget(full) == (episodes, None)
+    short = compose_run(["+experiment=paper_short", f"world={world}"])
+    assert scaled_budget(short) == (episodes // 10, None)
+    assert full.algo.name == "dqn" and not full.train.progress
