@@ -58,7 +58,12 @@ def composition_error(config_dir: str, config_name: str, argv: Sequence[str]) ->
     from hydra import compose, initialize_config_dir
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
-    candidates = [a for a in argv if "=" in a and not a.startswith("-") and not a.startswith("hydra")]
+    # task overrides, plus the search path, which decides where groups such as world/ are found
+    candidates = [
+        a
+        for a in argv
+        if "=" in a and not a.startswith("-") and (not a.startswith("hydra") or a.startswith("hydra.searchpath="))
+    ]
     try:
         parsed = OverridesParser.create().parse_overrides(candidates)
         overrides = []

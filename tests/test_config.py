@@ -135,3 +135,12 @@ def test_paper_experiments_carry_each_worlds_budget(world: str, episodes: int) -
     short = compose_run(["+experiment=paper_short", f"world={world}"])
     assert scaled_budget(short) == (episodes // 10, None)
     assert full.algo.name == "dqn" and not full.train.progress
+
+
+def test_worlds_from_a_search_path_compose(tmp_path) -> None:
+    (tmp_path / "world").mkdir()
+    text = (CONF_DIR / "world" / "second.yaml").read_text().replace("name: second", "name: mine")
+    (tmp_path / "world" / "mine.yaml").write_text(text)
+    search = f"hydra.searchpath=[file://{tmp_path}]"
+    assert composition_error(str(CONF_DIR), "config", [search, "world=mine"]) is None
+    assert "Could not find 'world/mine'" in composition_error(str(CONF_DIR), "config", ["world=mine"])
