@@ -30,7 +30,7 @@ def build_everything(cfg) -> None:
     exploration = factories.make_exploration(cfg.exploration, env, device)
     loss = factories.make_loss(cfg.algo, actor)
     factories.make_target_updater(cfg.algo, loss)
-    factories.make_optimizer(cfg.optim, loss, device)
+    factories.make_optimizer(cfg.optim, loss)
     buffer = factories.make_replay_buffer(cfg.replay_buffer, device)
     td = env.rollout(3)
     buffer.extend(td.reshape(-1).select(*factories.TRANSITION_KEYS))

@@ -57,13 +57,13 @@ class WorldGeometry:
             self.num_closed,
         )
 
-    # ------------------------------------------------------------------ rays
-
     def __post_init__(self) -> None:
         # plain floats for the per-primitive loops (see LOOP_THRESHOLD)
         self._segment_list = [tuple(row) for row in self.segments.tolist()]
         self._owner_list = self.owners.tolist()
         self._circle_list = [tuple(row) for row in self.circles.tolist()]
+
+    # ------------------------------------------------------------------ rays
 
     def cast_rays(self, origins: Tensor, angles: Tensor) -> Tensor:
         """Distance along each ray to the nearest surface, ``inf`` where nothing is hit.
@@ -95,7 +95,7 @@ class WorldGeometry:
             best = torch.where((t >= 0) & (t < best), t, best)
         return best
 
-    # ------------------------------------------------------------------ distances
+    # ------------------------------------------------------------------ distances (signed)
 
     def clearance(self, points: Tensor) -> Tensor:
         """Signed distance from each point to the nearest surface: negative inside a shape.
@@ -128,6 +128,8 @@ class WorldGeometry:
             inside |= gap < 0
             distance = torch.minimum(distance, gap.abs())
         return torch.where(inside, -distance, distance)
+
+    # ------------------------------------------------------------------ small-batch versions
 
     def _cast_rays_broadcast(self, origins: Tensor, angles: Tensor) -> Tensor:
         """All rays against all primitives at once: [B, R, S] temporaries, few kernel launches."""

@@ -43,7 +43,8 @@ class TorchSimulator:
         self._substep_index = steps[:, None]  # [K, 1], broadcast over the two wheels
         self._rows = torch.arange(num_envs, device=self.device)
         # compiled, the lidar and the kinematics each fuse into a few kernels: ~10x faster at 4096
-        # envs on 2 CPU cores after ~30 s of compiling (benchmarks/env_throughput.py --compile)
+        # envs on 2 CPU cores after ~30 s of compiling (the torch+compile column of
+        # benchmarks/env_throughput.py)
         self._cast = self.geometry.cast_rays
         self._integrate = self._integrate_eager
         if compile:

@@ -160,13 +160,14 @@ def evaluate_checkpoint(cfg: Any, out_dir: Path) -> dict[str, Any]:
 
     from tb3rl.training import factories
     from tb3rl.training.checkpoint import load_checkpoint
+    from tb3rl.training.train import env_config_from  # train imports this module at its top
     from tb3rl.worlds import world_from_config
 
     device = factories.resolve_device(cfg.device)
     state = load_checkpoint(Path(cfg.checkpoint), map_location=device)
     trained = OmegaConf.create(state["config"])
     world = world_from_config(cfg.world if cfg.world is not None else trained.world)
-    env_config = EnvConfig(**OmegaConf.to_container(trained.env, resolve=True))
+    env_config = env_config_from(trained)
     env = NavEnv(world, env_config, num_envs=1, device=device)
     actor = factories.make_actor(trained.network, env, device)
     actor.load_state_dict(state["actor"])

@@ -128,7 +128,7 @@ def copy_target(loss: DQNLoss) -> None:
     loss.target_value_network_params.data.update_(loss.value_network_params.data)
 
 
-def make_optimizer(config: OptimConfig, loss: DQNLoss, device: torch.device) -> torch.optim.Optimizer:
+def make_optimizer(config: OptimConfig, loss: DQNLoss) -> torch.optim.Optimizer:
     return torch.optim.Adam(loss.parameters(), lr=config.lr, fused=config.fused)
 
 

@@ -96,7 +96,7 @@ class _Run:
         self.loss = factories.make_loss(cfg.algo, self.actor)
         self.loss_fn = torch.compile(self.loss) if cfg.train.compile else self.loss
         self.target_updater = factories.make_target_updater(cfg.algo, self.loss)
-        self.optimizer = factories.make_optimizer(cfg.optim, self.loss, self.device)
+        self.optimizer = factories.make_optimizer(cfg.optim, self.loss)
         self.buffer = factories.make_replay_buffer(cfg.replay_buffer, self.device)
         self.logger = CSVLogger(exp_name="csv", log_dir=str(run_dir))
         self.csv_dir = run_dir / "csv" / "scalars"
@@ -216,26 +216,28 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     run_dir = resolve_run_dir(cfg)
     world = world_from_config(cfg.world)
     env_config = env_config_from(cfg)
-    run = _Run(cfg, run_dir, world, env_config)
     checkpoint_path = run_dir / CHECKPOINT_NAME
 
-    # ---- resume
+    # ---- resume: check the checkpoint before building anything, so a finished job costs nothing
+    state = None
     if checkpoint_path.exists():
         if not cfg.resume:
             raise CheckpointError(
                 f"run folder '{run_dir}' already holds a checkpoint; pass resume=true to continue it "
                 "or choose another folder"
             )
-        state = load_checkpoint(checkpoint_path, map_location=run.device)
+        state = load_checkpoint(checkpoint_path, map_location=factories.resolve_device(cfg.device))
         check_compatible(state["config"], OmegaConf.to_container(cfg, resolve=True), checkpoint_path)
         finished = run_dir / "results.json"
         if finished.exists():
             print(f"{run_dir} already finished; not training again (delete results.json to re-evaluate)")
             return {"run_dir": str(run_dir), **_headline(json.loads(finished.read_text())["eval"])}
-        run.load_state_dict(state)
-        print(f"resumed from {checkpoint_path} at episode {run.counters['episodes']}")
     elif cfg.resume:
         print(f"resume=true but '{checkpoint_path}' does not exist yet: starting from scratch")
+    run = _Run(cfg, run_dir, world, env_config)
+    if state is not None:
+        run.load_state_dict(state)
+        print(f"resumed from {checkpoint_path} at episode {run.counters['episodes']}")
 
     # ---- collect and learn
     train_cfg = cfg.train
