@@ -11,6 +11,7 @@ import tb3rl
 from tb3rl.envs.config import EnvConfig
 from tb3rl.envs.task import NavTask, make_simulator
 from tb3rl.sim.geometry import WorldGeometry
+from tb3rl.sim.torch_sim import TorchSimulator
 from tb3rl.worlds import load_world
 
 WORLDS = ["first", "second", "third"]
@@ -117,3 +118,21 @@ def test_compiled_torch_backend_matches_eager() -> None:
             trace.append(torch.cat((result.observation, result.pose, result.reward[:, None]), -1))
         results[compiled] = torch.stack(trace)
     assert torch.allclose(results[False], results[True], atol=1e-4)
+
+
+def test_compiled_kinematics_give_the_same_contacts() -> None:
+    """Compiled kinematics feed the same near-robot culling and contact search as eager ones."""
+    world = load_world("second")
+    free = free_poses(world, 256, seed=5)
+    runs = {}
+    for compiled in (False, True):
+        sim = TorchSimulator(world, 256, compile=compiled)
+        sim.reset(torch.arange(256), free)
+        contacts, poses = [], []
+        for _ in range(40):  # full speed ahead: most robots reach a wall or a cylinder
+            contacts.append(sim.step(torch.full((256,), 0.22), torch.zeros(256)))
+            poses.append(sim.poses())
+        runs[compiled] = (torch.stack(contacts), torch.stack(poses))
+    assert runs[False][0].any(0).float().mean() > 0.5
+    assert torch.equal(runs[False][0], runs[True][0])
+    assert torch.allclose(runs[False][1], runs[True][1], atol=1e-5)

@@ -89,6 +89,20 @@ def test_partial_reset_leaves_other_envs_untouched(backend: str) -> None:
     assert torch.equal(reset_td["observation"][[0, 2]], td["observation"][[0, 2]])
 
 
+def test_reset_observes_only_the_reset_robots_and_matches_a_full_observation(backend: str) -> None:
+    task = NavTask(load_world("second"), tb3rl.EnvConfig(sim=backend, lidar_noise_std=0.0), 4, seed=0)
+    task.reset()
+    for _ in range(3):
+        task.step(torch.tensor([4, 0, 2, 1]))
+    before = task.last
+    result = task.reset(torch.tensor([False, True, False, True]))
+    full = task._observe(torch.zeros(4, dtype=torch.bool))
+    for name in ("observation", "pose", "goal", "sim_time"):
+        assert torch.equal(getattr(result, name)[[1, 3]], getattr(full, name)[[1, 3]]), name
+        assert torch.equal(getattr(result, name)[[0, 2]], getattr(before, name)[[0, 2]]), name
+    assert result.sim_time[[1, 3]].tolist() == [0.0, 0.0]
+
+
 def test_training_goals_lie_in_free_space_with_clearance() -> None:
     for name in ("second", "third"):
         task = NavTask(load_world(name), tb3rl.EnvConfig(), 1, seed=0)

@@ -124,21 +124,21 @@ class NavTask:
         self.sim.reset(ids, poses)
         self.goal[ids] = goals.to(self.device, torch.float32)
         self.steps[ids] = 0
-        no = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
+        # observe only the robots just placed: the others keep their last step's result
+        no = torch.zeros(count, dtype=torch.bool, device=self.device)
         fresh = replace(
-            self._observe(no),
-            reward=torch.zeros_like(self.last.reward),
+            self._observe(no, ids),
+            reward=torch.zeros(count, device=self.device),
             terminated=no,
             truncated=no,
             success=no,
             collision=no,
         )
-        self.last = StepResult(
-            **{
-                name: torch.where(_rows(mask, value), value, getattr(self.last, name))
-                for name, value in vars(fresh).items()
-            }
-        )
+        merged = {}
+        for name, value in vars(fresh).items():
+            merged[name] = getattr(self.last, name).clone()
+            merged[name][ids] = value
+        self.last = StepResult(**merged)
         return self.last
 
     def step(self, action: Tensor) -> StepResult:
@@ -150,11 +150,14 @@ class NavTask:
         self.last = self._observe(touched)
         return self.last
 
-    def _observe(self, touched: Tensor) -> StepResult:
+    def _observe(self, touched: Tensor, env_ids: Tensor | None = None) -> StepResult:
+        """The result of the last step for every robot, or for ``env_ids`` only."""
         cfg = self.config
-        ranges = self._read_lidar()
-        pose = self.sim.poses().to(torch.float32)
-        offset = self.goal - pose[:, :2]
+        ranges = self._read_lidar(env_ids)
+        pose = self.sim.poses(env_ids).to(torch.float32)
+        goal = self.goal if env_ids is None else self.goal[env_ids]
+        steps = self.steps if env_ids is None else self.steps[env_ids]
+        offset = goal - pose[:, :2]
         heading = wrap_angle(torch.atan2(offset[:, 1], offset[:, 0]) - pose[:, 2])
         distance = torch.linalg.vector_norm(offset, dim=-1)
         if cfg.distance_decimals is not None:
@@ -162,22 +165,20 @@ class NavTask:
         collision = touched | (ranges < cfg.collision_distance).any(-1)
         success = (distance < cfg.goal_radius) & ~collision
         terminated = success | collision
-        truncated = (self.steps >= cfg.max_steps) & ~terminated
+        truncated = (steps >= cfg.max_steps) & ~terminated
         reward = torch.where(
             success,
             cfg.reward_goal,
             torch.where(collision, cfg.reward_collision, cfg.reward_step),
         ).to(torch.float32)
         observation = torch.cat((ranges, heading[:, None], distance[:, None]), -1)
-        sim_time = self.steps.to(torch.float32) * cfg.control_dt
-        return StepResult(
-            observation, reward, terminated, truncated, success, collision, sim_time, pose, self.goal.clone()
-        )
+        sim_time = steps.to(torch.float32) * cfg.control_dt
+        return StepResult(observation, reward, terminated, truncated, success, collision, sim_time, pose, goal.clone())
 
-    def _read_lidar(self) -> Tensor:
+    def _read_lidar(self, env_ids: Tensor | None = None) -> Tensor:
         """Noisy LDS ranges with the authors' substitutes for out-of-range readings."""
         cfg = self.config
-        ranges = self.sim.scan().to(torch.float32)
+        ranges = self.sim.scan(env_ids).to(torch.float32)
         if cfg.lidar_noise_std > 0:
             noise = torch.randn(ranges.shape, generator=self.generator, device=self.device)
             ranges = ranges + cfg.lidar_noise_std * noise
@@ -208,7 +209,3 @@ class NavTask:
 
     def load_state_dict(self, state: dict) -> None:
         self.generator.set_state(state["generator"])
-
-
-def _rows(mask: Tensor, like: Tensor) -> Tensor:
-    return mask.reshape(-1, *([1] * (like.dim() - 1)))

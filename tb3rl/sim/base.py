@@ -49,11 +49,11 @@ class Simulator(Protocol):
         Returns [N] bool: whether the body touched anything during the step.
         """
 
-    def poses(self) -> Tensor:
-        """[N, 3] x, y, yaw (yaw wrapped to [-pi, pi])."""
+    def poses(self, env_ids: Tensor | None = None) -> Tensor:
+        """[N, 3] x, y, yaw (yaw wrapped to [-pi, pi]); [K, 3] for ``env_ids`` only."""
 
-    def scan(self) -> Tensor:
-        """[N, num_beams] noiseless ranges from the lidar, ``inf`` past ``lidar_range_max``."""
+    def scan(self, env_ids: Tensor | None = None) -> Tensor:
+        """[N, num_beams] noiseless ranges, ``inf`` past ``lidar_range_max``; [K, ...] for ``env_ids``."""
 
 
 def wheel_targets(linear: Tensor, angular: Tensor, wheel_separation: float) -> Tensor:

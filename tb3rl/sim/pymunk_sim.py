@@ -123,17 +123,20 @@ class PymunkSimulator:
             contacts.append(r.drive(schedule, p.substep_dt))
         return torch.tensor(contacts, dtype=torch.bool, device=self.device)
 
-    def poses(self) -> Tensor:
+    def _selected(self, env_ids: Tensor | None) -> list[_RobotSpace]:
+        return self._robots if env_ids is None else [self._robots[i] for i in env_ids.tolist()]
+
+    def poses(self, env_ids: Tensor | None = None) -> Tensor:
         rows = [
             (r.body.position.x, r.body.position.y, math.atan2(math.sin(r.body.angle), math.cos(r.body.angle)))
-            for r in self._robots
+            for r in self._selected(env_ids)
         ]
-        return torch.tensor(rows, dtype=torch.float64, device=self.device)
+        return torch.tensor(rows, dtype=torch.float64, device=self.device).reshape(len(rows), 3)
 
-    def scan(self) -> Tensor:
+    def scan(self, env_ids: Tensor | None = None) -> Tensor:
         offset, reach = self.params.lidar_offset, self.params.lidar_range_max
         rows = []
-        for r in self._robots:
+        for r in self._selected(env_ids):
             x, y = r.body.position
             yaw = r.body.angle
             ox, oy = x + offset * math.cos(yaw), y + offset * math.sin(yaw)
@@ -143,4 +146,4 @@ class PymunkSimulator:
                 hit = r.space.segment_query_first((ox, oy), end, 0.0, _LIDAR_FILTER)
                 row.append(hit.alpha * reach if hit is not None else math.inf)
             rows.append(row)
-        return torch.tensor(rows, dtype=torch.float64, device=self.device)
+        return torch.tensor(rows, dtype=torch.float64, device=self.device).reshape(len(rows), len(self._beams))

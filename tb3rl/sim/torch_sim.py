@@ -42,12 +42,14 @@ class TorchSimulator:
         steps = torch.arange(1, self.params.substeps + 1, device=self.device, dtype=dtype)
         self._substep_index = steps[:, None]  # [K, 1], broadcast over the two wheels
         self._rows = torch.arange(num_envs, device=self.device)
-        # compiled, the lidar and the kinematics each fuse into a few kernels: ~10x faster at 4096
-        # envs on 2 CPU cores after ~30 s of compiling (the torch+compile column of
+        # compiled, the lidar and the kinematics with contact each fuse into a few kernels: ~10x
+        # faster at 4096 envs on 2 CPU cores after ~30 s of compiling (the torch+compile column of
         # benchmarks/env_throughput.py)
         self._cast = self.geometry.cast_rays
         self._integrate = self._integrate_eager
         if compile:
+            # contact stays eager: it checks only the few near robots, a data-dependent shape
+            # (a compiled dense check of every robot's sub-steps measured slower: 7.5 ms a step at 4096)
             self._cast = torch.compile(self._cast, dynamic=False)
             self._integrate = torch.compile(self._integrate_eager, dynamic=False)
 
@@ -58,20 +60,25 @@ class TorchSimulator:
     def step(self, linear: Tensor, angular: Tensor) -> Tensor:
         p = self.params
         target = wheel_targets(linear.to(self.dtype), angular.to(self.dtype), p.wheel_separation)  # [N, 2]
-        poses, wheels, near = self._integrate(self._pose, self._wheels, target)
-        first = torch.full((self.num_envs,), p.substeps, device=self.device)
-        contact = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
-        if near.any():
-            rows = near.nonzero().squeeze(-1)
-            touching = self.geometry.clearance(poses[rows, :, :2]) < p.body_radius  # [M, K]
-            touched = touching.any(-1)
-            contact[rows] = touched
-            first[rows] = torch.where(touched, touching.int().argmax(-1), p.substeps)
+        poses, wheels, first, contact = self._first_contact(self._pose, self._wheels, target)
         # keep the last sub-step pose before the first contact (the start pose if none)
         history = torch.cat((self._pose[:, None], poses), 1)
         self._pose = history[self._rows, first]
         self._wheels = torch.where(contact[:, None], torch.zeros_like(self._wheels), wheels[:, -1])
         return contact
+
+    def _first_contact(self, pose: Tensor, wheels0: Tensor, target: Tensor) -> tuple[Tensor, ...]:
+        """Sub-step poses and wheels, each robot's first contact sub-step and contact flag (near robots only)."""
+        poses, wheels, near = self._integrate(pose, wheels0, target)
+        first = torch.full((self.num_envs,), self.params.substeps, device=self.device)
+        contact = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
+        if near.any():
+            rows = near.nonzero().squeeze(-1)
+            touching = self.geometry.clearance(poses[rows, :, :2]) < self.params.body_radius  # [M, K]
+            touched = touching.any(-1)
+            contact[rows] = touched
+            first[rows] = torch.where(touched, touching.int().argmax(-1), self.params.substeps)
+        return poses, wheels, first, contact
 
     def _integrate_eager(self, pose: Tensor, wheels0: Tensor, target: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """Sub-step poses [N, K, 3] and wheel speeds [N, K, 2], and which robots may touch something."""
@@ -96,14 +103,16 @@ class TorchSimulator:
         near = self.geometry.clearance(pose[:, :2]) < p.body_radius + travel + 1e-6
         return poses, wheels, near
 
-    def poses(self) -> Tensor:
-        pose = self._pose.clone()
+    def poses(self, env_ids: Tensor | None = None) -> Tensor:
+        pose = self._pose.clone() if env_ids is None else self._pose[env_ids]
         pose[:, 2] = wrap_angle(pose[:, 2])
         return pose
 
-    def scan(self) -> Tensor:
-        x, y, yaw = self._pose.unbind(-1)
+    def scan(self, env_ids: Tensor | None = None) -> Tensor:
+        # a subset (the robots just reset) varies in size, so it skips the fixed-shape compiled cast
+        pose, cast = (self._pose, self._cast) if env_ids is None else (self._pose[env_ids], self.geometry.cast_rays)
+        x, y, yaw = pose.unbind(-1)
         offset = self.params.lidar_offset
         origins = torch.stack((x + offset * torch.cos(yaw), y + offset * torch.sin(yaw)), -1)
-        ranges = self._cast(origins, yaw[:, None] + self._beams)
+        ranges = cast(origins, yaw[:, None] + self._beams)
         return torch.where(ranges > self.params.lidar_range_max, torch.inf, ranges)
