@@ -287,6 +287,41 @@ def plot_learning_curves(runs: list[Run], out_path: Path) -> Path:
     return out_path
 
 
+def plot_success_along_training(runs: list[Run], out_path: Path) -> Path | None:
+    """Test-protocol SR at the periodic evaluations (``train.eval_every_episodes``): one thin line
+    per seed, a thick one for the mean over seeds; None when no run has periodic evaluations."""
+    if not any(r.results.get("periodic_eval") for r in runs):
+        return None
+    worlds = sorted({r.results["world"] for r in runs}, key=_world_rank)
+    fig = Figure(figsize=(4.2 * len(worlds), 3.4), dpi=120)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, len(worlds), squeeze=False)[0]
+    for ax, world in zip(axes, worlds, strict=True):
+        for algo in sorted({r.results["algo"] for r in runs if r.results["world"] == world}):
+            colour = ALGO_COLOURS.get(algo)
+            by_episode: dict[int, list[float]] = defaultdict(list)
+            for run in sorted((r for r in runs if r.key == (world, algo)), key=lambda r: r.results["seed"]):
+                points = [(e["episode"], 100 * e["success_rate"]) for e in run.results.get("periodic_eval", [])]
+                if points:
+                    ax.plot(*zip(*points, strict=True), color=colour, linewidth=0.7, alpha=0.4)
+                for episode, sr in points:
+                    by_episode[episode].append(sr)
+            if by_episode:
+                episodes = sorted(by_episode)
+                seeds = max(len(v) for v in by_episode.values())
+                mean = [float(np.mean(by_episode[e])) for e in episodes]
+                ax.plot(episodes, mean, color=colour, linewidth=2, marker="o", label=f"{algo} (mean of {seeds} seeds)")
+        ax.set_title(f"{world} world")
+        ax.set_xlabel("training episode")
+        ax.set_ylabel("test-protocol success rate (%)")
+        ax.set_ylim(-2, 102)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_path)
+    return out_path
+
+
 def plot_trajectories_grid(runs: list[Run], out_path: Path) -> Path:
     """Figure 5: each algorithm's test trajectories in each world (the lowest seed's run)."""
     worlds = sorted({r.results["world"] for r in runs}, key=_world_rank)
@@ -327,6 +362,7 @@ def write_report(paths: list[Path], out_dir: Path) -> dict[str, Any]:
     statements = compare_algorithms(rows, runs)
     figure4 = plot_learning_curves(runs, out_dir / "figure4_learning_curves.png")
     figure5 = plot_trajectories_grid(runs, out_dir / "figure5_trajectories.png")
+    along = plot_success_along_training(runs, out_dir / "success_along_training.png")
     report = out_dir / "report.md"
     report.write_text(
         "# tb3rl reproduction of Table 1 and Figures 4-5\n\n"
@@ -335,10 +371,11 @@ def write_report(paths: list[Path], out_dir: Path) -> dict[str, Any]:
         + "\n## DDQN versus DQN\n\n"
         + ("\n".join(statements) if statements else "No world has both algorithms with matching seeds.")
         + "\n\n## Figures\n\n![Figure 4](figure4_learning_curves.png)\n\n![Figure 5](figure5_trajectories.png)\n"
+        + ("\n![Test-protocol success rate along training](success_along_training.png)\n" if along is not None else "")
     )
     return {
         "runs": len(runs),
         "rows": rows,
         "statements": statements,
-        "files": [report, markdown, table_csv, figure4, figure5],
+        "files": [report, markdown, table_csv, figure4, figure5, *([along] if along is not None else [])],
     }

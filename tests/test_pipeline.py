@@ -82,6 +82,18 @@ def test_same_seed_same_results_on_cpu(tmp_path: Path) -> None:
     assert a != (other / "csv/scalars/train/episode_reward.csv").read_text()
 
 
+def test_periodic_evaluation_leaves_training_unchanged(tmp_path: Path) -> None:
+    """The paper experiment evaluates along the way; that must not move training's random streams."""
+    plain, evaluated = tmp_path / "plain", tmp_path / "evaluated"
+    train(compose_run([*TINY_RUN, "seed=5"], run_dir=plain))
+    train(compose_run([*TINY_RUN, "seed=5", "train.eval_every_episodes=2"], run_dir=evaluated))
+    for name in ("episode_reward.csv", "episode_length.csv"):
+        assert (plain / "csv/scalars/train" / name).read_text() == (evaluated / "csv/scalars/train" / name).read_text()
+    assert json.loads((evaluated / "results.json").read_text())["periodic_eval"]
+    plain_eval = json.loads((plain / "results.json").read_text())["eval"]
+    assert plain_eval == json.loads((evaluated / "results.json").read_text())["eval"]
+
+
 def test_resume_after_sigkill_finishes_without_duplicate_rows(tmp_path: Path) -> None:
     overrides = [
         "train.episodes=40",

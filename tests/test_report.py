@@ -27,7 +27,8 @@ def sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
         for seed in (1, 2):
             train(
                 compose_run(
-                    [*TINY_RUN, f"algo={algo}", "world=second", f"seed={seed}"], run_dir=root / f"{algo}_{seed}"
+                    [*TINY_RUN, f"algo={algo}", "world=second", f"seed={seed}", "train.eval_every_episodes=2"],
+                    run_dir=root / f"{algo}_{seed}",
                 )
             )
     return root
@@ -35,8 +36,10 @@ def sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_report_files_and_numbers_match_results(sweep: Path, tmp_path: Path) -> None:
     report = write_report([sweep], tmp_path)
-    for name in ("report.md", "table1.md", "table1.csv", "figure4_learning_curves.png", "figure5_trajectories.png"):
+    names = ("table1.md", "table1.csv", "figure4_learning_curves.png", "figure5_trajectories.png")
+    for name in ("report.md", *names, "success_along_training.png"):
         assert (tmp_path / name).stat().st_size > 0, name
+    assert "success_along_training.png" in (tmp_path / "report.md").read_text()
     rows = {(r["world"], r["algo"]): r for r in csv.DictReader((tmp_path / "table1.csv").open())}
     assert set(rows) == {("second", "dqn"), ("second", "ddqn")}
     for algo in ("dqn", "ddqn"):
