@@ -1,8 +1,9 @@
 """Training throughput: tb3rl against Stable-Baselines3 DQN, identical hyperparameters, one run.
 
-Both train on ``tb3rl/TurtleBot3Nav-v0`` (first world) with the authors' settings: batch 64, one
-gradient step per environment step, Adam 2.5e-4, gamma 0.99, 1M buffer, learning starts at 64,
-target copy every 2000 steps, a 256x256 ReLU MLP (no dropout: SB3's MlpPolicy has none).
+Both train DQN (SB3 has no double DQN, so tb3rl runs ``algo=dqn``) on ``tb3rl/TurtleBot3Nav-v0``
+(first world) with the authors' settings: batch 64, one gradient step per environment step, Adam
+2.5e-4, gamma 0.99, 1M buffer, learning starts at 64, target copy every 2000 steps, a 256x256 ReLU
+MLP (no dropout: SB3's MlpPolicy has none).
 Prints env-steps/s (updates included) and updates/s after a warm-up, and the ratio to SB3.
 
     python benchmarks/train_throughput.py [--frames 4000] [--warmup 1000]
@@ -60,6 +61,7 @@ def tb3rl_steps_per_second(frames: int, warmup: int, extra: list[str]) -> tuple[
     with tempfile.TemporaryDirectory() as run_dir:
         cfg = compose_config(
             [
+                "algo=dqn",
                 "network.dropout=0",
                 "train.episodes=null",
                 f"train.frames={frames + warmup}",
