@@ -80,6 +80,37 @@ def tb3rl_steps_per_second(frames: int, warmup: int, extra: list[str]) -> tuple[
         return float(np.mean(rates[steady])), float(np.mean(updates[steady]))
 
 
+def bare_update_rate(updates: int) -> float:
+    """Updates/s of the same DQN update in plain PyTorch, no environment, buffer or TorchRL: the
+    ceiling of any UTD-1 trainer of this network on this machine (written out only to measure it)."""
+
+    def q_net() -> torch.nn.Module:
+        nn = torch.nn
+        return nn.Sequential(nn.Linear(26, 256), nn.ReLU(), nn.Linear(256, 256), nn.ReLU(), nn.Linear(256, 5))
+
+    online, target = q_net(), q_net().requires_grad_(False)
+    optimizer = torch.optim.Adam(online.parameters(), lr=2.5e-4, fused=True)
+    generator = torch.Generator().manual_seed(0)
+    obs, next_obs = torch.randn(2, 64, 26, generator=generator)
+    action = torch.randint(0, 5, (64, 1), generator=generator)
+    reward, not_done = torch.randn(64, 1, generator=generator), torch.ones(64, 1)
+
+    def update() -> None:
+        with torch.no_grad():
+            td_target = reward + 0.99 * not_done * target(next_obs).amax(-1, keepdim=True)
+        loss = torch.nn.functional.mse_loss(online(obs).gather(-1, action), td_target)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+
+    for _ in range(50):
+        update()
+    start = time.perf_counter()
+    for _ in range(updates):
+        update()
+    return updates / (time.perf_counter() - start)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--frames", type=int, default=4000)
@@ -107,10 +138,12 @@ def main() -> None:
     }
     for name, extra in variants.items():
         rows.append((name, *tb3rl_steps_per_second(args.frames, args.warmup, extra)))
+    bare = bare_update_rate(args.frames)
+    rows.append(("bare PyTorch update only (ceiling)", bare, bare))
     baseline = rows[0][1]
-    print(f"\n{'trainer':34s} {'env-steps/s':>12s} {'updates/s':>10s} {'vs SB3':>7s}")
+    print(f"\n{'trainer':36s} {'env-steps/s':>12s} {'updates/s':>10s} {'vs SB3':>7s}")
     for name, rate, updates in rows:
-        print(f"{name:34s} {rate:12.0f} {updates:10.0f} {rate / baseline:6.2f}x")
+        print(f"{name:36s} {rate:12.0f} {updates:10.0f} {rate / baseline:6.2f}x")
 
 
 if __name__ == "__main__":
