@@ -256,13 +256,19 @@ def compare_algorithms(rows: list[dict[str, Any]], runs: list[Run]) -> list[str]
     return statements
 
 
-def plot_learning_curves(runs: list[Run], out_path: Path) -> Path:
-    """Figure 4: moving average of episode reward per world, mean over seeds with a min-max band."""
+def _panels_per_world(runs: list[Run]) -> tuple[Figure, list[tuple[Any, str]]]:
+    """A figure with one panel per world in the runs, in the paper's order."""
     worlds = sorted({r.results["world"] for r in runs}, key=_world_rank)
     fig = Figure(figsize=(4.2 * len(worlds), 3.4), dpi=120)
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, len(worlds), squeeze=False)[0]
-    for ax, world in zip(axes, worlds, strict=True):
+    return fig, list(zip(axes, worlds, strict=True))
+
+
+def plot_learning_curves(runs: list[Run], out_path: Path) -> Path:
+    """Figure 4: moving average of episode reward per world, mean over seeds with a min-max band."""
+    fig, panels = _panels_per_world(runs)
+    for ax, world in panels:
         for algo in sorted({r.results["algo"] for r in runs if r.results["world"] == world}):
             curves = []
             for run in runs:
@@ -292,11 +298,8 @@ def plot_success_along_training(runs: list[Run], out_path: Path) -> Path | None:
     per seed, a thick one for the mean over seeds; None when no run has periodic evaluations."""
     if not any(r.results.get("periodic_eval") for r in runs):
         return None
-    worlds = sorted({r.results["world"] for r in runs}, key=_world_rank)
-    fig = Figure(figsize=(4.2 * len(worlds), 3.4), dpi=120)
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(1, len(worlds), squeeze=False)[0]
-    for ax, world in zip(axes, worlds, strict=True):
+    fig, panels = _panels_per_world(runs)
+    for ax, world in panels:
         for algo in sorted({r.results["algo"] for r in runs if r.results["world"] == world}):
             colour = ALGO_COLOURS.get(algo)
             by_episode: dict[int, list[float]] = defaultdict(list)
