@@ -49,6 +49,30 @@ def test_literal_multirun_command_makes_five_seeded_runs(tmp_path: Path) -> None
         assert data["eval"]["trials"] == 8
 
 
+def test_paper_subset_sweep_shares_folders_with_a_larger_sweep(tmp_path: Path) -> None:
+    """Job folders are named by overrides alone, so a bigger sweep skips what a subset finished."""
+    tiny = [
+        "+experiment=paper",
+        "world=first",
+        "algo=dqn",
+        "train.budget_scale=0.001",
+        "train.compile=false",
+        "eval.trials_per_goal=1",
+        "env.max_steps=60",
+        f"hydra.sweep.dir={tmp_path}/sweep",
+    ]
+    first = run_launcher([*tiny, "seed=1"], cwd=tmp_path)
+    assert first.returncode == 0, first.stderr[-2000:]
+    (folder,) = (tmp_path / "sweep").glob("*seed=1,*")
+    assert folder.name.startswith("+experiment=paper,algo=dqn,")  # no job number in front
+    before = (folder / "results.json").read_text()
+    both = run_launcher([*tiny, "seed=1,2", "resume=true"], cwd=tmp_path)
+    assert both.returncode == 0, both.stderr[-2000:]
+    assert "already finished" in both.stdout
+    assert (folder / "results.json").read_text() == before
+    assert len(list((tmp_path / "sweep").glob("*/results.json"))) == 2
+
+
 def test_run_folder_holds_every_artefact(tmp_path: Path) -> None:
     metrics = train(compose_run(TINY_RUN, run_dir=tmp_path))
     for name in ("results.json", "checkpoint.pt", "learning_curve.png", "test_trajectories.png", "trajectories.json"):
