@@ -256,6 +256,10 @@ def compare_algorithms(rows: list[dict[str, Any]], runs: list[Run]) -> list[str]
     return statements
 
 
+def _seeds(count: int) -> str:
+    return f"{count} seed{'s' if count != 1 else ''}"
+
+
 def _panels_per_world(runs: list[Run]) -> tuple[Figure, list[tuple[Any, str]]]:
     """A figure with one panel per world in the runs, in the paper's order."""
     worlds = sorted({r.results["world"] for r in runs}, key=_world_rank)
@@ -282,7 +286,7 @@ def plot_learning_curves(runs: list[Run], out_path: Path) -> Path:
             stack = np.stack([c[:length] for c in curves])
             episodes = np.arange(1, length + 1)
             colour = ALGO_COLOURS.get(algo)
-            ax.plot(episodes, stack.mean(0), color=colour, label=f"{algo} ({len(curves)} seeds)")
+            ax.plot(episodes, stack.mean(0), color=colour, label=f"{algo} ({_seeds(len(curves))})")
             ax.fill_between(episodes, stack.min(0), stack.max(0), color=colour, alpha=0.2)
         ax.set_title(f"{world} world")
         ax.set_xlabel("training episode")
@@ -313,7 +317,8 @@ def plot_success_along_training(runs: list[Run], out_path: Path) -> Path | None:
                 episodes = sorted(by_episode)
                 seeds = max(len(v) for v in by_episode.values())
                 mean = [float(np.mean(by_episode[e])) for e in episodes]
-                ax.plot(episodes, mean, color=colour, linewidth=2, marker="o", label=f"{algo} (mean of {seeds} seeds)")
+                label = f"{algo} (mean of {_seeds(seeds)})"
+                ax.plot(episodes, mean, color=colour, linewidth=2, marker="o", label=label)
         ax.set_title(f"{world} world")
         ax.set_xlabel("training episode")
         ax.set_ylabel("test-protocol success rate (%)")
