@@ -79,6 +79,9 @@ class NavTask:
         self.goal = torch.zeros(num_envs, 2, device=self.device)
         self.steps = torch.zeros(num_envs, dtype=torch.long, device=self.device)
         self.last = self._blank_result()
+        # the full-batch observation (a few dozen elementwise ops) fuses too: ~20 % of a compiled
+        # step at 4096 envs; resets observe a varying subset and stay eager
+        self._observe_all = torch.compile(self._observe, dynamic=False) if config.sim_compile else self._observe
 
     def seed(self, seed: int) -> None:
         self.generator.manual_seed(int(seed))
@@ -147,7 +150,7 @@ class NavTask:
         linear = torch.full_like(angular, cfg.linear_velocity)
         touched = self.sim.step(linear, angular)
         self.steps += 1
-        self.last = self._observe(touched)
+        self.last = self._observe_all(touched)
         return self.last
 
     def _observe(self, touched: Tensor, env_ids: Tensor | None = None) -> StepResult:
