@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+import torch
 
 from tb3rl.training.checkpoint import CheckpointError
 from tb3rl.training.train import train
@@ -206,3 +207,23 @@ def test_checkpoint_from_an_older_schema_still_resumes(tmp_path: Path) -> None:
     check_compatible(saved, {"env": {"goal_radius": 0.25, "sim_compile": False}, "seed": 1}, tmp_path)
     with pytest.raises(CheckpointError, match=r"env\.goal_radius"):
         check_compatible(saved, {"env": {"goal_radius": 0.35, "sim_compile": False}, "seed": 1}, tmp_path)
+
+
+def test_update_batches_drawn_together_match_one_at_a_time(tmp_path: Path) -> None:
+    """With several updates per collector batch, one buffer draw split in batches is the same
+    rows as drawing each batch on its own (the buffer does not change between those updates)."""
+    from tensordict import TensorDict
+
+    from tb3rl.training.train import _Run, env_config_from
+    from tb3rl.worlds import world_from_config
+
+    cfg = compose_run([*TINY_RUN, "train.num_envs=4"], run_dir=tmp_path)
+    run = _Run(cfg, tmp_path, world_from_config(cfg.world), env_config_from(cfg))
+    run.buffer.extend(TensorDict({"row": torch.arange(1000)}, batch_size=[1000]))
+    torch.manual_seed(0)
+    together = [batch["row"] for batch in run._samples(4)]
+    torch.manual_seed(0)
+    one_at_a_time = [run.buffer.sample(cfg.replay_buffer.batch_size)["row"] for _ in range(4)]
+    assert [len(rows) for rows in together] == [cfg.replay_buffer.batch_size] * 4
+    assert all(torch.equal(a, b) for a, b in zip(together, one_at_a_time, strict=True))
+    assert not torch.equal(together[0], together[1])

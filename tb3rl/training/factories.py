@@ -135,16 +135,17 @@ def make_optimizer(config: OptimConfig, loss: DQNLoss) -> torch.optim.Optimizer:
 def make_replay_buffer(
     config: ReplayBufferConfig, device: torch.device
 ) -> TensorDictReplayBuffer | TensorDictPrioritizedReplayBuffer:
+    """A 1M-row buffer (the authors' size); the batch size is given at sampling, where the trainer
+    may draw several update batches in one call."""
     storage = LazyTensorStorage(config.capacity, device=device)
     if config.prioritized:
         return TensorDictPrioritizedReplayBuffer(
             alpha=config.alpha,
             beta=config.beta,
             storage=storage,
-            batch_size=config.batch_size,
             priority_key="td_error",
         )
-    return TensorDictReplayBuffer(storage=storage, batch_size=config.batch_size)
+    return TensorDictReplayBuffer(storage=storage)
 
 
 def make_collector(env: EnvBase, policy: nn.Module, frames_per_batch: int, device: torch.device) -> Collector:

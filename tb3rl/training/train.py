@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import time
 from collections import deque
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -182,8 +183,7 @@ class _Run:
         count = int(self.update_credit)
         self.update_credit -= count
         max_norm = self.cfg.optim.max_grad_norm
-        for _ in range(count):
-            sample = self.buffer.sample()
+        for sample in self._samples(count):
             losses = self.loss_fn(sample)
             self.optimizer.zero_grad(set_to_none=True)
             losses["loss"].backward()
@@ -196,6 +196,21 @@ class _Run:
             self.last_loss = losses["loss"].detach()
         self.counters["updates"] += count
         self.exploration.step(count)
+
+    def _samples(self, count: int) -> Iterator[TensorDictBase]:
+        """``count`` uniform batches for the updates after one collector batch.
+
+        The buffer does not change between those updates, so one draw of ``count`` x batch rows
+        split in ``count`` is the same distribution as ``count`` draws, at one call's overhead
+        (~0.4 ms an update on 2 CPU cores, a seventh of a 16-env update). Prioritised sampling
+        reads the priorities the previous update wrote, so it draws one batch at a time.
+        """
+        size = self.cfg.replay_buffer.batch_size
+        if count <= 1 or self.cfg.replay_buffer.prioritized:
+            for _ in range(count):
+                yield self.buffer.sample(size)
+            return
+        yield from self.buffer.sample(count * size).reshape(count, size).unbind(0)
 
     def evaluate(self, seed_offset: int = 1) -> tuple[dict[str, Any], list]:
         ev = self.cfg.eval
