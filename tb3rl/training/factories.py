@@ -149,4 +149,15 @@ def make_replay_buffer(
 
 
 def make_collector(env: EnvBase, policy: nn.Module, frames_per_batch: int, device: torch.device) -> Collector:
-    return Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=-1, device=device)
+    """An endless collector writing into one preallocated batch it returns every time (no per-step
+    stack and clone: ~15 % of a one-env collector step). The trainer copies each batch into the
+    replay buffer before asking for the next."""
+    return Collector(
+        env,
+        policy,
+        frames_per_batch=frames_per_batch,
+        total_frames=-1,
+        device=device,
+        use_buffers=True,
+        return_same_td=True,
+    )
