@@ -12,9 +12,11 @@ from pathlib import Path
 
 import pytest
 import torch
+from tensordict import TensorDict
 
 from tb3rl.training.checkpoint import CheckpointError
-from tb3rl.training.train import train
+from tb3rl.training.train import _Run, env_config_from, train
+from tb3rl.worlds import world_from_config
 
 from .helpers import TINY_RUN, compose_run
 
@@ -212,11 +214,6 @@ def test_checkpoint_from_an_older_schema_still_resumes(tmp_path: Path) -> None:
 def test_update_batches_drawn_together_match_one_at_a_time(tmp_path: Path) -> None:
     """With several updates per collector batch, one buffer draw split in batches is the same
     rows as drawing each batch on its own (the buffer does not change between those updates)."""
-    from tensordict import TensorDict
-
-    from tb3rl.training.train import _Run, env_config_from
-    from tb3rl.worlds import world_from_config
-
     cfg = compose_run([*TINY_RUN, "train.num_envs=4"], run_dir=tmp_path)
     run = _Run(cfg, tmp_path, world_from_config(cfg.world), env_config_from(cfg))
     run.buffer.extend(TensorDict({"row": torch.arange(1000)}, batch_size=[1000]))

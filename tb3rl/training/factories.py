@@ -135,8 +135,8 @@ def make_optimizer(config: OptimConfig, loss: DQNLoss) -> torch.optim.Optimizer:
 def make_replay_buffer(
     config: ReplayBufferConfig, device: torch.device
 ) -> TensorDictReplayBuffer | TensorDictPrioritizedReplayBuffer:
-    """A 1M-row buffer (the authors' size); the batch size is given at sampling, where the trainer
-    may draw several update batches in one call."""
+    """``replay_buffer.capacity`` rows (the authors' 1M by default); the batch size is given at
+    sampling, where the trainer may draw several update batches in one call."""
     storage = LazyTensorStorage(config.capacity, device=device)
     if config.prioritized:
         return TensorDictPrioritizedReplayBuffer(
