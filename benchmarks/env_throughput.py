@@ -14,6 +14,8 @@ import platform
 import resource
 import time
 
+WARMUP_STEPS = 50  # random actions end the first episodes within about 20 steps
+
 
 def _measure(backend: str, num_envs: int, world: str, seconds: float, threads: int, queue: mp.Queue) -> None:
     """Steps/s and peak RSS of one backend ("torch", "torch+compile" or "pymunk") at one batch size."""
@@ -35,7 +37,8 @@ def _measure(backend: str, num_envs: int, world: str, seconds: float, threads: i
         if done.any():
             task.reset(done)
 
-    for _ in range(3):  # warm-up, and compilation where asked for
+    # warm-up: compilation where asked for, including the dynamic-shape graphs of the first resets
+    for _ in range(WARMUP_STEPS):
         step()
     steps, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds or steps < 3:

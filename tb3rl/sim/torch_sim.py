@@ -45,13 +45,16 @@ class TorchSimulator:
         # compiled, the lidar and the kinematics with contact each fuse into a few kernels: ~10x
         # faster at 4096 envs on 2 CPU cores after ~30 s of compiling (the torch+compile column of
         # benchmarks/env_throughput.py)
-        self._cast = self.geometry.cast_rays
+        self._cast = self._cast_subset = self.geometry.cast_rays
+        self._clearance_subset = self.geometry.clearance
         self._integrate = self._integrate_eager
         if compile:
-            # contact stays eager: it checks only the few near robots, a data-dependent shape
-            # (a compiled dense check of every robot's sub-steps measured slower: 7.5 ms a step at 4096)
             self._cast = torch.compile(self._cast, dynamic=False)
             self._integrate = torch.compile(self._integrate_eager, dynamic=False)
+            # the robots just reset and those near an obstacle change in number every step: one
+            # dynamic-shape graph each (own wrappers, so they do not share the fixed-shape cache)
+            self._cast_subset = torch.compile(lambda o, a: self.geometry.cast_rays(o, a), dynamic=True)
+            self._clearance_subset = torch.compile(lambda points: self.geometry.clearance(points), dynamic=True)
 
     def reset(self, env_ids: Tensor, poses: Tensor) -> None:
         self._pose[env_ids] = poses.to(self.device, self.dtype)
@@ -74,7 +77,7 @@ class TorchSimulator:
         contact = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
         if near.any():
             rows = near.nonzero().squeeze(-1)
-            touching = self.geometry.clearance(poses[rows, :, :2]) < self.params.body_radius  # [M, K]
+            touching = self._clearance_subset(poses[rows, :, :2]) < self.params.body_radius  # [M, K]
             touched = touching.any(-1)
             contact[rows] = touched
             first[rows] = torch.where(touched, touching.int().argmax(-1), self.params.substeps)
@@ -109,8 +112,7 @@ class TorchSimulator:
         return pose
 
     def scan(self, env_ids: Tensor | None = None) -> Tensor:
-        # a subset (the robots just reset) varies in size, so it skips the fixed-shape compiled cast
-        pose, cast = (self._pose, self._cast) if env_ids is None else (self._pose[env_ids], self.geometry.cast_rays)
+        pose, cast = (self._pose, self._cast) if env_ids is None else (self._pose[env_ids], self._cast_subset)
         x, y, yaw = pose.unbind(-1)
         offset = self.params.lidar_offset
         origins = torch.stack((x + offset * torch.cos(yaw), y + offset * torch.sin(yaw)), -1)
