@@ -14,7 +14,7 @@ import platform
 import resource
 import time
 
-WARMUP_STEPS = 50  # random actions end the first episodes within about 20 steps
+WARMUP_STEPS = 50  # resets start within the first steps; 50 cover the dynamic graphs' first compiles
 
 
 def _measure(backend: str, num_envs: int, world: str, seconds: float, threads: int, queue: mp.Queue) -> None:
