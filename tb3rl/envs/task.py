@@ -80,7 +80,8 @@ class NavTask:
         self.steps = torch.zeros(num_envs, dtype=torch.long, device=self.device)
         self.last = self._blank_result()
         # the full-batch observation (a few dozen elementwise ops) fuses too: ~20 % of a compiled
-        # step at 4096 envs; resets observe a varying subset and stay eager
+        # step at 4096 envs; resets observe a varying subset (eager here; the simulator's
+        # dynamic-shape graphs serve their scans)
         self._observe_all = torch.compile(self._observe, dynamic=False) if config.sim_compile else self._observe
 
     def seed(self, seed: int) -> None:
