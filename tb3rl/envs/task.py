@@ -79,10 +79,15 @@ class NavTask:
         self.goal = torch.zeros(num_envs, 2, device=self.device)
         self.steps = torch.zeros(num_envs, dtype=torch.long, device=self.device)
         self.last = self._blank_result()
-        # the full-batch observation (a few dozen elementwise ops) fuses too: ~20 % of a compiled
-        # step at 4096 envs; resets observe a varying subset (eager here; the simulator's
-        # dynamic-shape graphs serve their scans)
-        self._observe_all = torch.compile(self._observe, dynamic=False) if config.sim_compile else self._observe
+        # compiled, the full-batch observation (a few dozen elementwise ops) fuses into one graph
+        # (~20 % of a compiled step at 4096 envs); the robots just reset, and the goal candidates,
+        # change in number every call, so theirs are dynamic-shape graphs
+        self._observe_all = self._observe_some = self._observe_with_noise
+        self._goal_clearance = self.geometry.clearance
+        if config.sim_compile:
+            self._observe_all = torch.compile(self._observe_with_noise, dynamic=False)
+            self._observe_some = torch.compile(lambda *args: self._observe_with_noise(*args), dynamic=True)
+            self._goal_clearance = torch.compile(self.geometry.clearance, dynamic=True)
 
     def seed(self, seed: int) -> None:
         self.generator.manual_seed(int(seed))
@@ -101,7 +106,7 @@ class NavTask:
             if n == 0:
                 return goals
             candidates = low + span * torch.rand(n, 2, generator=self.generator, device=self.device)
-            free = self.geometry.clearance(candidates) >= self.config.goal_clearance
+            free = self._goal_clearance(candidates) >= self.config.goal_clearance
             rows = missing.nonzero().squeeze(-1)[free]
             goals[rows] = candidates[free]
             missing[rows] = False
@@ -151,13 +156,24 @@ class NavTask:
         linear = torch.full_like(angular, cfg.linear_velocity)
         touched = self.sim.step(linear, angular)
         self.steps += 1
-        self.last = self._observe_all(touched)
+        self.last = self._observe(touched)
         return self.last
 
     def _observe(self, touched: Tensor, env_ids: Tensor | None = None) -> StepResult:
         """The result of the last step for every robot, or for ``env_ids`` only."""
+        if env_ids is None:
+            return self._observe_all(touched, self._lidar_noise(self.num_envs))
+        return self._observe_some(touched, self._lidar_noise(env_ids.numel()), env_ids)
+
+    def _lidar_noise(self, count: int) -> Tensor | None:
+        """Unit Gaussian noise for ``count`` scans, drawn eagerly: a generator cannot enter a compiled graph."""
+        if self.config.lidar_noise_std <= 0:
+            return None
+        return torch.randn((count, self.num_beams), generator=self.generator, device=self.device)
+
+    def _observe_with_noise(self, touched: Tensor, noise: Tensor | None, env_ids: Tensor | None = None) -> StepResult:
         cfg = self.config
-        ranges = self._read_lidar(env_ids)
+        ranges = self._read_lidar(noise, env_ids)
         pose = self.sim.poses(env_ids).to(torch.float32)
         goal = self.goal if env_ids is None else self.goal[env_ids]
         steps = self.steps if env_ids is None else self.steps[env_ids]
@@ -179,12 +195,11 @@ class NavTask:
         sim_time = steps.to(torch.float32) * cfg.control_dt
         return StepResult(observation, reward, terminated, truncated, success, collision, sim_time, pose, goal.clone())
 
-    def _read_lidar(self, env_ids: Tensor | None = None) -> Tensor:
+    def _read_lidar(self, noise: Tensor | None, env_ids: Tensor | None = None) -> Tensor:
         """Noisy LDS ranges with the authors' substitutes for out-of-range readings."""
         cfg = self.config
         ranges = self.sim.scan(env_ids).to(torch.float32)
-        if cfg.lidar_noise_std > 0:
-            noise = torch.randn(ranges.shape, generator=self.generator, device=self.device)
+        if noise is not None:
             ranges = ranges + cfg.lidar_noise_std * noise
         beyond = cfg.lidar_range_max if cfg.lidar_beyond_range_value is None else cfg.lidar_beyond_range_value
         below = cfg.lidar_range_min if cfg.lidar_below_range_value is None else cfg.lidar_below_range_value
