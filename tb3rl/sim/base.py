@@ -56,10 +56,10 @@ class Simulator(Protocol):
         """[N, num_beams] noiseless ranges, ``inf`` past ``lidar_range_max``; [K, ...] for ``env_ids``."""
 
 
-def wheel_targets(linear: Tensor, angular: Tensor, wheel_separation: float) -> Tensor:
-    """Wheel surface speeds [..., 2] (left, right) of a differential drive."""
+def wheel_targets(linear: Tensor, angular: Tensor, wheel_separation: float, dim: int = -1) -> Tensor:
+    """Wheel surface speeds (left, right) of a differential drive, stacked along ``dim``."""
     half = angular * (wheel_separation / 2)
-    return torch.stack((linear - half, linear + half), dim=-1)
+    return torch.stack((linear - half, linear + half), dim=dim)
 
 
 def wrap_angle(angle: Tensor) -> Tensor:

@@ -75,25 +75,29 @@ class WorldGeometry:
         return self._cast_rays_looped(origins, angles)
 
     def _cast_rays_looped(self, origins: Tensor, angles: Tensor) -> Tensor:
-        """One primitive at a time: [B, R] temporaries that stay in cache."""
-        dx, dy = torch.cos(angles), torch.sin(angles)  # [B, R]
-        ox, oy = origins[:, 0:1], origins[:, 1:2]  # [B, 1]
-        best = torch.full_like(angles, float("inf"))
+        """One primitive at a time: [R, B] temporaries that stay in cache.
+
+        Rays are laid out beam-major, robots innermost, where compiled kernels vectorise (24 beams
+        innermost fill one and a half vector registers); the result is the [B, R] view of that.
+        """
+        dx, dy = torch.cos(angles.T), torch.sin(angles.T)  # [R, B]
+        ox, oy = origins[:, 0], origins[:, 1]  # [B]
+        best = torch.full_like(dx, float("inf"))
         for px, py, qx, qy in self._segment_list:
             # o + t d = p + s e: Cramer's rule; parallel rays divide by zero and fail the tests
             ex, ey = qx - px, qy - py
-            fx, fy = px - ox, py - oy  # [B, 1]
+            fx, fy = px - ox, py - oy  # [B]
             denom = dx * ey - dy * ex
             t = (fx * ey - fy * ex) / denom
             s = _cross(fx, fy, dx, dy) / denom
             hit = (t >= 0) & (s >= 0) & (s <= 1) & (t < best)
             best = torch.where(hit, t, best)
         for cx, cy, r in self._circle_list:
-            fx, fy = ox - cx, oy - cy  # [B, 1]
-            b = dx * fx + dy * fy  # [B, R]
+            fx, fy = ox - cx, oy - cy  # [B]
+            b = dx * fx + dy * fy  # [R, B]
             t = -b - torch.sqrt(b * b - (fx * fx + fy * fy - r * r))  # nan where the ray misses
             best = torch.where((t >= 0) & (t < best), t, best)
-        return best
+        return best.T
 
     # ------------------------------------------------------------------ distances (signed)
 

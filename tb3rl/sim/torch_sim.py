@@ -19,6 +19,10 @@ class TorchSimulator:
     once by cumulative sums. Contact is found on every sub-step pose at once;
     a robot that touches something stops at its last free sub-step pose, so it never enters an
     obstacle (pymunk instead pushes it back out; either way the task ends the episode).
+
+    State and intermediates keep the robots on the last dimension (pose [3, N], wheels [2, N]):
+    compiled kernels vectorise over the innermost dimension, and with the three pose numbers or
+    the two wheels there the vector lanes mostly idle.
     """
 
     def __init__(
@@ -36,8 +40,8 @@ class TorchSimulator:
         self.device = torch.device(device)
         self.dtype = dtype
         self.geometry = WorldGeometry.from_world(world).to(self.device, dtype)
-        self._pose = torch.zeros(num_envs, 3, device=self.device, dtype=dtype)
-        self._wheels = torch.zeros(num_envs, 2, device=self.device, dtype=dtype)
+        self._pose = torch.zeros(3, num_envs, device=self.device, dtype=dtype)  # x, y, yaw rows
+        self._wheels = torch.zeros(2, num_envs, device=self.device, dtype=dtype)  # left, right rows
         self._beams = torch.tensor(robot.beam_angles(self.params.num_beams), device=self.device, dtype=dtype)
         steps = torch.arange(1, self.params.substeps + 1, device=self.device, dtype=dtype)
         self._substep_index = steps[:, None]  # [K, 1], broadcast over the two wheels
@@ -57,17 +61,17 @@ class TorchSimulator:
             self._clearance_subset = torch.compile(lambda points: self.geometry.clearance(points), dynamic=True)
 
     def reset(self, env_ids: Tensor, poses: Tensor) -> None:
-        self._pose[env_ids] = poses.to(self.device, self.dtype)
-        self._wheels[env_ids] = 0
+        self._pose[:, env_ids] = poses.to(self.device, self.dtype).T
+        self._wheels[:, env_ids] = 0
 
     def step(self, linear: Tensor, angular: Tensor) -> Tensor:
         p = self.params
-        target = wheel_targets(linear.to(self.dtype), angular.to(self.dtype), p.wheel_separation)  # [N, 2]
+        target = wheel_targets(linear.to(self.dtype), angular.to(self.dtype), p.wheel_separation, dim=0)  # [2, N]
         poses, wheels, first, contact = self._first_contact(self._pose, self._wheels, target)
         # keep the last sub-step pose before the first contact (the start pose if none)
-        history = torch.cat((self._pose[:, None], poses), 1)
-        self._pose = history[self._rows, first]
-        self._wheels = torch.where(contact[:, None], torch.zeros_like(self._wheels), wheels[:, -1])
+        history = torch.cat((self._pose[:, None], poses), 1)  # [3, K + 1, N]
+        self._pose = history[:, first, self._rows]
+        self._wheels = torch.where(contact, torch.zeros_like(self._wheels), wheels[:, -1])
         return contact
 
     def _first_contact(self, pose: Tensor, wheels0: Tensor, target: Tensor) -> tuple[Tensor, ...]:
@@ -77,44 +81,46 @@ class TorchSimulator:
         contact = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
         if near.any():
             rows = near.nonzero().squeeze(-1)
-            touching = self._clearance_subset(poses[rows, :, :2]) < self.params.body_radius  # [M, K]
-            touched = touching.any(-1)
+            touching = self._clearance_subset(poses[:2, :, rows].permute(1, 2, 0)) < self.params.body_radius  # [K, M]
+            touched = touching.any(0)
             contact[rows] = touched
-            first[rows] = torch.where(touched, touching.int().argmax(-1), self.params.substeps)
+            first[rows] = torch.where(touched, touching.int().argmax(0), self.params.substeps)
         return poses, wheels, first, contact
 
     def _integrate_eager(self, pose: Tensor, wheels0: Tensor, target: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        """Sub-step poses [N, K, 3] and wheel speeds [N, K, 2], and which robots may touch something."""
+        """Sub-step poses [3, K, N] and wheel speeds [2, K, N], and which robots may touch something."""
         p = self.params
         dt = p.substep_dt
         # the commanded speeds are constant over a control step, so the rate-limited ramp has a
         # closed form at every sub-step k: w_k = w_0 + clamp(target - w_0, -k a dt, k a dt)
         reach = self._substep_index * (p.max_wheel_acceleration * dt)  # [K, 1]
-        gap = (target - wheels0)[:, None, :]  # [N, 1, 2]
-        wheels = wheels0[:, None, :] + torch.maximum(torch.minimum(gap, reach), -reach)  # [N, K, 2]
-        v = wheels.mean(-1)  # [N, K]
-        w = (wheels[..., 1] - wheels[..., 0]) / p.wheel_separation
-        x0, y0, yaw0 = pose.unbind(-1)
-        yaw_after = yaw0[:, None] + torch.cumsum(w * dt, -1)  # heading after each sub-step
-        yaw_before = torch.cat((yaw0[:, None], yaw_after[:, :-1]), -1)  # Euler: velocity from the old heading
-        x = x0[:, None] + torch.cumsum(v * torch.cos(yaw_before) * dt, -1)
-        y = y0[:, None] + torch.cumsum(v * torch.sin(yaw_before) * dt, -1)
-        poses = torch.stack((x, y, yaw_after), -1)
+        gap = (target - wheels0)[:, None, :]  # [2, 1, N]
+        wheels = wheels0[:, None, :] + torch.maximum(torch.minimum(gap, reach), -reach)  # [2, K, N]
+        v = wheels.mean(0)  # [K, N]
+        w = (wheels[1] - wheels[0]) / p.wheel_separation
+        x0, y0, yaw0 = pose
+        yaw_after = yaw0 + torch.cumsum(w * dt, 0)  # heading after each sub-step
+        yaw_before = torch.cat((yaw0[None], yaw_after[:-1]), 0)  # Euler: velocity from the old heading
+        x = x0 + torch.cumsum(v * torch.cos(yaw_before) * dt, 0)
+        y = y0 + torch.cumsum(v * torch.sin(yaw_before) * dt, 0)
+        poses = torch.stack((x, y, yaw_after))
         # only robots that could reach something need their sub-steps checked: the body moves at
         # most max(|wheel speed|) * control_dt in a step, so the others are culled exactly
-        travel = torch.maximum(wheels.abs().amax((1, 2)), wheels0.abs().amax(-1)) * p.control_dt
-        near = self.geometry.clearance(pose[:, :2]) < p.body_radius + travel + 1e-6
+        travel = torch.maximum(wheels.abs().amax((0, 1)), wheels0.abs().amax(0)) * p.control_dt
+        near = self.geometry.clearance(pose[:2].T) < p.body_radius + travel + 1e-6
         return poses, wheels, near
 
     def poses(self, env_ids: Tensor | None = None) -> Tensor:
-        pose = self._pose.clone() if env_ids is None else self._pose[env_ids]
+        rows = self._pose if env_ids is None else self._pose[:, env_ids]
+        pose = rows.T.clone(memory_format=torch.contiguous_format)  # a copy even when N == 1
         pose[:, 2] = wrap_angle(pose[:, 2])
         return pose
 
     def scan(self, env_ids: Tensor | None = None) -> Tensor:
-        pose, cast = (self._pose, self._cast) if env_ids is None else (self._pose[env_ids], self._cast_subset)
-        x, y, yaw = pose.unbind(-1)
+        pose, cast = (self._pose, self._cast) if env_ids is None else (self._pose[:, env_ids], self._cast_subset)
+        x, y, yaw = pose
         offset = self.params.lidar_offset
-        origins = torch.stack((x + offset * torch.cos(yaw), y + offset * torch.sin(yaw)), -1)
+        # [B, 2] view of x and y rows (robots innermost, as everywhere in this backend)
+        origins = torch.stack((x + offset * torch.cos(yaw), y + offset * torch.sin(yaw))).T
         ranges = cast(origins, yaw[:, None] + self._beams)
         return torch.where(ranges > self.params.lidar_range_max, torch.inf, ranges)
