@@ -78,6 +78,10 @@ class NavTask:
         self.seed(seed)
         self.goal = torch.zeros(num_envs, 2, device=self.device)
         self.steps = torch.zeros(num_envs, dtype=torch.long, device=self.device)
+        start, region = world.start, world.goal_region
+        self._start_pose = torch.tensor([start.x, start.y, start.yaw], device=self.device)
+        self._goal_low = torch.tensor([region.x[0], region.y[0]], device=self.device)
+        self._goal_span = torch.tensor([region.x[1] - region.x[0], region.y[1] - region.y[0]], device=self.device)
         self.last = self._blank_result()
         # compiled, the full-batch observation (a few dozen elementwise ops) fuses into one graph
         # (~20 % of a compiled step at 4096 envs); the robots just reset, and the goal candidates,
@@ -96,20 +100,16 @@ class NavTask:
 
     def sample_goals(self, count: int) -> Tensor:
         """Uniform goals in the world's goal region, rejecting those without free-space clearance."""
-        region = self.world.goal_region
-        low = torch.tensor([region.x[0], region.y[0]], device=self.device)
-        span = torch.tensor([region.x[1] - region.x[0], region.y[1] - region.y[0]], device=self.device)
+        low, span = self._goal_low, self._goal_span
         goals = torch.empty(count, 2, device=self.device)
-        missing = torch.ones(count, dtype=torch.bool, device=self.device)
+        pending = torch.arange(count, device=self.device)  # rows still without a goal, in order
         for _ in range(100):
-            n = int(missing.sum())
-            if n == 0:
+            if pending.numel() == 0:
                 return goals
-            candidates = low + span * torch.rand(n, 2, generator=self.generator, device=self.device)
+            candidates = low + span * torch.rand(pending.numel(), 2, generator=self.generator, device=self.device)
             free = self._goal_clearance(candidates) >= self.config.goal_clearance
-            rows = missing.nonzero().squeeze(-1)[free]
-            goals[rows] = candidates[free]
-            missing[rows] = False
+            goals[pending[free]] = candidates[free]
+            pending = pending[~free]
         raise RuntimeError(
             f"world '{self.world.name}': could not sample goals with {self.config.goal_clearance} m "
             "clearance in the goal region; lower env.goal_clearance or enlarge goal_region"
@@ -126,8 +126,7 @@ class NavTask:
         if count == 0:
             return self.last
         if poses is None:
-            start = self.world.start
-            poses = torch.tensor([start.x, start.y, start.yaw], device=self.device).expand(count, 3)
+            poses = self._start_pose.expand(count, 3)
         if goals is None:
             goals = self.fixed_goals[ids] if self.fixed_goals is not None else self.sample_goals(count)
         self.sim.reset(ids, poses)
