@@ -103,6 +103,13 @@ def test_reset_observes_only_the_reset_robots_and_matches_a_full_observation(bac
     assert result.sim_time[[1, 3]].tolist() == [0.0, 0.0]
 
 
+def test_unreachable_goal_clearance_is_a_config_error() -> None:
+    # the second world's goal region is 3.3 m wide: no point has 2 m of clearance
+    task = NavTask(load_world("second"), tb3rl.EnvConfig(goal_clearance=2.0), 3, seed=0)
+    with pytest.raises(ConfigError, match=r"could not sample goals with 2\.0 m clearance"):
+        task.reset()
+
+
 def test_training_goals_lie_in_free_space_with_clearance() -> None:
     for name in ("second", "third"):
         task = NavTask(load_world(name), tb3rl.EnvConfig(), 1, seed=0)

@@ -12,6 +12,7 @@ import torch
 from torch import Tensor
 
 from tb3rl.envs.config import EnvConfig
+from tb3rl.errors import ConfigError
 from tb3rl.sim.base import SimParams, Simulator, wrap_angle
 from tb3rl.sim.geometry import WorldGeometry
 from tb3rl.worlds import World
@@ -110,7 +111,7 @@ class NavTask:
             free = self._goal_clearance(candidates) >= self.config.goal_clearance
             goals[pending[free]] = candidates[free]
             pending = pending[~free]
-        raise RuntimeError(
+        raise ConfigError(
             f"world '{self.world.name}': could not sample goals with {self.config.goal_clearance} m "
             "clearance in the goal region; lower env.goal_clearance or enlarge goal_region"
         )
