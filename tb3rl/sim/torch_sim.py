@@ -44,7 +44,7 @@ class TorchSimulator:
         self._wheels = torch.zeros(2, num_envs, device=self.device, dtype=dtype)  # left, right rows
         self._beams = torch.tensor(robot.beam_angles(self.params.num_beams), device=self.device, dtype=dtype)
         steps = torch.arange(1, self.params.substeps + 1, device=self.device, dtype=dtype)
-        self._substep_index = steps[:, None]  # [K, 1], broadcast over the two wheels
+        self._substep_index = steps[:, None]  # [K, 1], broadcast over the robots
         self._rows = torch.arange(num_envs, device=self.device)
         # compiled, the lidar and the kinematics with contact each fuse into a few kernels: ~10x
         # faster at 4096 envs on 2 CPU cores after ~30 s of compiling (the torch+compile column of
