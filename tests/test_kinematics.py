@@ -57,3 +57,21 @@ def test_no_tunnelling_through_a_thin_wall(backend: str, heading_deg: float) -> 
     # keep pushing long after contact: the body must stay on its side of the wall
     tolerance = 1e-6 if backend == "torch" else 5e-3  # pymunk resolves contacts with a small overlap
     assert all(p[0] <= 1.0 - 0.105 + tolerance for p in poses)
+
+
+@pytest.mark.parametrize("backend", ["torch", "pymunk"])
+@pytest.mark.parametrize("num_envs", [1, 3])
+def test_poses_are_copies_with_wrapped_yaw(backend: str, num_envs: int) -> None:
+    # the torch backend stores poses as [3, N] rows; its [N, 3] answer must not alias them
+    sim = make_simulator(load_world("first"), num_envs, EnvConfig(sim=backend), torch.device("cpu"))
+    placed = torch.tensor([[0.1 * i, -0.2, 3 * math.pi / 2] for i in range(num_envs)])
+    sim.reset(torch.arange(num_envs), placed)
+    expected = placed.clone()
+    expected[:, 2] = -math.pi / 2
+    pose = sim.poses()
+    torch.testing.assert_close(pose, expected, atol=1e-6, rtol=0, check_dtype=False)
+    pose += 1.0
+    torch.testing.assert_close(sim.poses(), expected, atol=1e-6, rtol=0, check_dtype=False)
+    torch.testing.assert_close(
+        sim.poses(torch.tensor([num_envs - 1])), expected[-1:], atol=1e-6, rtol=0, check_dtype=False
+    )

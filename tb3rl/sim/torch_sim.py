@@ -112,7 +112,7 @@ class TorchSimulator:
 
     def poses(self, env_ids: Tensor | None = None) -> Tensor:
         rows = self._pose if env_ids is None else self._pose[:, env_ids]
-        pose = rows.T.clone(memory_format=torch.contiguous_format)  # a copy even when N == 1
+        pose = rows.T.clone(memory_format=torch.contiguous_format)  # a plain clone keeps transposed strides
         pose[:, 2] = wrap_angle(pose[:, 2])
         return pose
 
