@@ -84,15 +84,16 @@ class NavTask:
         self._goal_low = torch.tensor([region.x[0], region.y[0]], device=self.device)
         self._goal_span = torch.tensor([region.x[1] - region.x[0], region.y[1] - region.y[0]], device=self.device)
         self.last = self._blank_result()
-        # compiled, the full-batch observation (a few dozen elementwise ops) fuses into one graph
-        # (~20 % of a compiled step at 4096 envs); the robots just reset, and the goal candidates,
-        # change in number every call, so theirs are dynamic-shape graphs
+        # compiled, the full-batch observation, lidar included, is one fixed-shape graph (1.4-1.9 ms
+        # of a ~5 ms step at 4096 envs, benchmarks/README.md); the robots just reset and the goal
+        # candidates change in number every call, so theirs are dynamic-shape graphs (own wrappers,
+        # as in TorchSimulator, so they do not share the fixed-shape graph's cache)
         self._observe_all = self._observe_some = self._observe_with_noise
         self._goal_clearance = self.geometry.clearance
         if config.sim_compile:
             self._observe_all = torch.compile(self._observe_with_noise, dynamic=False)
             self._observe_some = torch.compile(lambda *args: self._observe_with_noise(*args), dynamic=True)
-            self._goal_clearance = torch.compile(self.geometry.clearance, dynamic=True)
+            self._goal_clearance = torch.compile(lambda points: self.geometry.clearance(points), dynamic=True)
 
     def seed(self, seed: int) -> None:
         self.generator.manual_seed(int(seed))
