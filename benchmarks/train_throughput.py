@@ -80,9 +80,14 @@ def tb3rl_steps_per_second(frames: int, warmup: int, extra: list[str]) -> tuple[
         return float(np.mean(rates[steady])), float(np.mean(updates[steady]))
 
 
-def bare_update_rate(updates: int) -> float:
+def bare_update_rate(updates: int, one_graph: bool = False) -> float:
     """Updates/s of the same DQN update in plain PyTorch, no environment, buffer or TorchRL: the
-    ceiling of any UTD-1 trainer of this network on this machine (written out only to measure it)."""
+    ceiling of any UTD-1 trainer of this network on this machine (written out only to measure it).
+
+    ``one_graph`` computes the gradients with ``torch.func.grad`` under ``torch.compile``, so forward
+    and backward are one compiled graph with no autograd engine in between: the lowest-overhead
+    update we know how to write here (fused Adam still steps outside it).
+    """
 
     def q_net() -> torch.nn.Module:
         nn = torch.nn
@@ -95,19 +100,36 @@ def bare_update_rate(updates: int) -> float:
     action = torch.randint(0, 5, (64, 1), generator=generator)
     reward, not_done = torch.randn(64, 1, generator=generator), torch.ones(64, 1)
 
-    def update() -> None:
+    def td_target() -> torch.Tensor:
         with torch.no_grad():
-            td_target = reward + 0.99 * not_done * target(next_obs).amax(-1, keepdim=True)
-        loss = torch.nn.functional.mse_loss(online(obs).gather(-1, action), td_target)
+            return reward + 0.99 * not_done * target(next_obs).amax(-1, keepdim=True)
+
+    def update() -> None:
+        loss = torch.nn.functional.mse_loss(online(obs).gather(-1, action), td_target())
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
 
+    params = dict(online.named_parameters())
+
+    def functional_loss(weights: dict[str, torch.Tensor]) -> torch.Tensor:
+        q_values = torch.func.functional_call(online, weights, (obs,))
+        return torch.nn.functional.mse_loss(q_values.gather(-1, action), td_target())
+
+    gradients = torch.compile(torch.func.grad(functional_loss))
+
+    def update_one_graph() -> None:
+        grads = gradients({name: p.detach() for name, p in params.items()})
+        for name, p in params.items():
+            p.grad = grads[name]
+        optimizer.step()
+
+    step = update_one_graph if one_graph else update
     for _ in range(50):
-        update()
+        step()
     start = time.perf_counter()
     for _ in range(updates):
-        update()
+        step()
     return updates / (time.perf_counter() - start)
 
 
@@ -138,8 +160,9 @@ def main() -> None:
     }
     for name, extra in variants.items():
         rows.append((name, *tb3rl_steps_per_second(args.frames, args.warmup, extra)))
-    bare = bare_update_rate(args.frames)
-    rows.append(("bare PyTorch update only (ceiling)", bare, bare))
+    for name, one_graph in (("bare PyTorch update only (ceiling)", False), ("bare, fwd+bwd one compiled graph", True)):
+        bare = bare_update_rate(args.frames, one_graph)
+        rows.append((name, bare, bare))
     baseline = rows[0][1]
     print(f"\n{'trainer':36s} {'env-steps/s':>12s} {'updates/s':>10s} {'vs SB3':>7s}")
     for name, rate, updates in rows:
