@@ -132,6 +132,13 @@ def summarise(runs: list[Run]) -> list[dict[str, Any]]:
         et_all = [e["time_mean_all"] for e in ev]
         et_std = [e["time_std_all"] for e in ev]
         et_success = [e["time_mean_success"] for e in ev if e["time_mean_success"] is not None]
+        # a run's mean over its periodic test-protocol evaluations: less tied to where training
+        # stopped than the final network's SR (the paper reports only the final network)
+        along = [
+            100 * float(np.mean([e["success_rate"] for e in m.results["periodic_eval"]]))
+            for m in members
+            if m.results.get("periodic_eval")
+        ]
         paper = PAPER_TABLE.get((world, algo))
         rows.append(
             {
@@ -143,6 +150,7 @@ def summarise(runs: list[Run]) -> list[dict[str, Any]]:
                 "et_all": mean_ci(et_all),
                 "et_std_all": float(np.mean(et_std)),
                 "et_success": mean_ci(et_success) if et_success else (None, None),
+                "sr_along_training": mean_ci(along) if along else (None, None),
                 "per_seed_sr": sr,
                 "per_seed_et_all": et_all,
                 "per_goal_sr": [
@@ -170,6 +178,7 @@ def write_tables(rows: list[dict[str, Any]], out_dir: Path) -> tuple[Path, Path]
         "ET successes (s)",
         "SR (%)",
         "SR per goal (%)",
+        "SR along training (%)",
         "paper ET (s)",
         "paper SR (%)",
     ]
@@ -187,6 +196,7 @@ def write_tables(rows: list[dict[str, Any]], out_dir: Path) -> tuple[Path, Path]
             _fmt(*row["et_success"]),
             _fmt(*row["sr"], digits=1),
             " / ".join(f"{v:.0f}" for v in row["per_goal_sr"]),
+            _fmt(*row["sr_along_training"], digits=1),
             f"{paper[0]:.2f} +- {paper[1]:.2f}" if paper else "-",
             f"{paper[2]:.0f}" if paper else "-",
         ]
@@ -203,6 +213,8 @@ def write_tables(rows: list[dict[str, Any]], out_dir: Path) -> tuple[Path, Path]
                 "et_success_ci95": row["et_success"][1],
                 "sr_mean": row["sr"][0],
                 "sr_ci95": row["sr"][1],
+                "sr_along_training_mean": row["sr_along_training"][0],
+                "sr_along_training_ci95": row["sr_along_training"][1],
                 "paper_et_mean": paper[0] if paper else None,
                 "paper_et_std": paper[1] if paper else None,
                 "paper_sr": paper[2] if paper else None,
@@ -212,7 +224,10 @@ def write_tables(rows: list[dict[str, Any]], out_dir: Path) -> tuple[Path, Path]
     markdown.write_text(
         "ET: episode time in simulated seconds, mean over seeds of each seed's mean over all 100 trials "
         "(failures included, the paper's convention) +- 95 % t-interval over seeds; SR likewise. "
-        "The paper's ET is Gazebo wall-clock of one model.\n\n" + "\n".join(lines) + "\n"
+        "SR along training: each seed's mean over its test-protocol evaluations during training "
+        "(train.eval_every_episodes), then over seeds. The paper's ET is Gazebo wall-clock of one model.\n\n"
+        + "\n".join(lines)
+        + "\n"
     )
     table_csv = out_dir / "table1.csv"
     with table_csv.open("w", newline="") as handle:

@@ -43,8 +43,12 @@ def test_report_files_and_numbers_match_results(sweep: Path, tmp_path: Path) -> 
     rows = {(r["world"], r["algo"]): r for r in csv.DictReader((tmp_path / "table1.csv").open())}
     assert set(rows) == {("second", "dqn"), ("second", "ddqn")}
     for algo in ("dqn", "ddqn"):
-        results = [json.loads((sweep / f"{algo}_{s}" / "results.json").read_text())["eval"] for s in (1, 2)]
+        saved = [json.loads((sweep / f"{algo}_{s}" / "results.json").read_text()) for s in (1, 2)]
+        results = [r["eval"] for r in saved]
         row = rows[("second", algo)]
+        along = [np.mean([100 * e["success_rate"] for e in r["periodic_eval"]]) for r in saved]
+        assert all(len(r["periodic_eval"]) >= 2 for r in saved)
+        assert float(row["sr_along_training_mean"]) == pytest.approx(np.mean(along))
         assert float(row["sr_mean"]) == pytest.approx(np.mean([100 * r["success_rate"] for r in results]))
         assert float(row["et_all_mean"]) == pytest.approx(np.mean([r["time_mean_all"] for r in results]))
         assert float(row["et_std_all_mean"]) == pytest.approx(np.mean([r["time_std_all"] for r in results]))
