@@ -1,4 +1,4 @@
-"""One DQN update of tb3rl's TorchRL pipeline, compiled four ways: CPU time per update.
+"""One DQN update of tb3rl's TorchRL pipeline, compiled three ways: CPU time per update.
 
 Same network, loss (torchrl ``DQNLoss``), fused Adam and batch 64 as the trainer, on a batch of real
 first-world transitions; no environment or replay buffer in the loop. Prints milliseconds of the
@@ -38,19 +38,21 @@ def make_update(variant: str) -> tuple[Callable[[TensorDictBase], None], list[Te
     rollout = env.rollout(512, policy, break_when_any_done=False).reshape(-1)
     batches = [rollout[i * 64 : (i + 1) * 64].clone() for i in range(8)]
 
-    def update(sample: TensorDictBase, loss_fn: Callable[[TensorDictBase], TensorDictBase] = loss) -> None:
+    loss_only = variant == VARIANTS[0]
+    loss_fn = torch.compile(loss) if loss_only else loss
+
+    def update(sample: TensorDictBase) -> None:
         losses = loss_fn(sample)
         optimizer.zero_grad(set_to_none=True)
         losses["loss"].backward()
         optimizer.step()
 
-    if variant == VARIANTS[0]:
-        compiled_loss = torch.compile(loss)
-        return (lambda sample: update(sample, compiled_loss)), batches
-    return torch.compile(update), batches
+    return (update if loss_only else torch.compile(update)), batches
 
 
-def time_updates(variant: str, update: Callable[[TensorDictBase], None], batches: list, count: int) -> float:
+def time_updates(
+    variant: str, update: Callable[[TensorDictBase], None], batches: list[TensorDictBase], count: int
+) -> float:
     """CPU milliseconds per update over ``count`` updates (the first call of a variant compiles)."""
     torch._dynamo.config.compiled_autograd = variant == VARIANTS[2]
     start = time.process_time()
