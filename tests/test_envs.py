@@ -9,9 +9,11 @@ import numpy as np
 import pytest
 import torch
 from gymnasium.utils.env_checker import check_env
+from tensordict import TensorDictBase
 from torchrl.envs.utils import check_env_specs
 
 import tb3rl
+from tb3rl.envs.nav_env import NavEnv
 from tb3rl.envs.task import NavTask
 from tb3rl.errors import ConfigError
 from tb3rl.worlds import load_world
@@ -22,6 +24,29 @@ from .helpers import make_world
 @pytest.mark.parametrize("num_envs", [1, 8])
 def test_check_env_specs(backend: str, num_envs: int) -> None:
     check_env_specs(tb3rl.make_env("second", num_envs=num_envs, sim=backend))
+
+
+def random_rollout(env: NavEnv, steps: int = 60) -> TensorDictBase:
+    generator = torch.Generator().manual_seed(0)
+
+    def act(td: TensorDictBase) -> TensorDictBase:
+        return td.set("action", torch.randint(0, 5, env.batch_size, generator=generator))
+
+    return env.rollout(steps, act, break_when_any_done=False)
+
+
+def test_training_env_without_trace_keys_gives_the_same_steps() -> None:
+    """The trainer's ``trace_keys=False`` env drops only the evaluation keys, nothing it learns from."""
+    world = load_world("second")
+    full, lean = (NavEnv(world, num_envs=4, seed=3, trace_keys=keep) for keep in (True, False))
+    full_rollout, lean_rollout = random_rollout(full), random_rollout(lean)
+    check_env_specs(lean)
+    lean_keys = set(lean_rollout.keys(True, True))
+    assert set(full_rollout.keys(True, True)) - lean_keys == {
+        key for name in NavEnv.TRACE_KEYS for key in (name, ("next", name))
+    }
+    for key in lean_keys:
+        assert torch.equal(full_rollout[key], lean_rollout[key]), key
 
 
 def test_gymnasium_check_env(backend: str) -> None:

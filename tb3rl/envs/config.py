@@ -18,7 +18,9 @@ class EnvConfig:
 
     sim: str = "torch"  # simulator backend: "torch" (vectorised) or "pymunk" (reference physics)
     sim_dtype: str = "float32"  # precision of the torch backend ("float64" matches pymunk to 1e-9)
-    sim_compile: bool = False  # torch.compile the torch backend's lidar and kinematics (pays off from ~256 envs)
+    # torch.compile the torch backend's lidar and kinematics: ~30 s of compiling, then faster at
+    # any batch (benchmarks/README.md); within 1e-4 of eager, not bit-identical, so off by default
+    sim_compile: bool = False
     goal_radius: float = 0.25  # m, goal reached (paper text)
     collision_distance: float = 0.12  # m, any reading below this is a collision (paper text)
     max_steps: int = 500  # steps without goal or collision before an idle truncation (paper)

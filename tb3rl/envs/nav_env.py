@@ -19,9 +19,12 @@ class NavEnv(EnvBase):
     """``num_envs`` TurtleBot3 robots driving to goals; batch size ``[num_envs]``.
 
     Per step it emits ``observation`` (the paper's 26 numbers), ``reward``, ``done`` /
-    ``terminated`` / ``truncated``, and for evaluation ``success``, ``collision``, ``sim_time``,
-    ``pose`` and ``goal``. Partial resets follow TorchRL's ``"_reset"`` convention.
+    ``terminated`` / ``truncated``, ``success``, and for evaluation and drawing (``trace_keys``)
+    ``collision``, ``sim_time``, ``pose`` and ``goal``. Partial resets follow TorchRL's ``"_reset"``
+    convention.
     """
+
+    TRACE_KEYS = ("pose", "goal", "sim_time", "collision")
 
     def __init__(
         self,
@@ -31,8 +34,12 @@ class NavEnv(EnvBase):
         device: torch.device | str = "cpu",
         seed: int = 0,
         fixed_goals: torch.Tensor | None = None,
+        trace_keys: bool = True,
     ) -> None:
+        """``trace_keys=False`` leaves ``TRACE_KEYS`` out of every step: the trainer reads none of
+        them, and the collector copies every leaf every step (~5 % of a one-env step)."""
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
+        self.trace_keys = trace_keys
         self.config = config or EnvConfig()
         self.task = NavTask(world, self.config, num_envs, self.device, seed=seed, fixed_goals=fixed_goals)
         self.world = world
@@ -44,13 +51,11 @@ class NavEnv(EnvBase):
         def real(*shape: int) -> Unbounded:
             return Unbounded(shape=(*n, *shape), dtype=torch.float32, device=self.device)
 
+        trace = {"pose": real(3), "goal": real(2), "sim_time": real(1), "collision": flag()}
         self.observation_spec = Composite(
             observation=real(self.task.observation_size),
-            pose=real(3),
-            goal=real(2),
-            sim_time=real(1),
             success=flag(),
-            collision=flag(),
+            **(trace if trace_keys else {}),
             shape=n,
             device=self.device,
         )
@@ -62,15 +67,16 @@ class NavEnv(EnvBase):
         done = result.terminated | result.truncated
         data: dict[str, Any] = {
             "observation": result.observation,
-            "pose": result.pose,
-            "goal": result.goal,
-            "sim_time": result.sim_time[:, None],
             "success": result.success[:, None],
-            "collision": result.collision[:, None],
             "done": done[:, None],
             "terminated": result.terminated[:, None],
             "truncated": result.truncated[:, None],
         }
+        if self.trace_keys:
+            data["pose"] = result.pose
+            data["goal"] = result.goal
+            data["sim_time"] = result.sim_time[:, None]
+            data["collision"] = result.collision[:, None]
         if with_reward:
             data["reward"] = result.reward[:, None]
         return TensorDict(data, batch_size=self.batch_size, device=self.device)

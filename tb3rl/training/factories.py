@@ -150,8 +150,9 @@ def make_replay_buffer(
 
 def make_collector(env: EnvBase, policy: nn.Module, frames_per_batch: int, device: torch.device) -> Collector:
     """An endless collector writing into one preallocated batch it returns every time (no per-step
-    stack and clone: ~15 % of a one-env collector step). The trainer copies each batch into the
-    replay buffer before asking for the next."""
+    stack and clone: ~15 % of a one-env collector step) and without trajectory ids, which the
+    uniform replay never reads (~5 %). The trainer copies each batch into the replay buffer
+    before asking for the next."""
     return Collector(
         env,
         policy,
@@ -160,4 +161,5 @@ def make_collector(env: EnvBase, policy: nn.Module, frames_per_batch: int, devic
         device=device,
         use_buffers=True,
         return_same_td=True,
+        track_traj_ids=False,
     )
