@@ -49,6 +49,28 @@ def test_training_env_without_trace_keys_gives_the_same_steps() -> None:
         assert torch.equal(full_rollout[key], lean_rollout[key]), key
 
 
+def test_task_state_dict_continues_the_episodes_in_flight(backend: str) -> None:
+    """A checkpoint's task state puts every robot back mid-episode: the next steps are the same
+    (to the bit on the torch backend; pymunk keeps contact caches of its own, not saved)."""
+    task = NavTask(load_world("second"), tb3rl.EnvConfig(sim=backend), 3, seed=1)
+    task.reset()
+    actions = torch.randint(0, 5, (30, 3), generator=torch.Generator().manual_seed(2))
+    for action in actions[:10]:
+        task.step(action)
+    saved = task.state_dict()
+
+    def observations() -> torch.Tensor:
+        return torch.stack([task.step(action).observation for action in actions[10:]])
+
+    first = observations()
+    task.load_state_dict(saved)
+    again = observations()
+    if backend == "torch":
+        assert torch.equal(again, first)
+    else:
+        assert torch.allclose(again, first, atol=5e-3)
+
+
 def test_gymnasium_check_env(backend: str) -> None:
     env = gym.make(tb3rl.GYM_ID, world="third", sim=backend, lidar_noise_std=0.0)
     check_env(env.unwrapped, skip_render_check=True)

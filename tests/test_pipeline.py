@@ -121,7 +121,7 @@ def test_periodic_evaluation_leaves_training_unchanged(tmp_path: Path) -> None:
     assert plain_eval == json.loads((evaluated / "results.json").read_text())["eval"]
 
 
-def test_resume_after_sigkill_finishes_without_duplicate_rows(tmp_path: Path) -> None:
+def test_resume_after_sigkill_finishes_without_duplicate_rows_and_as_if_uninterrupted(tmp_path: Path) -> None:
     overrides = [
         "train.episodes=40",
         "train.progress=false",
@@ -162,6 +162,14 @@ def test_resume_after_sigkill_finishes_without_duplicate_rows(tmp_path: Path) ->
         for line in (tmp_path / "csv/scalars/train/episode_reward.csv").read_text().splitlines()
     ]
     assert episodes == list(range(1, len(episodes) + 1))
+    # the checkpoint carries the episode in flight, so the continued run is the uninterrupted one
+    whole = tmp_path / "uninterrupted"
+    finished = run_launcher([*overrides[:-1], f"hydra.run.dir={whole}"], cwd=tmp_path)
+    assert finished.returncode == 0, finished.stderr[-2000:]
+    assert json.loads((whole / "results.json").read_text()) == results
+    for name in ("episode_reward", "episode_length", "success"):
+        csv = Path("csv/scalars/train") / f"{name}.csv"
+        assert (whole / csv).read_text() == (tmp_path / csv).read_text(), name
 
 
 def test_corrupt_checkpoint_is_a_clear_error(tmp_path: Path) -> None:

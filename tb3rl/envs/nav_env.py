@@ -40,6 +40,7 @@ class NavEnv(EnvBase):
         them, and the collector copies every leaf every step (~5 % of a one-env step)."""
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self.trace_keys = trace_keys
+        self._emit_restored_episodes = False
         self.config = config or EnvConfig()
         self.task = NavTask(world, self.config, num_envs, self.device, seed=seed, fixed_goals=fixed_goals)
         self.world = world
@@ -81,7 +82,17 @@ class NavEnv(EnvBase):
             data["reward"] = result.reward[:, None]
         return TensorDict(data, batch_size=self.batch_size, device=self.device)
 
+    def restore_episodes(self, task_state: dict[str, Any]) -> None:
+        """Continue a checkpoint's episodes in flight: load ``task.state_dict()`` and answer the next
+        full reset (the collector's first) with the robots where they were instead of new episodes.
+        TorchRL has no hook to hand a collector its carrier back, so the env re-emits it."""
+        self.task.load_state_dict(task_state)
+        self._emit_restored_episodes = "sim" in task_state  # older checkpoints: the stream only
+
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
+        if self._emit_restored_episodes and (tensordict is None or "_reset" not in tensordict.keys()):  # noqa: SIM118
+            self._emit_restored_episodes = False
+            return self._to_tensordict(self.task.last, with_reward=False)
         mask = None
         # TensorDict refuses `key in td`; membership goes through keys()
         if tensordict is not None and "_reset" in tensordict.keys():  # noqa: SIM118

@@ -225,7 +225,20 @@ class NavTask:
     # ------------------------------------------------------------------ state for checkpoints
 
     def state_dict(self) -> dict:
-        return {"generator": self.generator.get_state()}
+        """The random stream and every robot's episode in flight (pose, wheels, goal, step, last result)."""
+        return {
+            "generator": self.generator.get_state(),
+            "sim": self.sim.state_dict(),
+            "goal": self.goal.clone(),
+            "steps": self.steps.clone(),
+            "last": {name: value.clone() for name, value in vars(self.last).items()},
+        }
 
     def load_state_dict(self, state: dict) -> None:
+        """Checkpoints written before the episodes in flight were saved carry the random stream only."""
         self.generator.set_state(state["generator"])
+        if "sim" in state:
+            self.sim.load_state_dict(state["sim"])
+            self.goal = state["goal"].to(self.device).clone()
+            self.steps = state["steps"].to(self.device).clone()
+            self.last = StepResult(**{name: value.to(self.device) for name, value in state["last"].items()})

@@ -55,6 +55,12 @@ class Simulator(Protocol):
     def scan(self, env_ids: Tensor | None = None) -> Tensor:
         """[N, num_beams] noiseless ranges, ``inf`` past ``lidar_range_max``; [K, ...] for ``env_ids``."""
 
+    def state_dict(self) -> dict[str, Tensor]:
+        """The robots' dynamic state (poses, wheel speeds), for checkpoints."""
+
+    def load_state_dict(self, state: dict[str, Tensor]) -> None:
+        """Put the robots back where ``state_dict`` found them."""
+
 
 def wheel_targets(linear: Tensor, angular: Tensor, wheel_separation: float, dim: int = -1) -> Tensor:
     """Wheel surface speeds (left, right) of a differential drive, stacked along ``dim``."""

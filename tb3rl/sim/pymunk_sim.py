@@ -123,6 +123,21 @@ class PymunkSimulator:
             contacts.append(r.drive(schedule, p.substep_dt))
         return torch.tensor(contacts, dtype=torch.bool, device=self.device)
 
+    def state_dict(self) -> dict[str, Tensor]:
+        """Bodies and wheels; pymunk's own solver caches are not saved, so a restored space agrees
+        to about 1e-3 m, not to the bit (tests/test_envs.py)."""
+        rows = [
+            (*r.body.position, r.body.angle, *r.body.velocity, r.body.angular_velocity, *r.wheels) for r in self._robots
+        ]
+        return {"bodies": torch.tensor(rows, dtype=torch.float64)}
+
+    def load_state_dict(self, state: dict[str, Tensor]) -> None:
+        for r, (x, y, angle, vx, vy, spin, left, right) in zip(self._robots, state["bodies"].tolist(), strict=True):
+            r.body.position, r.body.angle = (x, y), angle
+            r.body.velocity, r.body.angular_velocity = (vx, vy), spin
+            r.wheels = [left, right]
+            r.space.reindex_shapes_for_body(r.body)
+
     def _selected(self, env_ids: Tensor | None) -> list[_RobotSpace]:
         return self._robots if env_ids is None else [self._robots[i] for i in env_ids.tolist()]
 

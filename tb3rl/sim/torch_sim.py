@@ -110,6 +110,13 @@ class TorchSimulator:
         near = self.geometry.clearance(pose[:2].T) < p.body_radius + travel + 1e-6
         return poses, wheels, near
 
+    def state_dict(self) -> dict[str, Tensor]:
+        return {"pose": self._pose.clone(), "wheels": self._wheels.clone()}
+
+    def load_state_dict(self, state: dict[str, Tensor]) -> None:
+        self._pose = state["pose"].to(self.device, self.dtype).clone()
+        self._wheels = state["wheels"].to(self.device, self.dtype).clone()
+
     def poses(self, env_ids: Tensor | None = None) -> Tensor:
         rows = self._pose if env_ids is None else self._pose[:, env_ids]
         pose = rows.T.clone(memory_format=torch.contiguous_format)  # a plain clone keeps transposed strides

@@ -143,8 +143,7 @@ class _Run:
         self.update_credit = state["update_credit"]
         self.recent_success.extend(state["recent_success"])
         self.periodic_eval = list(state["periodic_eval"])
-        torch.set_rng_state(state["rng"]["torch"])
-        self.nav_env.task.load_state_dict(state["rng"]["task"])
+        self.nav_env.restore_episodes(state["rng"]["task"])
         if self.csv_dir.exists():
             truncate_csv_files(self.csv_dir, state["csv_rows"])
 
@@ -258,6 +257,8 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     train_cfg = cfg.train
     frames_per_batch = train_cfg.frames_per_batch or train_cfg.num_envs
     collector = factories.make_collector(run.env, run.policy, frames_per_batch, run.device)
+    if state is not None:  # after the collector, whose set-up may draw from the global stream
+        torch.set_rng_state(state["rng"]["torch"])
     next_checkpoint = _next_multiple(run.counters["episodes"], train_cfg.checkpoint_every_episodes)
     next_eval = _next_multiple(run.counters["episodes"], train_cfg.eval_every_episodes)
     next_log = _next_multiple(run.counters["frames"], train_cfg.log_every_frames)
