@@ -51,7 +51,7 @@ def test_training_env_without_trace_keys_gives_the_same_steps() -> None:
 
 def test_task_state_dict_continues_the_episodes_in_flight(backend: str) -> None:
     """A checkpoint's task state puts every robot back mid-episode: the next steps are the same
-    (to the bit on the torch backend; pymunk keeps contact caches of its own, not saved)."""
+    (to the bit on the torch backend; pymunk keeps solver caches of its own, not saved)."""
     task = NavTask(load_world("second"), tb3rl.EnvConfig(sim=backend), 3, seed=1)
     task.reset()
     actions = torch.randint(0, 5, (30, 3), generator=torch.Generator().manual_seed(2))

@@ -90,13 +90,13 @@ class NavEnv(EnvBase):
         self._emit_restored_episodes = "sim" in task_state  # older checkpoints: the stream only
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
-        if self._emit_restored_episodes and (tensordict is None or "_reset" not in tensordict.keys()):  # noqa: SIM118
-            self._emit_restored_episodes = False
-            return self._to_tensordict(self.task.last, with_reward=False)
         mask = None
         # TensorDict refuses `key in td`; membership goes through keys()
         if tensordict is not None and "_reset" in tensordict.keys():  # noqa: SIM118
             mask = tensordict.get("_reset").reshape(self.batch_size)
+        if self._emit_restored_episodes and mask is None:
+            self._emit_restored_episodes = False
+            return self._to_tensordict(self.task.last, with_reward=False)
         return self._to_tensordict(self.task.reset(mask), with_reward=False)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
