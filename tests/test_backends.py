@@ -11,8 +11,8 @@ import tb3rl
 from tb3rl.envs.config import EnvConfig
 from tb3rl.envs.task import NavTask, make_simulator
 from tb3rl.sim.geometry import WorldGeometry
-from tb3rl.sim.torch_sim import TorchSimulator
-from tb3rl.worlds import load_world
+from tb3rl.sim.torch_sim import TorchSimulator, _running_sum
+from tb3rl.worlds import load_world, parse_world
 
 WORLDS = ["first", "second", "third"]
 
@@ -103,6 +103,52 @@ def test_broadcast_and_looped_geometry_agree(name: str) -> None:
     )
     points = region + span * torch.rand(5000, 2, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
     assert torch.allclose(geometry._clearance_broadcast(points), geometry._clearance_looped(points), atol=1e-9)
+
+
+@pytest.mark.parametrize("name", WORLDS)
+def test_lidar_skips_only_faces_no_ray_from_the_arena_can_hit_first(name: str) -> None:
+    world = load_world(name)
+    assert int(TorchSimulator(world, 1).ray_geometry.hidden.sum()) == {"first": 12, "second": 12, "third": 0}[name]
+    full = WorldGeometry.from_world(world)
+    culled = full.hide_back_faces(world.arena.x, world.arena.y)
+    generator = torch.Generator().manual_seed(3)
+    low = torch.tensor([world.arena.x[0], world.arena.y[0]], dtype=torch.float64)
+    span = torch.tensor([world.arena.x[1], world.arena.y[1]], dtype=torch.float64) - low
+    points = low + span * torch.rand(20000, 2, generator=generator, dtype=torch.float64)
+    points = points[full.clearance(points) > 0][:5000]  # anywhere free, right up to the surfaces
+    angles = torch.rand(points.shape[0], 24, generator=generator, dtype=torch.float64) * 2 * math.pi
+    for dtype in (torch.float64, torch.float32):
+        origins, rays = points.to(dtype), angles.to(dtype)
+        for cast in ("_cast_rays_broadcast", "_cast_rays_looped"):
+            seen = getattr(culled.to("cpu", dtype), cast)(origins, rays)
+            assert torch.equal(seen, getattr(full.to("cpu", dtype), cast)(origins, rays)), (dtype, cast)
+
+
+def test_lidar_keeps_every_face_when_the_walls_leave_a_gap() -> None:
+    walls = [
+        {"kind": "box", "center": [0.0, 1.925], "size": [4.0, 0.15]},
+        {"kind": "box", "center": [0.0, -1.925], "size": [4.0, 0.15]},
+        {"kind": "box", "center": [1.925, 0.0], "size": [0.15, 4.0]},
+        {"kind": "box", "center": [-1.925, 1.0], "size": [0.15, 2.0]},  # a 2 m opening below this one
+    ]
+    data = {
+        "name": "open",
+        "arena": {"x": [-2.0, 2.0], "y": [-2.0, 2.0]},
+        "start": {"x": 0.0, "y": 0.0},
+        "goal_region": {"x": [-1.5, 1.5], "y": [-1.5, 1.5]},
+        "test_goals": [[1.0, 1.0]],
+        "obstacles": walls,
+    }
+    sim = TorchSimulator(parse_world(data), 1)
+    assert sim.ray_geometry is sim.geometry
+    data["obstacles"][3] = {"kind": "box", "center": [-1.925, 0.0], "size": [0.15, 4.0]}
+    assert int(TorchSimulator(parse_world(data), 1).ray_geometry.hidden.sum()) == 12
+
+
+def test_written_out_running_sum_equals_cumsum() -> None:
+    """The compiled kinematics' sub-step sums are the eager ones, to the bit."""
+    values = torch.randn(10, 4096, generator=torch.Generator().manual_seed(0)) * 0.01
+    assert torch.equal(torch.compile(_running_sum, dynamic=False)(values), torch.cumsum(values, 0))
 
 
 def test_compiled_torch_backend_matches_eager() -> None:

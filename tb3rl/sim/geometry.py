@@ -8,6 +8,7 @@ validation, which keeps them consistent by construction.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -36,6 +37,7 @@ class WorldGeometry:
     owners: Tensor  # [S] index of the closed shape a segment bounds, -1 for an open wall
     circles: Tensor  # [C, 3] as cx, cy, r
     num_closed: int
+    hidden: Tensor | None = None  # [S] bool: faces ray casts skip (see hide_back_faces); None skips none
 
     @classmethod
     def from_world(
@@ -55,6 +57,7 @@ class WorldGeometry:
             self.owners.to(device),
             self.circles.to(device, dtype),
             self.num_closed,
+            None if self.hidden is None else self.hidden.to(device),
         )
 
     def __post_init__(self) -> None:
@@ -62,6 +65,48 @@ class WorldGeometry:
         self._segment_list = [tuple(row) for row in self.segments.tolist()]
         self._owner_list = self.owners.tolist()
         self._circle_list = [tuple(row) for row in self.circles.tolist()]
+        # the faces ray casts test (all of them unless hide_back_faces dropped some)
+        visible = torch.ones(len(self._segment_list), dtype=torch.bool) if self.hidden is None else ~self.hidden.cpu()
+        self._ray_segments = self.segments[visible.to(self.segments.device)]
+        self._ray_segment_list = [row for row, keep in zip(self._segment_list, visible.tolist(), strict=True) if keep]
+
+    # ------------------------------------------------------------------ culling
+
+    def hide_back_faces(self, x: tuple[float, float], y: tuple[float, float]) -> WorldGeometry:
+        """This geometry with ray casts skipping the faces no ray from inside the box x, y can hit first.
+
+        A ray from outside a closed shape enters it through a face it sees from the front, so a
+        face whose outward side turns away from every point of the box is never the nearest hit:
+        in the first two worlds 12 of the 16 wall faces (all but the inner ones). Distances and
+        inside tests still use every face. Valid only while every ray starts inside the box.
+        """
+        segments = self.segments.double()
+        px, py, qx, qy = segments.unbind(-1)
+        owners = self.owners.clamp_min(0)
+        # shoelace: a loop with positive signed area runs counter-clockwise, its outside on the right
+        twice_area = torch.where(self.owners >= 0, px * qy - qx * py, 0.0)
+        area = torch.zeros(max(self.num_closed, 1), dtype=torch.float64).index_add_(0, owners, twice_area)
+        turn = torch.where(area[owners] > 0, 1.0, -1.0)
+        normal_x, normal_y = turn * (qy - py), turn * (px - qx)  # outward, unnormalised
+        corners = torch.tensor([[x[0], y[0]], [x[0], y[1]], [x[1], y[0]], [x[1], y[1]]], dtype=torch.float64)
+        facing = (corners[:, None, 0] - px) * normal_x + (corners[:, None, 1] - py) * normal_y  # [4, S]
+        hidden = (self.owners >= 0) & (facing.amax(0) <= 0)
+        return WorldGeometry(self.segments, self.owners, self.circles, self.num_closed, hidden)
+
+    def encloses(self, x: tuple[float, float], y: tuple[float, float], gap: float, spacing: float = 0.005) -> bool:
+        """Whether every point of the box's outline lies inside a shape or within ``gap`` of a surface.
+
+        Then nothing that keeps ``gap`` from every surface can cross the outline: it stays in the box.
+        Sampled every ``spacing`` m; a point between samples is at most ``spacing / 2`` farther.
+        """
+        corners = [(x[0], y[0]), (x[1], y[0]), (x[1], y[1]), (x[0], y[1])]
+        points = []
+        for (ax, ay), (bx, by) in zip(corners, corners[1:] + corners[:1], strict=True):
+            count = max(2, math.ceil(math.hypot(bx - ax, by - ay) / spacing) + 1)
+            t = torch.linspace(0, 1, count, dtype=torch.float64)[:, None]
+            points.append(torch.tensor([ax, ay], dtype=torch.float64) * (1 - t) + torch.tensor([bx, by]) * t)
+        outline = torch.cat(points).to(self.segments.device, self.segments.dtype)
+        return bool((self.clearance(outline) < gap - spacing / 2).all())
 
     # ------------------------------------------------------------------ rays
 
@@ -83,7 +128,7 @@ class WorldGeometry:
         dx, dy = torch.cos(angles.T), torch.sin(angles.T)  # [R, B]
         ox, oy = origins[:, 0], origins[:, 1]  # [B]
         best = torch.full_like(dx, float("inf"))
-        for px, py, qx, qy in self._segment_list:
+        for px, py, qx, qy in self._ray_segment_list:
             # o + t d = p + s e: Cramer's rule; parallel rays divide by zero and fail the tests
             ex, ey = qx - px, qy - py
             fx, fy = px - ox, py - oy  # [B]
@@ -140,8 +185,8 @@ class WorldGeometry:
         dx, dy = torch.cos(angles), torch.sin(angles)  # [B, R]
         ox, oy = origins[:, 0:1], origins[:, 1:2]  # [B, 1]
         best = torch.full_like(angles, float("inf"))
-        if self.segments.shape[0]:
-            px, py, qx, qy = self.segments.unbind(-1)  # [S]
+        if self._ray_segments.shape[0]:
+            px, py, qx, qy = self._ray_segments.unbind(-1)  # [S]
             ex, ey = qx - px, qy - py
             fx, fy = (px - ox)[:, None, :], (py - oy)[:, None, :]  # [B, 1, S]
             dxs, dys = dx[..., None], dy[..., None]  # [B, R, 1]

@@ -40,6 +40,7 @@ class TorchSimulator:
         self.device = torch.device(device)
         self.dtype = dtype
         self.geometry = WorldGeometry.from_world(world).to(self.device, dtype)
+        self.ray_geometry = self._ray_geometry(world)
         self._pose = torch.zeros(3, num_envs, device=self.device, dtype=dtype)  # x, y, yaw rows
         self._wheels = torch.zeros(2, num_envs, device=self.device, dtype=dtype)  # left, right rows
         self._beams = torch.tensor(robot.beam_angles(self.params.num_beams), device=self.device, dtype=dtype)
@@ -49,7 +50,7 @@ class TorchSimulator:
         # compiled, the lidar and the kinematics with contact each fuse into a few kernels: ~10x
         # faster at 4096 envs on 2 CPU cores after ~30 s of compiling (the torch+compile column of
         # benchmarks/env_throughput.py)
-        self._cast = self._cast_subset = self.geometry.cast_rays
+        self._cast = self._cast_subset = self.ray_geometry.cast_rays
         self._clearance_subset = self.geometry.clearance
         self._integrate = self._integrate_eager
         if compile:
@@ -57,8 +58,23 @@ class TorchSimulator:
             self._integrate = torch.compile(self._integrate_eager, dynamic=False)
             # the robots just reset and those near an obstacle change in number every step: one
             # dynamic-shape graph each (own wrappers, so they do not share the fixed-shape cache)
-            self._cast_subset = torch.compile(lambda o, a: self.geometry.cast_rays(o, a), dynamic=True)
+            self._cast_subset = torch.compile(lambda o, a: self.ray_geometry.cast_rays(o, a), dynamic=True)
             self._clearance_subset = torch.compile(lambda points: self.geometry.clearance(points), dynamic=True)
+
+    def _ray_geometry(self, world: World) -> WorldGeometry:
+        """The world's geometry for the lidar: without the faces hidden from the whole arena if it is closed.
+
+        A lidar keeps ``body_radius - |lidar_offset|`` (7.3 cm) from every surface, so it cannot
+        cross an arena outline that lies everywhere within half of the body radius of a surface
+        (the walls of all three built-in worlds); the lidar then always sees from inside the
+        arena, and the wall faces turned away from it are skipped: 12 of the 16 faces of the
+        first two worlds, same scans, about 30 % off the 4096-env step (benchmarks/README.md).
+        Poses placed outside the arena of such a world would see through the walls' outer faces.
+        """
+        arena = world.arena
+        if self.geometry.encloses(arena.x, arena.y, gap=self.params.body_radius / 2):
+            return self.geometry.hide_back_faces(arena.x, arena.y)
+        return self.geometry
 
     def reset(self, env_ids: Tensor, poses: Tensor) -> None:
         self._pose[:, env_ids] = poses.to(self.device, self.dtype).T
@@ -99,10 +115,10 @@ class TorchSimulator:
         v = wheels.mean(0)  # [K, N]
         w = (wheels[1] - wheels[0]) / p.wheel_separation
         x0, y0, yaw0 = pose
-        yaw_after = yaw0 + torch.cumsum(w * dt, 0)  # heading after each sub-step
+        yaw_after = yaw0 + _running_sum(w * dt)  # heading after each sub-step
         yaw_before = torch.cat((yaw0[None], yaw_after[:-1]), 0)  # Euler: velocity from the old heading
-        x = x0 + torch.cumsum(v * torch.cos(yaw_before) * dt, 0)
-        y = y0 + torch.cumsum(v * torch.sin(yaw_before) * dt, 0)
+        x = x0 + _running_sum(v * torch.cos(yaw_before) * dt)
+        y = y0 + _running_sum(v * torch.sin(yaw_before) * dt)
         poses = torch.stack((x, y, yaw_after))
         # only robots that could reach something need their sub-steps checked: the body moves at
         # most max(|wheel speed|) * control_dt in a step, so the others are culled exactly
@@ -118,10 +134,9 @@ class TorchSimulator:
         self._wheels = state["wheels"].to(self.device, self.dtype).clone()
 
     def poses(self, env_ids: Tensor | None = None) -> Tensor:
-        rows = self._pose if env_ids is None else self._pose[:, env_ids]
-        pose = rows.T.clone(memory_format=torch.contiguous_format)  # a plain clone keeps transposed strides
-        pose[:, 2] = wrap_angle(pose[:, 2])
-        return pose
+        x, y, yaw = self._pose if env_ids is None else self._pose[:, env_ids]
+        # built from the rows, so that compiled, the wrap runs vectorised over robots (same numbers)
+        return torch.stack((x, y, wrap_angle(yaw))).T
 
     def scan(self, env_ids: Tensor | None = None) -> Tensor:
         pose, cast = (self._pose, self._cast) if env_ids is None else (self._pose[:, env_ids], self._cast_subset)
@@ -131,3 +146,18 @@ class TorchSimulator:
         origins = torch.stack((x + offset * torch.cos(yaw), y + offset * torch.sin(yaw))).T
         ranges = cast(origins, yaw[:, None] + self._beams)
         return torch.where(ranges > self.params.lidar_range_max, torch.inf, ranges)
+
+
+def _running_sum(values: Tensor) -> Tensor:
+    """``torch.cumsum(values, 0)``; written out when compiling, where inductor would leave cumsum to ATen.
+
+    ATen's CPU cumsum adds in float64 and rounds each sum, so the written-out sums do too (same numbers).
+    """
+    if not torch.compiler.is_compiling():
+        return torch.cumsum(values, 0)
+    total = values[0].double()
+    sums = [total]
+    for row in values[1:]:
+        total = total + row.double()
+        sums.append(total)
+    return torch.stack(sums).to(values.dtype)
