@@ -14,6 +14,7 @@ import platform
 import resource
 import time
 
+BACKENDS = ("pymunk", "torch", "torch+compile")
 WARMUP_STEPS = 50  # resets start within the first steps; 50 cover the dynamic graphs' first compiles
 
 
@@ -65,20 +66,21 @@ def main() -> None:
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 256, 4096])
     parser.add_argument("--seconds", type=float, default=3.0)
     parser.add_argument("--threads", type=int, default=1, help="torch threads per process")
+    parser.add_argument("--backends", nargs="+", choices=BACKENDS, default=list(BACKENDS))
     args = parser.parse_args()
     print(f"machine: {platform.machine()}, {args.threads} torch thread(s) per process, world {args.world}, noise on")
-    backends = ("pymunk", "torch", "torch+compile")
-    print(
-        f"{'envs':>6s}" + "".join(f" {b + ' steps/s':>22s} {'peak MB':>8s}" for b in backends) + "  best torch / pymunk"
-    )
+    backends = args.backends
+    ratio = "pymunk" in backends and len(backends) > 1
+    header = "".join(f" {b + ' steps/s':>22s} {'peak MB':>8s}" for b in backends)
+    print(f"{'envs':>6s}" + header + ("  best torch / pymunk" if ratio else ""))
     for n in args.sizes:
         rates = {}
         cells = []
         for backend in backends:
             rates[backend], peak = measure(backend, n, args.world, args.seconds, args.threads)
             cells.append(f" {rates[backend]:22.0f} {peak:8.0f}")
-        best = max(rates["torch"], rates["torch+compile"]) / rates["pymunk"]
-        print(f"{n:6d}" + "".join(cells) + f"  {best:18.1f}x")
+        best = max(rate for backend, rate in rates.items() if backend != "pymunk") / rates["pymunk"] if ratio else None
+        print(f"{n:6d}" + "".join(cells) + (f"  {best:18.1f}x" if best is not None else ""))
 
 
 if __name__ == "__main__":

@@ -144,10 +144,8 @@ class NavTask:
             success=no,
             collision=no,
         )
-        merged = {}
-        for name, value in vars(fresh).items():
-            merged[name] = getattr(self.last, name).clone()
-            merged[name][ids] = value
+        # out of place: whoever holds the previous result keeps it unchanged
+        merged = {name: getattr(self.last, name).index_put((ids,), value) for name, value in vars(fresh).items()}
         self.last = StepResult(**merged)
         return self.last
 
