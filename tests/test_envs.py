@@ -169,6 +169,23 @@ def test_training_goals_lie_in_free_space_with_clearance() -> None:
         assert goals[:, 0].std() > 0.8
 
 
+def test_block_goal_sampling_equals_round_by_round() -> None:
+    """Drawing several rejection rounds at once gives the goals and random stream of one round at a time."""
+    for name in ("second", "third"):
+        task = NavTask(load_world(name), tb3rl.EnvConfig(), 1, seed=4)
+        reference = torch.Generator().manual_seed(4)
+        for count in (1, 3, 81, 2047, 2048, 4096, 1):
+            goals = torch.empty(count, 2)
+            pending = torch.arange(count)
+            while pending.numel():
+                candidates = task._goal_low + task._goal_span * torch.rand(pending.numel(), 2, generator=reference)
+                free = task.geometry.clearance(candidates) >= task.config.goal_clearance
+                goals[pending[free]] = candidates[free]
+                pending = pending[~free]
+            assert torch.equal(task.sample_goals(count), goals), (name, count)
+            assert torch.equal(task.generator.get_state(), reference.get_state()), (name, count)
+
+
 def run_until_done(task: NavTask, action: int, limit: int = 1000):
     for _ in range(limit):
         result = task.step(torch.tensor([action]))

@@ -14,10 +14,11 @@ from torch import Tensor
 from tb3rl.envs.config import EnvConfig
 from tb3rl.errors import ConfigError
 from tb3rl.sim.base import SimParams, Simulator, wrap_angle
-from tb3rl.sim.geometry import WorldGeometry
+from tb3rl.sim.geometry import LOOP_THRESHOLD, WorldGeometry
 from tb3rl.worlds import World
 
 OBSERVATION_SIZE_EXTRA = 2  # heading and distance follow the ranges
+MAX_GOAL_ROUNDS = 100  # rejection rounds before a goal region is declared too crowded
 
 
 def make_simulator(world: World, num_envs: int, config: EnvConfig, device: torch.device) -> Simulator:
@@ -101,21 +102,41 @@ class NavTask:
     # ------------------------------------------------------------------ goals
 
     def sample_goals(self, count: int) -> Tensor:
-        """Uniform goals in the world's goal region, rejecting those without free-space clearance."""
+        """Uniform goals in the world's goal region, rejecting those without free-space clearance.
+
+        Rejection in rounds: each round draws one candidate for every row still without a goal, in
+        order. The candidates of several rounds are drawn and checked in one block, the rounds are
+        replayed on it, and the generator is left where round-by-round drawing leaves it (a CPU
+        generator's draws do not depend on how they are split): the same goals for one clearance
+        call instead of one per round, about 3 at a time (benchmarks/env_step_parts.py).
+        """
         low, span = self._goal_low, self._goal_span
         goals = torch.empty(count, 2, device=self.device)
         pending = torch.arange(count, device=self.device)  # rows still without a goal, in order
-        for _ in range(100):
-            if pending.numel() == 0:
-                return goals
-            candidates = low + span * torch.rand(pending.numel(), 2, generator=self.generator, device=self.device)
-            free = self._goal_clearance(candidates) >= self.config.goal_clearance
-            goals[pending[free]] = candidates[free]
-            pending = pending[~free]
-        raise ConfigError(
-            f"world '{self.world.name}': could not sample goals with {self.config.goal_clearance} m "
-            "clearance in the goal region; lower env.goal_clearance or enlarge goal_region"
-        )
+        rounds = 0
+        while pending.numel() and rounds < MAX_GOAL_ROUNDS:
+            state = self.generator.get_state()
+            # blocks stay on the side of LOOP_THRESHOLD the rounds' own batches are on: the same arithmetic
+            wanted = pending.numel()
+            size = wanted if wanted >= LOOP_THRESHOLD else min(2 * wanted + 8, LOOP_THRESHOLD - 1)
+            block = low + span * torch.rand(size, 2, generator=self.generator, device=self.device)
+            free = self._goal_clearance(block) >= self.config.goal_clearance
+            used = 0
+            while pending.numel() and used + pending.numel() <= size and rounds < MAX_GOAL_ROUNDS:
+                drawn = pending.numel()
+                accepted = free[used : used + drawn]
+                goals[pending[accepted]] = block[used : used + drawn][accepted]
+                pending = pending[~accepted]
+                used += drawn
+                rounds += 1
+            self.generator.set_state(state)
+            torch.rand(used, 2, generator=self.generator, device=self.device)  # consume what the rounds used
+        if pending.numel():
+            raise ConfigError(
+                f"world '{self.world.name}': could not sample goals with {self.config.goal_clearance} m "
+                "clearance in the goal region; lower env.goal_clearance or enlarge goal_region"
+            )
+        return goals
 
     # ------------------------------------------------------------------ reset / step
 
