@@ -68,7 +68,8 @@ class TorchSimulator:
         cross an arena outline that lies everywhere within half of the body radius of a surface
         (the walls of all three built-in worlds); the lidar then always sees from inside the
         arena, and the wall faces turned away from it are skipped: 12 of the 16 faces of the
-        first two worlds, same scans, about 30 % off the 4096-env step (benchmarks/README.md).
+        first two worlds, same scans; the compiled lidar at 4096 envs takes 0.79 ms instead of
+        1.21 (benchmarks/README.md).
         Poses placed outside the arena of such a world would see through the walls' outer faces.
         """
         arena = world.arena
