@@ -103,8 +103,8 @@ class WorldGeometry:
         points = []
         for (ax, ay), (bx, by) in zip(corners, corners[1:] + corners[:1], strict=True):
             count = max(2, math.ceil(math.hypot(bx - ax, by - ay) / spacing) + 1)
-            t = torch.linspace(0, 1, count, dtype=torch.float64)[:, None]
-            points.append(torch.tensor([ax, ay], dtype=torch.float64) * (1 - t) + torch.tensor([bx, by]) * t)
+            start, end = torch.tensor([ax, ay], dtype=torch.float64), torch.tensor([bx, by], dtype=torch.float64)
+            points.append(torch.lerp(start, end, torch.linspace(0, 1, count, dtype=torch.float64)[:, None]))
         outline = torch.cat(points).to(self.segments.device, self.segments.dtype)
         return bool((self.clearance(outline) < gap - spacing / 2).all())
 
