@@ -23,10 +23,12 @@ from .helpers import TINY_RUN, compose_run
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def run_launcher(args: list[str], cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
+def run_launcher(
+    args: list[str], cwd: Path, timeout: float = 300, script: str = "run.py"
+) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     return subprocess.run(
-        [sys.executable, str(ROOT / "launch" / "run.py"), *args],
+        [sys.executable, str(ROOT / "launch" / script), *args],
         cwd=cwd,
         capture_output=True,
         text=True,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import pickle
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -42,14 +43,29 @@ def save_checkpoint(path: Path, state: Mapping[str, Any]) -> None:
     os.replace(tmp, path)
 
 
-def load_checkpoint(path: Path, map_location: torch.device | str = "cpu") -> dict[str, Any]:
+def load_checkpoint(
+    path: Path, map_location: torch.device | str = "cpu", required: tuple[str, ...] = ("config",)
+) -> dict[str, Any]:
+    """Load with ``weights_only=True``: tensors, numbers and plain containers only, so a crafted
+    file (a pickle with a ``__reduce__`` payload) is refused before any of it runs."""
     try:
-        state = torch.load(path, map_location=map_location, weights_only=False)
+        state = torch.load(path, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError as error:
+        detail = next((line.strip() for line in str(error).splitlines() if "GLOBAL" in line), "")
+        if not detail:  # not a refused object but bytes that are no pickle: a damaged file
+            raise CheckpointError(f"checkpoint '{path}' is unreadable (not a torch file)") from None
+        raise CheckpointError(
+            f"checkpoint '{path}' holds objects other than tensors and plain data, refused without running them"
+            + (f" ({detail})" if detail else "")
+        ) from None
     except Exception as error:  # torch raises many types for a damaged file; all mean the same here
         reason = str(error).splitlines()[0] if str(error) else type(error).__name__
         raise CheckpointError(f"checkpoint '{path}' is unreadable ({reason})") from None
     if not isinstance(state, dict) or state.get("format") != FORMAT:
         raise CheckpointError(f"checkpoint '{path}' is not a {FORMAT} file")
+    missing = [key for key in required if key not in state]
+    if missing:
+        raise CheckpointError(f"checkpoint '{path}' lacks {missing} (a damaged or foreign file)")
     return state
 
 

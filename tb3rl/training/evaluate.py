@@ -159,18 +159,22 @@ def evaluate_checkpoint(cfg: Any, out_dir: Path) -> dict[str, Any]:
     from omegaconf import OmegaConf
 
     from tb3rl.training import factories
-    from tb3rl.training.checkpoint import load_checkpoint
+    from tb3rl.training.checkpoint import CheckpointError, load_checkpoint
     from tb3rl.training.train import env_config_from  # train imports this module at its top
     from tb3rl.worlds import world_from_config
 
     device = factories.resolve_device(cfg.device)
-    state = load_checkpoint(Path(cfg.checkpoint), map_location=device)
+    state = load_checkpoint(Path(cfg.checkpoint), map_location=device, required=("config", "actor", "counters"))
     trained = OmegaConf.create(state["config"])
     world = world_from_config(cfg.world if cfg.world is not None else trained.world)
     env_config = env_config_from(trained)
     env = NavEnv(world, env_config, num_envs=1, device=device)
     actor = factories.make_actor(trained.network, env, device)
-    actor.load_state_dict(state["actor"])
+    try:
+        actor.load_state_dict(state["actor"])
+    except (RuntimeError, KeyError, TypeError) as error:
+        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
+        raise CheckpointError(f"checkpoint '{cfg.checkpoint}' does not fit its own network config ({reason})") from None
     summary, trajectories = run_test_protocol(
         actor,
         world,

@@ -16,7 +16,7 @@ from typing import Any
 import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictSequential
 from torchrl.record.loggers.csv import CSVLogger
 from tqdm import tqdm
@@ -38,6 +38,23 @@ from tb3rl.training.plots import plot_learning_curve
 from tb3rl.worlds import World, world_from_config
 
 CHECKPOINT_NAME = "checkpoint.pt"
+# what _Run.state_dict writes and load_state_dict reads
+RESUME_KEYS = (
+    "config",
+    "actor",
+    "loss",
+    "optimizer",
+    "target_updater",
+    "exploration",
+    "buffer",
+    "buffer_writer",
+    "counters",
+    "update_credit",
+    "recent_success",
+    "periodic_eval",
+    "rng",
+    "csv_rows",
+)
 
 
 def resolve_run_dir(cfg: DictConfig) -> Path:
@@ -119,7 +136,8 @@ class _Run:
             "target_updater": getattr(self.target_updater, "counter", None),
             "exploration": self.exploration.state_dict(),
             # only the filled part of the (lazily allocated, possibly 1M-row) storage
-            "buffer": self.buffer.storage.get(torch.arange(filled)).cpu() if filled else None,
+            # as a plain dict of tensors: checkpoints load with weights_only=True, which refuses TensorDicts
+            "buffer": self.buffer.storage.get(torch.arange(filled)).cpu().to_dict() if filled else None,
             "buffer_writer": self.buffer._writer.state_dict(),
             "counters": dict(self.counters),
             "update_credit": self.update_credit,
@@ -137,7 +155,8 @@ class _Run:
             self.target_updater.counter = state["target_updater"]
         self.exploration.load_state_dict(state["exploration"])
         if state["buffer"] is not None:
-            self.buffer.extend(state["buffer"].to(self.device))
+            rows = TensorDict(state["buffer"], batch_size=[len(state["buffer"]["action"])])
+            self.buffer.extend(rows.to(self.device))
         self.buffer._writer.load_state_dict(state["buffer_writer"])
         self.counters = dict(state["counters"])
         self.update_credit = state["update_credit"]
@@ -240,7 +259,9 @@ def train(cfg: DictConfig) -> dict[str, Any]:
                 f"run folder '{run_dir}' already holds a checkpoint; pass resume=true to continue it "
                 "or choose another folder"
             )
-        state = load_checkpoint(checkpoint_path, map_location=factories.resolve_device(cfg.device))
+        state = load_checkpoint(
+            checkpoint_path, map_location=factories.resolve_device(cfg.device), required=RESUME_KEYS
+        )
         check_compatible(state["config"], OmegaConf.to_container(cfg, resolve=True), checkpoint_path)
         finished = run_dir / "results.json"
         if finished.exists():
@@ -250,7 +271,11 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         print(f"resume=true but '{checkpoint_path}' does not exist yet: starting from scratch")
     run = _Run(cfg, run_dir, world, env_config)
     if state is not None:
-        run.load_state_dict(state)
+        try:
+            run.load_state_dict(state)
+        except (KeyError, RuntimeError, ValueError, TypeError, IndexError) as error:
+            reason = str(error).splitlines()[0] if str(error) else type(error).__name__
+            raise CheckpointError(f"checkpoint '{checkpoint_path}' does not fit this run ({reason})") from None
         print(f"resumed from {checkpoint_path} at episode {run.counters['episodes']}")
 
     # ---- collect and learn

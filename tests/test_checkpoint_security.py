@@ -1,0 +1,83 @@
+"""Checkpoints are data: loading one never runs code, and a damaged one is a one-line error."""
+
+from __future__ import annotations
+
+import os
+import pickle
+from pathlib import Path
+
+import pytest
+import torch
+
+from tb3rl.training.checkpoint import FORMAT, CheckpointError, load_checkpoint
+from tb3rl.training.train import train
+
+from .helpers import TINY_RUN, compose_run
+from .test_pipeline import run_launcher
+
+
+class _Payload:
+    """Unpickling this creates the marker file: what an attacker's checkpoint would do."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self) -> tuple:
+        return (os.makedirs, (str(self.marker),))
+
+
+def _write_malicious(path: Path, marker: Path) -> None:
+    torch.save({"format": FORMAT, "config": {}, "payload": _Payload(marker)}, path)
+
+
+def test_a_pickled_payload_is_refused_without_running(tmp_path: Path) -> None:
+    marker = tmp_path / "pwned"
+    checkpoint = tmp_path / "checkpoint.pt"
+    _write_malicious(checkpoint, marker)
+    with pytest.raises(CheckpointError, match="refused without running them"):
+        load_checkpoint(checkpoint)
+    assert not marker.exists()
+    # and the plain pickle of the same object really would run it (the test can fail)
+    pickle.loads(pickle.dumps(_Payload(marker)))
+    assert marker.exists()
+
+
+@pytest.mark.parametrize("launcher", ["run", "evaluate"])
+def test_launchers_refuse_a_payload_in_one_line(tmp_path: Path, launcher: str) -> None:
+    marker = tmp_path / "pwned"
+    checkpoint = tmp_path / "checkpoint.pt"
+    _write_malicious(checkpoint, marker)
+    before = checkpoint.read_bytes()
+    if launcher == "run":
+        args = [*TINY_RUN, "resume=true", f"run_dir={tmp_path}"]
+    else:
+        args = [f"checkpoint={checkpoint}", f"out_dir={tmp_path}/eval"]
+    result = run_launcher(args, cwd=tmp_path, script=f"{launcher}.py")
+    assert result.returncode != 0
+    last = result.stderr.strip().splitlines()[-1]
+    assert last.startswith("error: checkpoint") and "refused" in last, result.stderr[-2000:]
+    assert not marker.exists()
+    assert checkpoint.read_bytes() == before
+
+
+def test_real_checkpoints_load_weights_only_and_resume(tmp_path: Path) -> None:
+    train(compose_run(TINY_RUN, run_dir=tmp_path))
+    state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
+    assert state["format"] == FORMAT and isinstance(state["buffer"], dict)
+    (tmp_path / "results.json").unlink()  # pretend the run was killed after its last checkpoint
+    assert train(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))["success_rate"] is not None
+
+
+def test_a_checkpoint_with_missing_keys_or_wrong_shapes_is_one_line(tmp_path: Path) -> None:
+    train(compose_run(TINY_RUN, run_dir=tmp_path))
+    (tmp_path / "results.json").unlink()
+    path = tmp_path / "checkpoint.pt"
+    state = torch.load(path, weights_only=True)
+    torch.save({k: v for k, v in state.items() if k != "optimizer"}, path)
+    with pytest.raises(CheckpointError, match=r"lacks \['optimizer'\]"):
+        train(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))
+    first = next(iter(state["actor"]))
+    state["actor"][first] = torch.zeros(3, 3)
+    torch.save(state, path)
+    with pytest.raises(CheckpointError, match="does not fit this run"):
+        train(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))
