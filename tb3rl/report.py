@@ -15,13 +15,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from tb3rl.envs.render import draw_world
 from tb3rl.errors import UserInputError
 from tb3rl.training.plots import default_window, moving_average, read_scalar_csv
-from tb3rl.worlds import load_world
+from tb3rl.worlds import World, load_world, parse_world
 
 # The paper's Table 1 (ET in Gazebo seconds, mean +- std over 100 trials; SR in %), paper-facts section 3.
 PAPER_TABLE = {
@@ -32,7 +33,9 @@ PAPER_TABLE = {
     ("third", "dqn"): (26.05, 6.94, 89.0),
     ("third", "ddqn"): (25.60, 7.73, 97.0),
 }
-WORLD_ORDER = ("first", "second", "third")
+# both layouts of the unpublished third world stand for the paper's third (conf/world/third*.yaml)
+PAPER_TABLE.update({("third_lab4m", algo): PAPER_TABLE[("third", algo)] for algo in ("dqn", "ddqn")})
+WORLD_ORDER = ("first", "second", "third", "third_lab4m")
 ALGO_COLOURS = {"dqn": "tab:blue", "ddqn": "tab:orange"}
 
 # two-sided 95 % Student-t quantiles t(0.975, df) for df = 1..30 (standard tables); normal beyond
@@ -78,6 +81,16 @@ class Run:
     @property
     def key(self) -> tuple[str, str]:
         return self.results["world"], self.results["algo"]
+
+    def world(self) -> World:
+        """The world this run was trained in, from its saved config (a built-in's file may have
+        changed since: the published third-world runs predate its current layout)."""
+        saved = self.path / ".hydra" / "config.yaml"
+        if saved.is_file():
+            node = yaml.safe_load(saved.read_text()).get("world")
+            if isinstance(node, dict):
+                return parse_world(node, source=str(saved))
+        return load_world(self.results["world"])
 
 
 def find_runs(paths: list[Path]) -> list[Run]:
@@ -361,7 +374,7 @@ def plot_trajectories_grid(runs: list[Run], out_path: Path) -> Path:
                 ax.axis("off")
                 continue
             run = candidates[0]
-            draw_world(ax, load_world(world))
+            draw_world(ax, run.world())
             trajectories_path = run.path / "trajectories.json"
             trials = run.results["eval"]["trial_outcomes"]
             if trajectories_path.exists():

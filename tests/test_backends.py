@@ -108,7 +108,8 @@ def test_broadcast_and_looped_geometry_agree(name: str) -> None:
 @pytest.mark.parametrize("name", WORLDS)
 def test_lidar_skips_only_faces_no_ray_from_the_arena_can_hit_first(name: str) -> None:
     world = load_world(name)
-    assert int(TorchSimulator(world, 1).ray_geometry.hidden.sum()) == {"first": 12, "second": 12, "third": 0}[name]
+    hidden = TorchSimulator(world, 1).ray_geometry.hidden  # None: the walls do not close the arena's bounds
+    assert (0 if hidden is None else int(hidden.sum())) == {"first": 12, "second": 12, "third": 0}[name]
     full = WorldGeometry.from_world(world)
     culled = full.hide_back_faces(world.arena.x, world.arena.y)
     generator = torch.Generator().manual_seed(3)

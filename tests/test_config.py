@@ -40,7 +40,7 @@ def build_everything(cfg) -> None:
 
 def test_groups_hold_the_expected_options() -> None:
     assert GROUPS["algo"] == ["ddqn", "ddqn_huber", "ddqn_soft", "dqn"]
-    assert GROUPS["world"] == ["first", "second", "third"]
+    assert GROUPS["world"] == ["first", "second", "third", "third_lab4m"]
     assert GROUPS["network"] == ["mlp3x256", "paper"]
     assert GROUPS["exploration"] == ["linear", "multiplicative"]
     assert GROUPS["thresholds"] == ["authors_code", "paper"]
@@ -109,7 +109,7 @@ def test_schema_rejects_typos_at_compose_time(override: str, error: type) -> Non
 def test_composition_error_is_one_line_naming_the_key() -> None:
     message = composition_error(str(CONF_DIR), "config", ["algo.gama=0.9"])
     assert message is not None and "gama" in message and "\n" not in message
-    assert "first second third" in composition_error(str(CONF_DIR), "config", ["world=fourth"])
+    assert "first second third third_lab4m" in composition_error(str(CONF_DIR), "config", ["world=fourth"])
     assert composition_error(str(CONF_DIR), "config", ["algo=ddqn", "seed=range(1,6)", "--multirun"]) is None
 
 
@@ -126,7 +126,7 @@ def test_rewrite_argv_ranges_and_multirun() -> None:
         rewrite_argv(["seed=5..1"])
 
 
-@pytest.mark.parametrize(("world", "episodes"), [("first", 3000), ("second", 5000), ("third", 5000)])
+@pytest.mark.parametrize(("world", "episodes"), [("first", 3000), ("second", 5000), ("third", 5000), ("third_lab4m", 5000)])
 def test_paper_experiments_carry_each_worlds_budget(world: str, episodes: int) -> None:
     from tb3rl.training.train import scaled_budget
 

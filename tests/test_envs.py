@@ -261,3 +261,12 @@ def test_fixed_goals_drive_evaluation_resets() -> None:
     env = tb3rl.make_env(world, num_envs=2, fixed_goals=goals)
     td = env.reset()
     assert torch.equal(td["goal"], goals)
+
+
+def test_third_world_goals_keep_clearance_from_the_closer_west_wall() -> None:
+    # the goal region starts 0.15 m from the log-consistent west wall (x = 0.1); goals need 0.2 m
+    task = NavTask(load_world("third"), tb3rl.EnvConfig(), 1, seed=0)
+    goals = task.sample_goals(20000)
+    assert (task.geometry.clearance(goals) >= 0.2).all()
+    assert goals[:, 0].min() >= 0.3 - 1e-6 and goals[:, 1].max() <= -0.3 + 1e-6
+    assert goals[:, 0].min() < 0.32  # sampled right up to the clearance limit, not kept away from it

@@ -95,3 +95,39 @@ def test_noise_is_seeded_and_has_the_configured_spread() -> None:
     assert not torch.equal(first, other)
     assert first.std().item() == pytest.approx(0.01, rel=0.15)
     assert first.mean().item() == pytest.approx(1.85 + OFFSET, abs=0.002)
+
+
+# ---- the third world's two layouts (paper-facts section 5): ranges near what moved
+
+
+def _facing(world_name: str, backend: str, pose: tuple[float, float, float]) -> float:
+    return float(scan_at(load_world(world_name), backend, pose)[0])
+
+
+def test_third_world_walls_sit_closer_to_the_start(backend: str) -> None:
+    # from the start (0.5, -0.5) facing west / north the lidar is 0.532 m from x = 0 / y = 0;
+    # the log-consistent walls are at x = 0.1 and y = -0.1
+    for yaw in (math.pi, math.pi / 2):
+        assert _facing("third", backend, (0.5, -0.5, yaw)) == pytest.approx(0.532 - 0.1, abs=TOL)
+        assert _facing("third_lab4m", backend, (0.5, -0.5, yaw)) == pytest.approx(0.532, abs=TOL)
+    # east and south walls move out by 0.1 m: facing east from (3.5, -0.5) the lidar is at 3.468
+    assert _facing("third", backend, (3.5, -0.5, 0.0)) == pytest.approx(4.2 - 3.468, abs=TOL)
+    assert _facing("third_lab4m", backend, (3.5, -0.5, 0.0)) == pytest.approx(4.1 - 3.468, abs=TOL)
+
+
+def test_third_world_small_box_moved_west(backend: str) -> None:
+    # the 0.24 m box's west face: x = 3.12 - 0.12 = 3.0 (log-consistent), 3.15 (first layout)
+    pose = (2.6, -1.877, 0.0)  # lidar at x = 2.568
+    assert _facing("third", backend, pose) == pytest.approx(3.0 - 2.568, abs=TOL)
+    assert _facing("third_lab4m", backend, pose) == pytest.approx(3.15 - 2.568, abs=TOL)
+
+
+def test_third_world_turned_box(backend: str) -> None:
+    # facing the long side of the box at (1.807, -1.558), 0.95 x 0.4 at -124.5 deg, from 0.6 m
+    # off its centre along the side's normal: the lidar is 0.632 m out, the face 0.2 m
+    yaw_box = math.radians(-124.5)
+    normal = (-math.sin(yaw_box), math.cos(yaw_box))
+    x, y = 1.807 - 0.6 * normal[0], -1.558 - 0.6 * normal[1]
+    heading = math.atan2(normal[1], normal[0])
+    assert _facing("third", backend, (x, y, heading)) == pytest.approx(0.632 - 0.2, abs=TOL)
+    assert abs(_facing("third_lab4m", backend, (x, y, heading)) - 0.432) > 0.05  # it was elsewhere

@@ -83,3 +83,18 @@ def test_statistics_helpers() -> None:
     assert sign_test_p(0, 0) == 1.0
     with pytest.raises(UserInputError):
         write_report([Path("/nonexistent-sweep")], Path("/tmp/unused"))
+
+
+def test_a_run_is_drawn_in_the_world_it_was_trained_in(tmp_path: Path) -> None:
+    """Published third-world runs saved the first layout under the name `third`, since replaced."""
+    import yaml
+
+    from tb3rl.report import Run
+    from tb3rl.worlds import WORLD_DIR
+
+    old_layout = yaml.safe_load((WORLD_DIR / "third_lab4m.yaml").read_text()) | {"name": "third"}
+    (tmp_path / ".hydra").mkdir()
+    (tmp_path / ".hydra" / "config.yaml").write_text(yaml.safe_dump({"world": old_layout, "seed": 1}))
+    run = Run(tmp_path, {"world": "third", "algo": "dqn"})
+    assert run.world().name == "third" and run.world().arena.x == (0.0, 4.1)
+    assert Run(tmp_path / "elsewhere", {"world": "third", "algo": "dqn"}).world().arena.x == (0.0, 4.2)

@@ -27,7 +27,7 @@ def variant(**changes: Any) -> dict[str, Any]:
     return data
 
 
-@pytest.mark.parametrize("name", ["first", "second", "third"])
+@pytest.mark.parametrize("name", ["first", "second", "third", "third_lab4m"])
 def test_builtin_worlds_load(name: str) -> None:
     world = load_world(name)
     assert world.name == name
@@ -35,7 +35,7 @@ def test_builtin_worlds_load(name: str) -> None:
 
 
 def test_builtin_worlds_match_the_group_folder() -> None:
-    assert sorted(p.stem for p in WORLD_DIR.glob("*.yaml")) == ["first", "second", "third"]
+    assert sorted(p.stem for p in WORLD_DIR.glob("*.yaml")) == ["first", "second", "third", "third_lab4m"]
 
 
 def test_world_from_any_path(tmp_path: Path) -> None:
@@ -99,7 +99,7 @@ def test_bad_worlds_are_rejected_with_a_clear_message(data: dict[str, Any], mess
 
 
 def test_unknown_world_name_lists_the_known_ones() -> None:
-    with pytest.raises(WorldError, match=r"unknown world 'fourth' \(expected one of \['first', 'second', 'third'\]"):
+    with pytest.raises(WorldError, match=r"unknown world 'fourth' \(expected one of \['first', 'second', 'third', 'third_lab4m'\]"):
         load_world("fourth")
 
 
