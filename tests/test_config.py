@@ -126,7 +126,9 @@ def test_rewrite_argv_ranges_and_multirun() -> None:
         rewrite_argv(["seed=5..1"])
 
 
-@pytest.mark.parametrize(("world", "episodes"), [("first", 3000), ("second", 5000), ("third", 5000), ("third_lab4m", 5000)])
+@pytest.mark.parametrize(
+    ("world", "episodes"), [("first", 3000), ("second", 5000), ("third", 5000), ("third_lab4m", 5000)]
+)
 def test_paper_experiments_carry_each_worlds_budget(world: str, episodes: int) -> None:
     from tb3rl.training.train import scaled_budget
 

@@ -99,7 +99,9 @@ def test_bad_worlds_are_rejected_with_a_clear_message(data: dict[str, Any], mess
 
 
 def test_unknown_world_name_lists_the_known_ones() -> None:
-    with pytest.raises(WorldError, match=r"unknown world 'fourth' \(expected one of \['first', 'second', 'third', 'third_lab4m'\]"):
+    with pytest.raises(
+        WorldError, match=r"unknown world 'fourth' \(expected one of \['first', 'second', 'third', 'third_lab4m'\]"
+    ):
         load_world("fourth")
 
 
