@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +33,7 @@ class NavEnv(EnvBase):
         config: EnvConfig | None = None,
         num_envs: int = 1,
         device: torch.device | str = "cpu",
-        seed: int = 0,
+        seed: int | Sequence[int] = 0,
         fixed_goals: torch.Tensor | None = None,
         trace_keys: bool = True,
     ) -> None:

@@ -6,6 +6,7 @@ Gymnasium environments, and both backends, share one definition of the paper's t
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import torch
@@ -53,7 +54,12 @@ class StepResult:
 
 
 class NavTask:
-    """The paper's goal-reaching task for ``num_envs`` robots in one world."""
+    """The paper's goal-reaching task for ``num_envs`` robots in one world.
+
+    ``seed`` may be a list: the robots then form that many equal blocks ("members" of a
+    population), each drawing its goals and lidar noise from its own generator, so a block's
+    episodes do not depend on which blocks run beside it. One seed is one block.
+    """
 
     def __init__(
         self,
@@ -61,10 +67,13 @@ class NavTask:
         config: EnvConfig,
         num_envs: int,
         device: torch.device | str = "cpu",
-        seed: int = 0,
+        seed: int | Sequence[int] = 0,
         fixed_goals: Tensor | None = None,
     ) -> None:
         config.validate()
+        seeds = [int(seed)] if isinstance(seed, int) else [int(s) for s in seed]
+        if not seeds or num_envs % len(seeds):
+            raise ValueError(f"num_envs={num_envs} does not split into {len(seeds)} equal blocks")
         self.world = world
         self.config = config
         self.num_envs = num_envs
@@ -76,8 +85,9 @@ class NavTask:
         self.angular_table = torch.tensor(config.angular_velocities, device=self.device)
         self.num_actions = len(config.angular_velocities)
         self.fixed_goals = None if fixed_goals is None else fixed_goals.to(self.device, torch.float32)
-        self.generator = torch.Generator(device=self.device)
-        self.seed(seed)
+        self.generators = [torch.Generator(device=self.device) for _ in seeds]
+        self.block_size = num_envs // len(seeds)
+        self.seed(seeds)
         self.goal = torch.zeros(num_envs, 2, device=self.device)
         self.steps = torch.zeros(num_envs, dtype=torch.long, device=self.device)
         start, region = world.start, world.goal_region
@@ -96,12 +106,29 @@ class NavTask:
             self._observe_some = torch.compile(lambda *args: self._observe_with_noise(*args), dynamic=True)
             self._goal_clearance = torch.compile(lambda points: self.geometry.clearance(points), dynamic=True)
 
-    def seed(self, seed: int) -> None:
-        self.generator.manual_seed(int(seed))
+    @property
+    def generator(self) -> torch.Generator:
+        """The first block's stream (the only one of a single-seed task)."""
+        return self.generators[0]
+
+    def seed(self, seed: int | Sequence[int]) -> None:
+        seeds = [int(seed) + i for i in range(len(self.generators))] if isinstance(seed, int) else seed
+        for generator, value in zip(self.generators, seeds, strict=True):
+            generator.manual_seed(int(value))
+
+    def _per_block(self, ids: Tensor | None, draw: Callable[[int, torch.Generator], Tensor]) -> Tensor:
+        """``draw(count, generator)`` for each block's robots among ``ids`` (sorted; None: all), joined in order."""
+        if len(self.generators) == 1:
+            return draw(self.num_envs if ids is None else ids.numel(), self.generator)
+        if ids is None:
+            counts = [self.block_size] * len(self.generators)
+        else:
+            counts = torch.bincount(ids // self.block_size, minlength=len(self.generators)).tolist()
+        return torch.cat([draw(c, g) for c, g in zip(counts, self.generators, strict=True) if c])
 
     # ------------------------------------------------------------------ goals
 
-    def sample_goals(self, count: int) -> Tensor:
+    def sample_goals(self, count: int, generator: torch.Generator | None = None) -> Tensor:
         """Uniform goals in the world's goal region, rejecting those without free-space clearance.
 
         Rejection in rounds: each round draws one candidate for every row still without a goal, in
@@ -111,15 +138,16 @@ class NavTask:
         call instead of one per round, about 3 at a time (benchmarks/env_step_parts.py).
         """
         low, span = self._goal_low, self._goal_span
+        generator = self.generator if generator is None else generator
         goals = torch.empty(count, 2, device=self.device)
         pending = torch.arange(count, device=self.device)  # rows still without a goal, in order
         rounds = 0
         while pending.numel() and rounds < MAX_GOAL_ROUNDS:
-            state = self.generator.get_state()
+            state = generator.get_state()
             # blocks stay on the side of LOOP_THRESHOLD the rounds' own batches are on: the same arithmetic
             wanted = pending.numel()
             size = wanted if wanted >= LOOP_THRESHOLD else min(2 * wanted + 8, LOOP_THRESHOLD - 1)
-            block = low + span * torch.rand(size, 2, generator=self.generator, device=self.device)
+            block = low + span * torch.rand(size, 2, generator=generator, device=self.device)
             free = self._goal_clearance(block) >= self.config.goal_clearance
             used = 0
             while pending.numel() and used + pending.numel() <= size and rounds < MAX_GOAL_ROUNDS:
@@ -129,8 +157,8 @@ class NavTask:
                 pending = pending[~accepted]
                 used += drawn
                 rounds += 1
-            self.generator.set_state(state)
-            torch.rand(used, 2, generator=self.generator, device=self.device)  # consume what the rounds used
+            generator.set_state(state)
+            torch.rand(used, 2, generator=generator, device=self.device)  # consume what the rounds used
         if pending.numel():
             raise ConfigError(
                 f"world '{self.world.name}': could not sample goals with {self.config.goal_clearance} m "
@@ -151,7 +179,7 @@ class NavTask:
         if poses is None:
             poses = self._start_pose.expand(count, 3)
         if goals is None:
-            goals = self.fixed_goals[ids] if self.fixed_goals is not None else self.sample_goals(count)
+            goals = self.fixed_goals[ids] if self.fixed_goals is not None else self._per_block(ids, self.sample_goals)
         self.sim.reset(ids, poses)
         self.goal[ids] = goals.to(self.device, torch.float32)
         self.steps[ids] = 0
@@ -182,14 +210,17 @@ class NavTask:
     def _observe(self, touched: Tensor, env_ids: Tensor | None = None) -> StepResult:
         """The result of the last step for every robot, or for ``env_ids`` only."""
         if env_ids is None:
-            return self._observe_all(touched, self._lidar_noise(self.num_envs))
-        return self._observe_some(touched, self._lidar_noise(env_ids.numel()), env_ids)
+            return self._observe_all(touched, self._lidar_noise(None))
+        return self._observe_some(touched, self._lidar_noise(env_ids), env_ids)
 
-    def _lidar_noise(self, count: int) -> Tensor | None:
-        """Unit Gaussian noise for ``count`` scans, drawn eagerly: a generator cannot enter a compiled graph."""
+    def _lidar_noise(self, env_ids: Tensor | None) -> Tensor | None:
+        """Unit Gaussian noise for the scans of ``env_ids`` (None: all), drawn eagerly: a generator
+        cannot enter a compiled graph."""
         if self.config.lidar_noise_std <= 0:
             return None
-        return torch.randn((count, self.num_beams), generator=self.generator, device=self.device)
+        return self._per_block(
+            env_ids, lambda count, g: torch.randn((count, self.num_beams), generator=g, device=self.device)
+        )
 
     def _observe_with_noise(self, touched: Tensor, noise: Tensor | None, env_ids: Tensor | None = None) -> StepResult:
         cfg = self.config
@@ -245,6 +276,8 @@ class NavTask:
 
     def state_dict(self) -> dict:
         """The random stream and every robot's episode in flight (pose, wheels, goal, step, last result)."""
+        if len(self.generators) > 1:
+            raise NotImplementedError("a task of several blocks is saved block by block (tb3rl.population)")
         return {
             "generator": self.generator.get_state(),
             "sim": self.sim.state_dict(),

@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import torch
+from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 from torchrl.modules import EGreedyModule
@@ -78,46 +80,77 @@ def run_test_protocol(
 ) -> tuple[dict[str, Any], list[list[list[float]]]]:
     """Run the protocol; returns (summary with per-trial outcomes, per-trial x/y trajectories)."""
     device = torch.device(device)
-    goals = torch.tensor(world.test_goals, dtype=torch.float32).repeat_interleave(trials_per_goal, 0)
-    num_trials = goals.shape[0]
-    env = NavEnv(world, env_config, num_envs=num_trials, device=device, seed=seed, fixed_goals=goals)
+    goals = test_protocol_goals(world, trials_per_goal)
+    env = NavEnv(world, env_config, num_envs=goals.shape[0], device=device, seed=seed, fixed_goals=goals)
     explore = EGreedyModule(env.action_spec_unbatched.to(device), eps_init=epsilon, eps_end=epsilon, device=device)
     was_training = actor.training
     actor.eval()  # dropout off, as the authors test
-    active = torch.ones(num_trials, dtype=torch.bool, device=device)
-    outcome = ["timeout"] * num_trials
-    end_time = [0.0] * num_trials
-    end_step = [env_config.max_steps] * num_trials
-    positions = []
     fork_devices = [device] if device.type == "cuda" else []
     try:
         with torch.random.fork_rng(devices=fork_devices), set_exploration_type(ExplorationType.RANDOM):
             torch.manual_seed(seed)
-            td = env.reset()
-            positions.append(td["pose"][:, :2].cpu())
-            for step in range(1, env_config.max_steps + 1):
-                td = env.step(explore(actor(td)))
-                after = td["next"]
-                positions.append(after["pose"][:, :2].cpu())
-                ended = active & after["done"].squeeze(-1)
-                for i in ended.nonzero().squeeze(-1).tolist():
-                    if bool(after["success"][i]):
-                        outcome[i] = "success"
-                    elif bool(after["collision"][i]):
-                        outcome[i] = "collision"
-                    end_time[i] = float(after["sim_time"][i])
-                    end_step[i] = step
-                active &= ~ended
-                if not active.any():
-                    break
-                td = step_mdp(td)
+            played = play_trials(env, lambda td: explore(actor(td)), env_config.max_steps)
     finally:
         actor.train(was_training)
-    path = torch.stack(positions, 1)  # [trials, T + 1, 2]
+    return summarise_protocol(played, world, trials_per_goal, epsilon)
+
+
+def test_protocol_goals(world: World, trials_per_goal: int) -> torch.Tensor:
+    """The protocol's goal of every trial: each test goal ``trials_per_goal`` times, in order."""
+    return torch.tensor(world.test_goals, dtype=torch.float32).repeat_interleave(trials_per_goal, 0)
+
+
+@dataclass
+class PlayedTrials:
+    outcome: list[str]  # success | collision | timeout, per trial
+    end_time: list[float]  # simulated seconds
+    end_step: list[int]
+    path: torch.Tensor  # [trials, T + 1, 2] x/y
+
+    def rows(self, start: int, stop: int) -> PlayedTrials:
+        """Trials ``start:stop`` (one member's share of a population's batch)."""
+        s = slice(start, stop)
+        return PlayedTrials(self.outcome[s], self.end_time[s], self.end_step[s], self.path[s])
+
+
+@torch.no_grad()
+def play_trials(env: NavEnv, policy: Callable[[TensorDictBase], TensorDictBase], max_steps: int) -> PlayedTrials:
+    """Every environment of ``env`` is one trial from the start pose, played until all have ended."""
+    num_trials = env.batch_size[0]
+    active = torch.ones(num_trials, dtype=torch.bool, device=env.device)
+    outcome = ["timeout"] * num_trials
+    end_time = [0.0] * num_trials
+    end_step = [max_steps] * num_trials
+    td = env.reset()
+    positions = [td["pose"][:, :2].cpu()]
+    for step in range(1, max_steps + 1):
+        td = env.step(policy(td))
+        after = td["next"]
+        positions.append(after["pose"][:, :2].cpu())
+        ended = active & after["done"].squeeze(-1)
+        for i in ended.nonzero().squeeze(-1).tolist():
+            if bool(after["success"][i]):
+                outcome[i] = "success"
+            elif bool(after["collision"][i]):
+                outcome[i] = "collision"
+            end_time[i] = float(after["sim_time"][i])
+            end_step[i] = step
+        active &= ~ended
+        if not active.any():
+            break
+        td = step_mdp(td)
+    return PlayedTrials(outcome, end_time, end_step, torch.stack(positions, 1))
+
+
+def summarise_protocol(
+    played: PlayedTrials, world: World, trials_per_goal: int, epsilon: float
+) -> tuple[dict[str, Any], list[list[list[float]]]]:
+    """(summary with per-trial outcomes, per-trial x/y trajectories) of one agent's trials."""
     trials = [
-        {"goal_index": i // trials_per_goal, "outcome": outcome[i], "time": end_time[i]} for i in range(num_trials)
+        {"goal_index": i // trials_per_goal, "outcome": o, "time": t}
+        for i, (o, t) in enumerate(zip(played.outcome, played.end_time, strict=True))
     ]
-    trajectories = [path[i, : end_step[i] + 1].round(decimals=3).tolist() for i in range(num_trials)]
+    trajectories = [played.path[i, : step + 1].round(decimals=3).tolist() for i, step in enumerate(played.end_step)]
     summary = summarise_trials(trials, world.test_goals)
     summary.update({"epsilon": epsilon, "trials_per_goal": trials_per_goal, "trial_outcomes": trials})
     return summary, trajectories

@@ -10,6 +10,7 @@ import json
 import time
 from collections import deque
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -266,7 +267,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         finished = run_dir / "results.json"
         if finished.exists():
             print(f"{run_dir} already finished; not training again (delete results.json to re-evaluate)")
-            return {"run_dir": str(run_dir), **_headline(json.loads(finished.read_text())["eval"])}
+            return {"run_dir": str(run_dir), **headline(json.loads(finished.read_text())["eval"])}
     elif cfg.resume:
         print(f"resume=true but '{checkpoint_path}' does not exist yet: starting from scratch")
     run = _Run(cfg, run_dir, world, env_config)
@@ -334,8 +335,8 @@ def train(cfg: DictConfig) -> dict[str, Any]:
             if next_eval is not None and episodes >= next_eval:
                 next_eval = _next_multiple(episodes, train_cfg.eval_every_episodes)
                 summary, _ = run.evaluate(seed_offset=episodes)
-                _log_eval(run, summary, episodes)
-                run.periodic_eval.append({"episode": episodes, **_headline(summary)})
+                log_eval(run.logger, summary, episodes)
+                run.periodic_eval.append({"episode": episodes, **headline(summary)})
                 eval_seconds.append(
                     {
                         "episode": episodes,
@@ -358,37 +359,53 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     # ---- evaluate by the paper's protocol and save
     summary, trajectories = run.evaluate()
     if not run.periodic_eval or run.periodic_eval[-1]["episode"] != run.counters["episodes"]:
-        _log_eval(run, summary, run.counters["episodes"])  # one eval row per episode step
+        log_eval(run.logger, summary, run.counters["episodes"])  # one eval row per episode step
+    timing = {
+        "train_seconds_this_session": train_seconds,
+        "frames_this_session": run.counters["frames"] - frames_at_start,
+        "device": str(run.device),
+        "periodic_eval": eval_seconds,
+    }
+    finished = FinishedRun(cfg, world, run.counters, list(run.recent_success), run.periodic_eval, timing)
+    return write_run_folder(run_dir, finished, summary, trajectories)
+
+
+@dataclass
+class FinishedRun:
+    """What a trainer hands to :func:`write_run_folder` once a run's training is over."""
+
+    cfg: DictConfig
+    world: World
+    counters: dict[str, int]
+    recent_success: list[float]
+    periodic_eval: list[dict[str, Any]]
+    timing: dict[str, Any]  # wall-clock, kept out of results.json (deterministic for a config and seed)
+
+
+def write_run_folder(
+    run_dir: Path, run: FinishedRun, summary: dict[str, Any], trajectories: list
+) -> dict[str, Any]:
+    """results.json, trajectories and pictures, timing and learning curve of a finished run."""
+    cfg = run.cfg
     results = {
         "algo": cfg.algo.name,
-        "world": world.name,
+        "world": run.world.name,
         "seed": cfg.seed,
         "counters": run.counters,
         "final_train_success_rate_100": sum(run.recent_success) / max(len(run.recent_success), 1),
         "eval": summary,
         "periodic_eval": run.periodic_eval,
     }
-    save_evaluation(
-        run_dir, results, trajectories, world, f"{cfg.algo.name} on {world.name}", cfg.eval.save_trajectories
-    )
-    (run_dir / "timing.json").write_text(
-        json.dumps(
-            {
-                "train_seconds_this_session": train_seconds,
-                "frames_this_session": run.counters["frames"] - frames_at_start,
-                "device": str(run.device),
-                "periodic_eval": eval_seconds,
-            },
-            indent=1,
-        )
-    )
+    label = f"{cfg.algo.name} on {run.world.name}"
+    save_evaluation(run_dir, results, trajectories, run.world, label, cfg.eval.save_trajectories)
+    (run_dir / "timing.json").write_text(json.dumps(run.timing, indent=1))
     plot_learning_curve(
-        run.csv_dir / "train" / "episode_reward.csv",
+        run_dir / "csv" / "scalars" / "train" / "episode_reward.csv",
         run_dir / "learning_curve.png",
-        title=f"{cfg.algo.name} on {world.name}, seed {cfg.seed}",
+        title=f"{label}, seed {cfg.seed}",
     )
     print(one_line_summary(results, run_dir))
-    return {"run_dir": str(run_dir), **_headline(summary)}
+    return {"run_dir": str(run_dir), **headline(summary)}
 
 
 def _next_multiple(value: int, every: int | None) -> int | None:
@@ -397,12 +414,12 @@ def _next_multiple(value: int, every: int | None) -> int | None:
     return (value // every + 1) * every
 
 
-def _headline(summary: dict[str, Any]) -> dict[str, Any]:
+def headline(summary: dict[str, Any]) -> dict[str, Any]:
     keys = ("success_rate", "time_mean_all", "time_std_all", "time_mean_success", "time_std_success")
     return {k: summary[k] for k in keys}
 
 
-def _log_eval(run: _Run, summary: dict[str, Any], episode: int) -> None:
-    for key, value in _headline(summary).items():
+def log_eval(logger: CSVLogger, summary: dict[str, Any], episode: int) -> None:
+    for key, value in headline(summary).items():
         if value is not None:
-            run.logger.log_scalar(f"eval/{key}", value, step=episode)
+            logger.log_scalar(f"eval/{key}", value, step=episode)

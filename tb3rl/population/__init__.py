@@ -1,0 +1,10 @@
+"""Population training: the seeds of a sweep trained in one process, in lockstep, one batched update.
+
+Every member stays an independent run (its own random streams, replay rows, epsilon, targets,
+budget and run folder); the members only share the arithmetic. ``train_population`` is the
+entry point; ``hydra_plugins/tb3rl_population`` groups a sweep's jobs into populations.
+"""
+
+from tb3rl.population.trainer import population_key, train_population
+
+__all__ = ["population_key", "train_population"]

@@ -1,0 +1,175 @@
+"""P independent Q-networks as stacked weights, and their DQN / Double DQN update.
+
+TorchRL's ``DQNLoss`` holds one ``double_dqn`` flag and one target copy for its whole value
+network, and its hard/soft updaters copy everything at once; a population needs each per member
+(the authors copy a member's target at that member's episode ends), so the update is written here
+with TorchRL's TD(0) estimator and distance loss. Adam is elementwise, so one (fused) Adam over the
+stacked tensors is P independent optimisers; gradient clipping is done per member.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from tensordict import TensorDictBase
+from torch import Tensor, nn
+from torchrl.objectives.utils import distance_loss
+from torchrl.objectives.value.functional import td0_return_estimate
+
+from tb3rl.config import AlgoConfig, ExplorationConfig, OptimConfig
+
+
+class StackedQNetwork(nn.Module):
+    """Members' MLPs (factories.make_q_network layout) as [P, in, out] weights: one batched matmul a layer.
+
+    ``forward(x [P, B, in], keep [P, B, H] or None)``: ``keep`` is the dropout mask before the output
+    layer, drawn by the caller from each member's own generator (torch's dropout has one global stream).
+    """
+
+    def __init__(self, networks: Sequence[nn.Module], activation: type[nn.Module], dropout: float) -> None:
+        super().__init__()
+        layers = [[m for m in net.modules() if isinstance(m, nn.Linear)] for net in networks]
+        self.weights = nn.ParameterList(
+            nn.Parameter(torch.stack([member[i].weight.detach().T for member in layers]).contiguous())
+            for i in range(len(layers[0]))
+        )
+        self.biases = nn.ParameterList(
+            nn.Parameter(torch.stack([member[i].bias.detach()[None] for member in layers]).contiguous())
+            for i in range(len(layers[0]))
+        )
+        self.activation = activation()
+        self.dropout = dropout
+
+    @property
+    def members(self) -> int:
+        return self.weights[0].shape[0]
+
+    @property
+    def last_hidden(self) -> int:
+        return self.weights[-1].shape[1]
+
+    def forward(self, x: Tensor, keep: Tensor | None = None) -> Tensor:
+        last = len(self.weights) - 1
+        for i, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
+            if i == last and keep is not None and self.dropout > 0:
+                x = x * keep / (1 - self.dropout)
+            x = torch.baddbmm(bias, x, weight)
+            if i < last:
+                x = self.activation(x)
+        return x
+
+    def member_state(self, member: int, template: nn.Module) -> dict[str, Tensor]:
+        """Member ``member``'s weights as ``template``'s state dict (a single network of the same layout)."""
+        linears = [m for m in template.modules() if isinstance(m, nn.Linear)]
+        with torch.no_grad():
+            for linear, weight, bias in zip(linears, self.weights, self.biases, strict=True):
+                linear.weight.copy_(weight[member].T)
+                linear.bias.copy_(bias[member, 0])
+        return {k: v.detach().clone() for k, v in template.state_dict().items()}
+
+
+def _per_member(tensor: Tensor, values: Tensor) -> Tensor:
+    """``values`` [P] shaped to broadcast over a stacked tensor [P, ...]."""
+    return values.view(-1, *([1] * (tensor.dim() - 1)))
+
+
+class StackedLearner:
+    """Online and target weights, Adam, epsilon and the update rule of P members at equal progress."""
+
+    def __init__(
+        self,
+        network: StackedQNetwork,
+        double_dqn: Tensor,
+        algo: AlgoConfig,
+        optim: OptimConfig,
+        exploration: ExplorationConfig,
+    ) -> None:
+        self.network = network
+        self.double_dqn = double_dqn  # [P] bool
+        self.algo, self.optim_cfg, self.exploration = algo, optim, exploration
+        self.params = list(network.parameters())
+        self.target = [p.detach().clone() for p in self.params]
+        self.optimizer = torch.optim.Adam(self.params, lr=optim.lr, fused=optim.fused)
+        self.epsilon = torch.full((network.members,), float(exploration.eps_init), device=self.params[0].device)
+        self.updates = 0
+
+    # ------------------------------------------------------------------ acting
+
+    def q_values(self, observation: Tensor, keep: Tensor | None) -> Tensor:
+        return self.network(observation, keep)
+
+    def target_q_values(self, observation: Tensor, keep: Tensor | None) -> Tensor:
+        return torch.func.functional_call(
+            self.network, dict(zip(self._names(), self.target, strict=True)), (observation, keep)
+        )
+
+    def _names(self) -> list[str]:
+        return [name for name, _ in self.network.named_parameters()]
+
+    # ------------------------------------------------------------------ learning
+
+    def td_loss(self, batch: TensorDictBase, keep: Tensor | None) -> Tensor:
+        """Sum over members of each member's mean TD loss: member p's gradient is its own loss's."""
+        drop = (lambda k: None) if keep is None else (lambda k: keep[k])
+        action = batch["action"].long()
+        q = self.q_values(batch["observation"], drop(0)).gather(-1, action[..., None])
+        nxt = batch["next"]
+        with torch.no_grad():
+            target_q = self.target_q_values(nxt["observation"], drop(1))
+            value = target_q.max(-1, keepdim=True).values
+            if bool(self.double_dqn.any()):
+                chosen = self.q_values(nxt["observation"], drop(2)).argmax(-1, keepdim=True)
+                double = _per_member(value, self.double_dqn)
+                value = torch.where(double, target_q.gather(-1, chosen), value)
+            target = td0_return_estimate(self.algo.gamma, value, nxt["reward"], nxt["terminated"])
+        loss = distance_loss(q, target, self.algo.loss.loss_function)
+        return loss.flatten(1).mean(1).sum()
+
+    def update(self, batch: TensorDictBase, keep: Tensor | None) -> Tensor:
+        loss = self.td_loss(batch, keep)
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        if self.optim_cfg.max_grad_norm is not None:
+            self._clip_per_member(self.optim_cfg.max_grad_norm)
+        self.optimizer.step()
+        self.updates += 1
+        self._follow_target()
+        return loss.detach()
+
+    def _clip_per_member(self, max_norm: float) -> None:
+        """torch.nn.utils.clip_grad_norm_ per member: each member's own total norm and coefficient."""
+        grads = [p.grad for p in self.params if p.grad is not None]
+        norms = torch.stack([g.flatten(1).pow(2).sum(1) for g in grads]).sum(0).sqrt()
+        coefficient = (max_norm / (norms + 1e-6)).clamp(max=1.0)
+        for g in grads:
+            g.mul_(_per_member(g, coefficient))
+
+    def _follow_target(self) -> None:
+        target = self.algo.target_update
+        with torch.no_grad():
+            if target.kind == "soft":
+                torch._foreach_lerp_(self.target, self.params, target.tau)
+            elif self.updates % target.period == 0:  # torchrl HardUpdate: every period-th step
+                torch._foreach_copy_(self.target, self.params)
+
+    def copy_targets(self, members: Tensor) -> None:
+        """The authors' copy at an episode end, for the members ([P] bool) whose episode ended."""
+        if not bool(members.any()):
+            return
+        with torch.no_grad():
+            for target, online in zip(self.target, self.params, strict=True):
+                target.copy_(torch.where(_per_member(target, members), online, target))
+
+    def step_epsilon(self, count: int) -> None:
+        """The exploration schedule after ``count`` learning steps (tb3rl.training.exploration and
+        torchrl's EGreedyModule: multiplicative or linear)."""
+        cfg = self.exploration
+        if count == 0:
+            return
+        if cfg.schedule == "multiplicative":
+            self.epsilon = torch.clamp(self.epsilon * cfg.decay**count, min=cfg.eps_end)
+        else:
+            self.epsilon = torch.clamp(
+                self.epsilon - count * (cfg.eps_init - cfg.eps_end) / cfg.annealing_steps, min=cfg.eps_end
+            )
