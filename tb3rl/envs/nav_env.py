@@ -90,6 +90,10 @@ class NavEnv(EnvBase):
         self.task.load_state_dict(task_state)
         self._emit_restored_episodes = "sim" in task_state  # older checkpoints: the stream only
 
+    def resume_in_flight(self) -> None:
+        """Answer the next full reset with the task's current episodes (restored by the caller)."""
+        self._emit_restored_episodes = True
+
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
         mask = None
         # TensorDict refuses `key in td`; membership goes through keys()

@@ -9,6 +9,7 @@ stacked tensors is P independent optimisers; gradient clipping is done per membe
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import torch
@@ -21,25 +22,38 @@ from tb3rl.config import AlgoConfig, ExplorationConfig, OptimConfig
 
 
 class StackedQNetwork(nn.Module):
-    """Members' MLPs (factories.make_q_network layout) as [P, in, out] weights: one batched matmul a layer.
+    """Members' MLPs (factories.make_q_network layout) as [P, in + 1, out] weights: one batched matmul a layer.
 
+    So that a member's numbers do not depend on how many mates it has or where it sits:
+    * the bias is the weight matrix's row ``in``, multiplied by a column of ones, so its gradient is a
+      batched matmul too (a broadcast bias's gradient is a reduction whose order changes with P);
+    * each member's matrix is padded with zero rows to a multiple of ``ALIGN`` numbers, so that the
+      optimiser's vectorised loops never reach one member's numbers in their scalar tail (which rounds
+      differently); the padding has zero gradient and stays zero.
     ``forward(x [P, B, in], keep [P, B, H] or None)``: ``keep`` is the dropout mask before the output
-    layer, drawn by the caller from each member's own generator (torch's dropout has one global stream).
+    layer, drawn by the caller from each member's own generator.
     """
+
+    ALIGN = 64  # numbers: a multiple of every CPU vector width and unroll torch's kernels use
 
     def __init__(self, networks: Sequence[nn.Module], activation: type[nn.Module], dropout: float) -> None:
         super().__init__()
         layers = [[m for m in net.modules() if isinstance(m, nn.Linear)] for net in networks]
+        self.in_rows = [layer.in_features + 1 for layer in layers[0]]
         self.weights = nn.ParameterList(
-            nn.Parameter(torch.stack([member[i].weight.detach().T for member in layers]).contiguous())
-            for i in range(len(layers[0]))
-        )
-        self.biases = nn.ParameterList(
-            nn.Parameter(torch.stack([member[i].bias.detach()[None] for member in layers]).contiguous())
+            nn.Parameter(torch.stack([self._padded(m[i].weight.detach().T, m[i].bias.detach()) for m in layers]))
             for i in range(len(layers[0]))
         )
         self.activation = activation()
         self.dropout = dropout
+
+    @classmethod
+    def _padded(cls, weight: Tensor, bias: Tensor) -> Tensor:
+        rows, columns = weight.shape[0] + 1, weight.shape[1]
+        step = cls.ALIGN // math.gcd(columns, cls.ALIGN)  # rows per aligned block
+        padded = weight.new_zeros((-(-rows // step) * step, columns))
+        padded[: rows - 1], padded[rows - 1] = weight, bias
+        return padded
 
     @property
     def members(self) -> int:
@@ -47,26 +61,45 @@ class StackedQNetwork(nn.Module):
 
     @property
     def last_hidden(self) -> int:
-        return self.weights[-1].shape[1]
+        return self.in_rows[-1] - 1
 
-    def forward(self, x: Tensor, keep: Tensor | None = None) -> Tensor:
-        last = len(self.weights) - 1
-        for i, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
+    def forward(self, x: Tensor, keep: Tensor | None = None, weights: Sequence[Tensor] | None = None) -> Tensor:
+        """Q-values [P, B, actions]; ``weights`` replaces the parameters (a target copy, a subset)."""
+        weights = [
+            w[:, :rows] for w, rows in zip(self.weights if weights is None else weights, self.in_rows, strict=True)
+        ]
+        single = weights[0].shape[0] == 1
+        if single:
+            # a batch of one takes another matmul path with other rounding; padded with a frozen copy of
+            # itself it is summed as in any larger population (adding the copy's zero gradient is exact)
+            weights = [torch.cat((w, w.detach())) for w in weights]
+            x, keep = torch.cat((x, x)), None if keep is None else torch.cat((keep, keep))
+        last = len(weights) - 1
+        ones = x.new_ones((*x.shape[:-1], 1))
+        for i, weight in enumerate(weights):
             if i == last and keep is not None and self.dropout > 0:
                 x = x * keep / (1 - self.dropout)
-            x = torch.baddbmm(bias, x, weight)
+            x = torch.bmm(torch.cat((x, ones), -1), weight)
             if i < last:
                 x = self.activation(x)
-        return x
+        return x[:1] if single else x
 
     def member_state(self, member: int, template: nn.Module) -> dict[str, Tensor]:
         """Member ``member``'s weights as ``template``'s state dict (a single network of the same layout)."""
         linears = [m for m in template.modules() if isinstance(m, nn.Linear)]
         with torch.no_grad():
-            for linear, weight, bias in zip(linears, self.weights, self.biases, strict=True):
-                linear.weight.copy_(weight[member].T)
-                linear.bias.copy_(bias[member, 0])
+            for linear, weight, rows in zip(linears, self.weights, self.in_rows, strict=True):
+                linear.weight.copy_(weight[member, : rows - 1].T)
+                linear.bias.copy_(weight[member, rows - 1])
         return {k: v.detach().clone() for k, v in template.state_dict().items()}
+
+
+def _squared_norms(stacked: Tensor) -> Tensor:
+    """[P] squared norms as batched dot products (bmm): a plain sum's order would change with P."""
+    rows = stacked.flatten(1)
+    if rows.shape[0] == 1:  # batch one takes another path (see StackedQNetwork.forward)
+        rows = torch.cat((rows, rows))
+    return torch.bmm(rows[:, None], rows[:, :, None]).view(-1)[: stacked.shape[0]]
 
 
 def _per_member(tensor: Tensor, values: Tensor) -> Tensor:
@@ -100,17 +133,12 @@ class StackedLearner:
         return self.network(observation, keep)
 
     def target_q_values(self, observation: Tensor, keep: Tensor | None) -> Tensor:
-        return torch.func.functional_call(
-            self.network, dict(zip(self._names(), self.target, strict=True)), (observation, keep)
-        )
-
-    def _names(self) -> list[str]:
-        return [name for name, _ in self.network.named_parameters()]
+        return self.network(observation, keep, self.target)
 
     # ------------------------------------------------------------------ learning
 
     def td_loss(self, batch: TensorDictBase, keep: Tensor | None) -> Tensor:
-        """Sum over members of each member's mean TD loss: member p's gradient is its own loss's."""
+        """[P]: each member's mean TD loss over its batch."""
         drop = (lambda k: None) if keep is None else (lambda k: keep[k])
         action = batch["action"].long()
         q = self.q_values(batch["observation"], drop(0)).gather(-1, action[..., None])
@@ -124,12 +152,13 @@ class StackedLearner:
                 value = torch.where(double, target_q.gather(-1, chosen), value)
             target = td0_return_estimate(self.algo.gamma, value, nxt["reward"], nxt["terminated"])
         loss = distance_loss(q, target, self.algo.loss.loss_function)
-        return loss.flatten(1).mean(1).sum()
+        return loss.flatten(1).mean(1)
 
     def update(self, batch: TensorDictBase, keep: Tensor | None) -> Tensor:
+        """One gradient step of every member; [P] losses. The sum's gradient for member p is its own loss's."""
         loss = self.td_loss(batch, keep)
         self.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
+        loss.sum().backward()
         if self.optim_cfg.max_grad_norm is not None:
             self._clip_per_member(self.optim_cfg.max_grad_norm)
         self.optimizer.step()
@@ -140,7 +169,7 @@ class StackedLearner:
     def _clip_per_member(self, max_norm: float) -> None:
         """torch.nn.utils.clip_grad_norm_ per member: each member's own total norm and coefficient."""
         grads = [p.grad for p in self.params if p.grad is not None]
-        norms = torch.stack([g.flatten(1).pow(2).sum(1) for g in grads]).sum(0).sqrt()
+        norms = torch.stack([_squared_norms(g) for g in grads]).sum(0).sqrt()
         coefficient = (max_norm / (norms + 1e-6)).clamp(max=1.0)
         for g in grads:
             g.mul_(_per_member(g, coefficient))

@@ -12,7 +12,8 @@ import torch
 
 from tb3rl.errors import UserInputError
 
-FORMAT = "tb3rl-checkpoint/1"
+FORMAT = "tb3rl-checkpoint/1"  # a single run's (tb3rl.training.train)
+POPULATION_FORMAT = "tb3rl-population-member/1"  # one member of a population (tb3rl.population)
 
 # the parts of a config that must match for a checkpoint to be continued
 IDENTITY_KEYS = (
@@ -32,19 +33,22 @@ class CheckpointError(UserInputError):
     """A checkpoint is unreadable, not ours, or made with a different configuration."""
 
 
-def save_checkpoint(path: Path, state: Mapping[str, Any]) -> None:
+def save_checkpoint(path: Path, state: Mapping[str, Any], format: str = FORMAT) -> None:
     """Write to a temporary file, fsync, then rename: a kill at any moment leaves a whole file."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
     with open(tmp, "wb") as handle:
-        torch.save({"format": FORMAT, **state}, handle)
+        torch.save({"format": format, **state}, handle)
         handle.flush()
         os.fsync(handle.fileno())
     os.replace(tmp, path)
 
 
 def load_checkpoint(
-    path: Path, map_location: torch.device | str = "cpu", required: tuple[str, ...] = ("config",)
+    path: Path,
+    map_location: torch.device | str = "cpu",
+    required: tuple[str, ...] = ("config",),
+    formats: tuple[str, ...] = (FORMAT,),
 ) -> dict[str, Any]:
     """Load with ``weights_only=True``: tensors, numbers and plain containers only, so a crafted
     file (a pickle with a ``__reduce__`` payload) is refused before any of it runs."""
@@ -61,8 +65,17 @@ def load_checkpoint(
     except Exception as error:  # torch raises many types for a damaged file; all mean the same here
         reason = str(error).splitlines()[0] if str(error) else type(error).__name__
         raise CheckpointError(f"checkpoint '{path}' is unreadable ({reason})") from None
-    if not isinstance(state, dict) or state.get("format") != FORMAT:
-        raise CheckpointError(f"checkpoint '{path}' is not a {FORMAT} file")
+    if not isinstance(state, dict) or state.get("format") not in formats:
+        found = state.get("format") if isinstance(state, dict) else None
+        raise CheckpointError(
+            f"checkpoint '{path}' is a {found or 'foreign'} file, expected {' or '.join(formats)}"
+            + (
+                " (a population member's: continue it with the population launcher)"
+                if found == POPULATION_FORMAT
+                else ""
+            )
+            + (" (a single run's: continue it with hydra/launcher=basic)" if found == FORMAT else "")
+        )
     missing = [key for key in required if key not in state]
     if missing:
         raise CheckpointError(f"checkpoint '{path}' lacks {missing} (a damaged or foreign file)")

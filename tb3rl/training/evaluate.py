@@ -192,12 +192,14 @@ def evaluate_checkpoint(cfg: Any, out_dir: Path) -> dict[str, Any]:
     from omegaconf import OmegaConf
 
     from tb3rl.training import factories
-    from tb3rl.training.checkpoint import CheckpointError, load_checkpoint
+    from tb3rl.training.checkpoint import FORMAT, POPULATION_FORMAT, CheckpointError, load_checkpoint
     from tb3rl.training.train import env_config_from  # train imports this module at its top
     from tb3rl.worlds import world_from_config
 
     device = factories.resolve_device(cfg.device)
-    state = load_checkpoint(Path(cfg.checkpoint), map_location=device, required=("config", "actor", "counters"))
+    state = load_checkpoint(
+        Path(cfg.checkpoint), device, required=("config", "actor", "counters"), formats=(FORMAT, POPULATION_FORMAT)
+    )
     trained = OmegaConf.create(state["config"])
     world = world_from_config(cfg.world if cfg.world is not None else trained.world)
     env_config = env_config_from(trained)

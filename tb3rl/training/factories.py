@@ -52,12 +52,7 @@ def with_episode_stats(env: NavEnv) -> TransformedEnv:
 
 def make_q_network(config: NetworkConfig, num_inputs: int, num_actions: int) -> nn.Module:
     """An MLP with the authors' layout: dropout only before the output layer."""
-    activations = {name.lower(): getattr(nn, name) for name in ("ReLU", "Tanh", "ELU", "GELU", "SiLU", "LeakyReLU")}
-    activation = activations.get(config.activation.lower())
-    if activation is None:
-        raise ConfigError(
-            f"network.activation: unknown activation '{config.activation}' (expected one of {sorted(activations)})"
-        )
+    activation = activation_class(config.activation)
     if not config.hidden_sizes:
         raise ConfigError("network.hidden_sizes: expected at least one hidden layer")
     *inner, last = config.hidden_sizes
@@ -73,6 +68,15 @@ def make_q_network(config: NetworkConfig, num_inputs: int, num_actions: int) -> 
         layers.append(nn.Dropout(config.dropout))
     layers.append(nn.Linear(last, num_actions))
     return nn.Sequential(*layers)
+
+
+def activation_class(name: str) -> type[nn.Module]:
+    """A torch.nn activation by case-insensitive name (network.activation)."""
+    activations = {n.lower(): getattr(nn, n) for n in ("ReLU", "Tanh", "ELU", "GELU", "SiLU", "LeakyReLU")}
+    activation = activations.get(name.lower())
+    if activation is None:
+        raise ConfigError(f"network.activation: unknown activation '{name}' (expected one of {sorted(activations)})")
+    return activation
 
 
 def make_actor(config: NetworkConfig, env: EnvBase, device: torch.device) -> QValueActor:

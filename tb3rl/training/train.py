@@ -76,7 +76,7 @@ def scaled_budget(cfg: DictConfig) -> tuple[int | None, int | None]:
     return tuple(None if v is None else max(1, round(v * scale)) for v in (cfg.train.episodes, cfg.train.frames))
 
 
-def _check_budget(cfg: DictConfig) -> None:
+def check_budget(cfg: DictConfig) -> None:
     train = cfg.train
     if train.episodes is None and train.frames is None:
         raise ConfigError("train: set train.episodes or train.frames (both are null)")
@@ -246,7 +246,7 @@ class _Run:
 
 def train(cfg: DictConfig) -> dict[str, Any]:
     """Train, evaluate by the paper's protocol, write the run folder; returns the eval summary."""
-    _check_budget(cfg)
+    check_budget(cfg)
     run_dir = resolve_run_dir(cfg)
     world = world_from_config(cfg.world)
     env_config = env_config_from(cfg)
@@ -382,9 +382,7 @@ class FinishedRun:
     timing: dict[str, Any]  # wall-clock, kept out of results.json (deterministic for a config and seed)
 
 
-def write_run_folder(
-    run_dir: Path, run: FinishedRun, summary: dict[str, Any], trajectories: list
-) -> dict[str, Any]:
+def write_run_folder(run_dir: Path, run: FinishedRun, summary: dict[str, Any], trajectories: list) -> dict[str, Any]:
     """results.json, trajectories and pictures, timing and learning curve of a finished run."""
     cfg = run.cfg
     results = {

@@ -1,0 +1,72 @@
+"""One replay ring per member, in one TorchRL storage of [capacity, P] rows, and the members' streams."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torch import Tensor
+from torchrl.data import LazyTensorStorage
+
+# independent streams derived from one seed (numpy's SeedSequence): the environment keeps the
+# plain seed, as a single run's does; the agent and each evaluation get their own
+AGENT_STREAM, EVAL_STREAM = 1, 2
+
+
+def derived_seed(seed: int, stream: int) -> int:
+    return int(np.random.SeedSequence(entropy=int(seed) & 0xFFFFFFFF, spawn_key=(stream,)).generate_state(1)[0])
+
+
+def generators(seeds: Sequence[int], stream: int, device: torch.device) -> list[torch.Generator]:
+    return [torch.Generator(device=device).manual_seed(derived_seed(s, stream)) for s in seeds]
+
+
+class StackedReplay:
+    """Every member writes its transitions of a step into the same row; each samples its own indices.
+
+    TorchRL's samplers draw one index stream for the whole storage (and from the global generator);
+    members need one each, from their own generator, so that a member's batches do not depend on its mates.
+    """
+
+    def __init__(self, capacity: int, members: int, device: torch.device) -> None:
+        self.storage = LazyTensorStorage(capacity, device=device)
+        self.capacity, self.members = capacity, members
+        self.size = 0  # rows written, at most capacity (the same for every member: they write in lockstep)
+        self.cursor = 0
+        self._member_index = torch.arange(members, device=device)[:, None]
+
+    def extend(self, rows: TensorDictBase) -> None:
+        """``rows``: [T, P] transitions, row t of every member."""
+        count = rows.shape[0]
+        index = (self.cursor + torch.arange(count)) % self.capacity
+        self.storage.set(index.to(self.storage.device) if self.storage.initialized else index, rows)
+        self.cursor = (self.cursor + count) % self.capacity
+        self.size = min(self.size + count, self.capacity)
+
+    def sample(self, streams: Sequence[torch.Generator], rows: int) -> TensorDictBase:
+        """[P, rows] transitions, member p's drawn uniformly by its own generator."""
+        index = torch.stack([torch.randint(self.size, (rows,), generator=g, device=g.device) for g in streams]).to(
+            self._member_index.device
+        )
+        return self.storage.get((index, self._member_index))
+
+    # ------------------------------------------------------------------ a member's share, for its checkpoint
+
+    def member_state(self, member: int) -> dict:
+        rows = self.storage.get((torch.arange(self.size), member)).cpu().to_dict() if self.size else None
+        return {"rows": rows, "cursor": self.cursor, "size": self.size}
+
+    def load_members(self, states: Sequence[dict]) -> None:
+        """Members at equal progress: the same size and cursor, their rows side by side."""
+        size = states[0]["size"]
+        if size:
+            rows = [TensorDict(s["rows"], batch_size=[size]) for s in states]
+            self.storage.set(torch.arange(size), torch.stack(rows, 1).to(self.storage.device))
+        self.size, self.cursor = size, states[0]["cursor"]
+
+
+def uniform(streams: Sequence[torch.Generator], shape: tuple[int, ...], device: torch.device) -> Tensor:
+    """[P, *shape] uniform numbers, member p's from its own generator."""
+    return torch.stack([torch.rand(shape, generator=g, device=g.device) for g in streams]).to(device)

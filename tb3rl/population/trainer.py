@@ -1,0 +1,538 @@
+"""``train_population(cfgs)``: train P runs that differ only in seed (and DQN/DDQN) in lockstep.
+
+The story: open each member's run folder (fresh, resumed or finished), group the unfinished ones
+by progress, and for each group build one batched environment ([P x num_envs] robots on the torch
+backend), one stacked learner and one collector; then collect, learn, do the periodic work, and
+finish each member as its own budget runs out. Each member writes the run folder a single run
+writes, so ``launch/report.py`` and ``launch/evaluate.py`` read it unchanged.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torchrl.record.loggers.csv import CSVLogger
+
+from tb3rl.envs.nav_env import NavEnv
+from tb3rl.errors import ConfigError
+from tb3rl.population.replay import AGENT_STREAM, EVAL_STREAM, StackedReplay, generators, uniform
+from tb3rl.population.stacked import StackedLearner, StackedQNetwork
+from tb3rl.training import factories
+from tb3rl.training.checkpoint import (
+    POPULATION_FORMAT,
+    CheckpointError,
+    check_compatible,
+    csv_row_counts,
+    load_checkpoint,
+    save_checkpoint,
+    truncate_csv_files,
+)
+from tb3rl.training.evaluate import play_trials, summarise_protocol, test_protocol_goals
+from tb3rl.training.train import (
+    CHECKPOINT_NAME,
+    FinishedRun,
+    check_budget,
+    env_config_from,
+    headline,
+    log_eval,
+    scaled_budget,
+    write_run_folder,
+)
+from tb3rl.worlds import world_from_config
+
+MEMBER_KEYS = (
+    "config",
+    "actor",
+    "network",
+    "target",
+    "optimizer",
+    "epsilon",
+    "updates",
+    "update_credit",
+    "counters",
+    "recent_success",
+    "periodic_eval",
+    "generator",
+    "task",
+    "buffer",
+    "csv_rows",
+)
+# what may differ between the members of one population: everything else is shared arithmetic
+MEMBER_KEYS_IN_CONFIG = ("seed", "run_dir", "resume", "algo.name", "algo.loss.double_dqn")
+
+
+def population_key(cfg: DictConfig) -> str:
+    """Jobs with equal keys can train in one population (their configs differ only in seed and DQN/DDQN)."""
+    config = OmegaConf.to_container(cfg, resolve=True)
+    for dotted in MEMBER_KEYS_IN_CONFIG:
+        *parents, leaf = dotted.split(".")
+        node = config
+        for part in parents:
+            node = node[part]
+        node.pop(leaf, None)
+    return json.dumps(config, sort_keys=True)
+
+
+def unsupported_reason(cfg: DictConfig) -> str | None:
+    """Why a job cannot train in a population (it then runs on its own), or None."""
+    if cfg.env.sim != "torch":
+        return f"env.sim={cfg.env.sim}: populations step the torch backend"
+    if cfg.replay_buffer.prioritized:
+        return "replay_buffer.prioritized=true: the population replay samples uniformly"
+    if cfg.train.frames_per_batch not in (None, cfg.train.num_envs):
+        return "train.frames_per_batch: populations collect one step of every environment at a time"
+    return None
+
+
+# ---------------------------------------------------------------------------------------- members
+
+
+@dataclass
+class Member:
+    """One run of the population: its config, folder, counters and what it logged."""
+
+    cfg: DictConfig
+    run_dir: Path
+    counters: dict[str, int] = field(default_factory=lambda: {"frames": 0, "episodes": 0, "updates": 0})
+    recent_success: deque = field(default_factory=lambda: deque(maxlen=100))
+    periodic_eval: list[dict[str, Any]] = field(default_factory=list)
+    eval_seconds: list[dict[str, float]] = field(default_factory=list)
+    state: dict[str, Any] | None = None  # the checkpoint it resumes from
+    result: dict[str, Any] | None = None  # set once finished
+    active: bool = True
+    reached_target: bool = False  # a periodic evaluation reached train.stop_at_success_rate
+    logger: CSVLogger | None = None
+    next_eval: int | None = None
+    next_checkpoint: int | None = None
+    next_log: int | None = None
+
+    @property
+    def checkpoint_path(self) -> Path:
+        return self.run_dir / CHECKPOINT_NAME
+
+    @property
+    def csv_dir(self) -> Path:
+        return self.run_dir / "csv" / "scalars"
+
+    def budget_left(self) -> bool:
+        episodes, frames = scaled_budget(self.cfg)
+        if episodes is not None and self.counters["episodes"] >= episodes:
+            return False
+        return not (frames is not None and self.counters["frames"] >= frames)
+
+
+def open_member(cfg: DictConfig) -> Member:
+    """Check a member's config and folder; load its checkpoint if it resumes; note if it is finished."""
+    check_budget(cfg)
+    env_config_from(cfg)  # validated before anything trains
+    if cfg.eval.trials_per_goal < 1:
+        raise ConfigError(f"eval.trials_per_goal: expected >= 1, got {cfg.eval.trials_per_goal}")
+    if not cfg.run_dir:
+        raise ConfigError("run_dir: a population member needs its own run folder")
+    member = Member(cfg, Path(cfg.run_dir))
+    path = member.checkpoint_path
+    if not path.exists():
+        if cfg.resume:
+            print(f"resume=true but '{path}' does not exist yet: starting from scratch")
+        return member
+    if not cfg.resume:
+        raise CheckpointError(
+            f"run folder '{member.run_dir}' already holds a checkpoint; pass resume=true to continue it "
+            "or choose another folder"
+        )
+    device = factories.resolve_device(cfg.device)
+    state = load_checkpoint(path, map_location=device, required=MEMBER_KEYS, formats=(POPULATION_FORMAT,))
+    check_compatible(state["config"], OmegaConf.to_container(cfg, resolve=True), path)
+    finished = member.run_dir / "results.json"
+    if finished.exists():
+        print(f"{member.run_dir} already finished; not training again (delete results.json to re-evaluate)")
+        member.result = {"run_dir": str(member.run_dir), **headline(json.loads(finished.read_text())["eval"])}
+        member.active = False
+        return member
+    member.state = state
+    member.counters = dict(state["counters"])
+    member.recent_success.extend(state["recent_success"])
+    member.periodic_eval = list(state["periodic_eval"])
+    return member
+
+
+# ---------------------------------------------------------------------------------------- the policy
+
+
+class PopulationPolicy(TensorDictModuleBase):
+    """Epsilon-greedy acting of every member on its own robots, with its own random draws."""
+
+    in_keys = ["observation"]  # noqa: RUF012 (TensorDictModuleBase reads these class attributes)
+    out_keys = ["action"]  # noqa: RUF012
+
+    def __init__(self, population: Population) -> None:
+        super().__init__()
+        self.population = population
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        pop = self.population
+        observation = td["observation"].view(pop.size, pop.num_envs, -1)
+        hidden = pop.network.last_hidden if pop.dropout else 0
+        draws = uniform(pop.agent_streams, (pop.num_envs, hidden + 2), pop.device)
+        keep = draws[..., :hidden] >= pop.network.dropout if hidden else None
+        with torch.no_grad():
+            greedy = pop.learner.q_values(observation, keep).argmax(-1)
+        explore = draws[..., hidden] < pop.learner.epsilon[:, None]
+        random = (draws[..., hidden + 1] * pop.num_actions).long().clamp_max(pop.num_actions - 1)
+        td.set("action", torch.where(explore, random, greedy).reshape(-1))
+        return td
+
+
+# ---------------------------------------------------------------------------------------- the population
+
+
+class Population:
+    """P members at equal progress: one environment batch, one stacked learner, one collector."""
+
+    def __init__(self, members: list[Member]) -> None:
+        cfg = members[0].cfg
+        self.members, self.cfg = members, cfg
+        self.size, self.num_envs = len(members), cfg.train.num_envs
+        self.device = factories.resolve_device(cfg.device)
+        if cfg.train.torch_threads:
+            torch.set_num_threads(cfg.train.torch_threads)
+        self.world = world_from_config(cfg.world)
+        self.env_config = env_config_from(cfg)
+        seeds = [m.cfg.seed for m in members]
+        nav = NavEnv(self.world, self.env_config, self.size * self.num_envs, self.device, seeds, trace_keys=False)
+        self.nav_env, self.env = nav, factories.with_episode_stats(nav)
+        self.num_actions = nav.action_spec_unbatched.n
+        self.template = factories.make_actor(cfg.network, self.env, self.device)  # a single member's layout
+        self.network = self._stacked_network(nav.observation_spec["observation"].shape[-1])
+        self.dropout = self.network.dropout > 0
+        double = torch.tensor([bool(m.cfg.algo.loss.double_dqn) for m in members], device=self.device)
+        self.learner = StackedLearner(self.network, double, cfg.algo, cfg.optim, cfg.exploration)
+        self.replay = StackedReplay(cfg.replay_buffer.capacity, self.size, self.device)
+        self.agent_streams = generators(seeds, AGENT_STREAM, self.device)
+        self.update_credit = 0.0
+        self.last_loss = torch.full((self.size,), float("nan"))
+        self._window = (time.perf_counter(), members[0].counters["frames"])  # (time, frames) of the last log
+        self.collector = factories.make_collector(
+            self.env, PopulationPolicy(self), self.size * self.num_envs, self.device
+        )
+        if members[0].state is not None:  # after the collector, which may run the policy once
+            self._load_members()
+        for member in members:
+            self._start_logging(member)
+
+    def _stacked_network(self, num_inputs: int) -> StackedQNetwork:
+        """Each member's initial weights are drawn as a single run draws them (global seed, then the MLP)."""
+        networks = []
+        for member in self.members:
+            torch.manual_seed(member.cfg.seed)
+            networks.append(factories.make_q_network(self.cfg.network, num_inputs, self.num_actions))
+        activation = factories.activation_class(self.cfg.network.activation)
+        return StackedQNetwork(networks, activation, self.cfg.network.dropout).to(self.device)
+
+    def _start_logging(self, member: Member) -> None:
+        member.logger = CSVLogger(exp_name="csv", log_dir=str(member.run_dir))
+        train = self.cfg.train
+        member.next_eval = _next_multiple(member.counters["episodes"], train.eval_every_episodes)
+        member.next_checkpoint = _next_multiple(member.counters["episodes"], train.checkpoint_every_episodes)
+        member.next_log = _next_multiple(member.counters["frames"], train.log_every_frames)
+
+    # ------------------------------------------------------------------ the loop
+
+    def run(self) -> None:
+        started = time.perf_counter()
+        frames_at_start = self.members[0].counters["frames"]
+        batches = iter(self.collector)
+        try:
+            while any(m.active for m in self.members):
+                data = next(batches).reshape(self.size, self.num_envs)
+                ended = self.record_episodes(data)
+                if self.cfg.algo.target_update.copy_on_episode_end:
+                    self.learner.copy_targets(ended)
+                self.replay.extend(data.select(*factories.TRANSITION_KEYS).transpose(0, 1))
+                for member in self.active_members():
+                    member.counters["frames"] += self.num_envs
+                self.learn()
+                self.periodic_work(started)
+                finishing = [m for m in self.active_members() if m.reached_target or not m.budget_left()]
+                if finishing:
+                    self.finish(finishing, started, frames_at_start)
+        finally:
+            self.collector.shutdown()
+
+    def active_members(self) -> list[Member]:
+        return [m for m in self.members if m.active]
+
+    def record_episodes(self, data: TensorDictBase) -> torch.Tensor:
+        """Log each active member's finished episodes; [P] bool: whose episode ended this step."""
+        done = data["next", "done"].squeeze(-1)  # [P, E]
+        ended = done.any(1) & torch.tensor([m.active for m in self.members], device=done.device)
+        for p in ended.nonzero().squeeze(-1).tolist():
+            member, finished = self.members[p], data["next"][p][done[p]]
+            for reward, length, success in zip(
+                finished["episode_reward"].squeeze(-1).tolist(),
+                finished["step_count"].squeeze(-1).tolist(),
+                finished["success"].squeeze(-1).tolist(),
+                strict=True,
+            ):
+                member.counters["episodes"] += 1
+                episode = member.counters["episodes"]
+                member.recent_success.append(float(success))
+                member.logger.log_scalar("train/episode_reward", reward, step=episode)
+                member.logger.log_scalar("train/episode_length", length, step=episode)
+                member.logger.log_scalar("train/success", float(success), step=episode)
+        return ended
+
+    def learn(self) -> None:
+        """The updates one collected step buys (updates_per_frame per transition), all members at once."""
+        train = self.cfg.train
+        if self.replay.size < train.learning_starts:
+            return
+        self.update_credit += self.num_envs * train.updates_per_frame
+        count = int(self.update_credit)
+        self.update_credit -= count
+        if count == 0:
+            return
+        size = self.cfg.replay_buffer.batch_size
+        # one draw of count x batch rows split in count: the buffer does not change in between
+        batches = self.replay.sample(self.agent_streams, count * size).reshape(self.size, count, size)
+        keep = self._dropout_masks(count, size)
+        for k in range(count):
+            self.last_loss = self.learner.update(batches[:, k], None if keep is None else keep[:, :, k])
+        for member in self.active_members():
+            member.counters["updates"] += count
+        self.learner.step_epsilon(count)
+
+    def _dropout_masks(self, count: int, rows: int) -> torch.Tensor | None:
+        """[forwards, P, count, rows, H] keep-masks: two forwards a DQN update, three a DDQN one
+        (each member draws only its own, so its stream does not depend on its mates' algorithms)."""
+        if not self.dropout:
+            return None
+        hidden, p = self.network.last_hidden, self.network.dropout
+        forwards = 3 if bool(self.learner.double_dqn.any()) else 2
+        masks = []
+        for stream, double in zip(self.agent_streams, self.learner.double_dqn.tolist(), strict=True):
+            own = 3 if double else 2
+            drawn = torch.rand((own, count, rows, hidden), generator=stream, device=stream.device) >= p
+            if own < forwards:
+                drawn = torch.cat((drawn, drawn.new_ones((forwards - own, count, rows, hidden))))
+            masks.append(drawn)
+        return torch.stack(masks, 1).to(self.device)
+
+    # ------------------------------------------------------------------ periodic work
+
+    def periodic_work(self, started: float) -> None:
+        """Log (every log_every_frames), evaluate (every eval_every_episodes, each member by its own
+        episodes) and checkpoint (every checkpoint_every_episodes of the member furthest on: all at once,
+        so the members of a group resume at equal progress)."""
+        train, active = self.cfg.train, self.active_members()
+        logged = False
+        for member in active:
+            if member.counters["frames"] >= member.next_log:
+                member.next_log = _next_multiple(member.counters["frames"], train.log_every_frames)
+                self._log(member)
+                logged = True
+        if logged:
+            self._window = (time.perf_counter(), active[0].counters["frames"])
+        due = [m for m in active if m.next_eval is not None and m.counters["episodes"] >= m.next_eval]
+        if due:
+            summaries = self.evaluate(due, [m.counters["episodes"] for m in due])
+            for member, (summary, _) in zip(due, summaries, strict=True):
+                episodes = member.counters["episodes"]
+                member.next_eval = _next_multiple(episodes, train.eval_every_episodes)
+                log_eval(member.logger, summary, episodes)
+                member.periodic_eval.append({"episode": episodes, **headline(summary)})
+                member.eval_seconds.append(
+                    {
+                        "episode": episodes,
+                        "seconds": time.perf_counter() - started,
+                        "success_rate": summary["success_rate"],
+                    }
+                )
+                target = train.stop_at_success_rate
+                if target is not None and summary["success_rate"] >= target:
+                    member.reached_target = True
+        if any(m.next_checkpoint is not None and m.counters["episodes"] >= m.next_checkpoint for m in active):
+            for member in active:
+                member.next_checkpoint = _next_multiple(member.counters["episodes"], train.checkpoint_every_episodes)
+            self.save(active)
+
+    def _log(self, member: Member) -> None:
+        p, frames, logger = self.members.index(member), member.counters["frames"], member.logger
+        now = time.perf_counter()
+        rate = (frames - self._window[1]) / max(now - self._window[0], 1e-9) if self._window[1] < frames else 0.0
+        logger.log_scalar("train/epsilon", float(self.learner.epsilon[p]), step=frames)
+        logger.log_scalar("train/steps_per_second", rate, step=frames)  # this member's; x P for the process
+        logger.log_scalar("loss/td", float(self.last_loss[p]), step=frames)
+
+    # ------------------------------------------------------------------ evaluation
+
+    @torch.no_grad()
+    def evaluate(self, members: list[Member], seed_offsets: list[int]) -> list[tuple[dict[str, Any], list]]:
+        """The paper's test protocol for several members at once: one batch of M x trials robots."""
+        ev = self.cfg.eval
+        goals = test_protocol_goals(self.world, ev.trials_per_goal)
+        trials = goals.shape[0]
+        seeds = [m.cfg.seed + offset for m, offset in zip(members, seed_offsets, strict=True)]
+        env = NavEnv(
+            self.world, self.env_config, len(members) * trials, self.device, seeds, goals.repeat(len(members), 1)
+        )
+        index = torch.tensor([self.members.index(m) for m in members], device=self.device)
+        weights = [w.detach()[index] for w in self.network.weights]
+        streams = generators(seeds, EVAL_STREAM, self.device)
+
+        def policy(td: TensorDictBase) -> TensorDictBase:
+            observation = td["observation"].view(len(members), trials, -1)
+            greedy = self.network(observation, None, weights).argmax(-1)
+            draws = uniform(streams, (trials, 2), self.device)
+            random = (draws[..., 1] * self.num_actions).long().clamp_max(self.num_actions - 1)
+            return td.set("action", torch.where(draws[..., 0] < ev.epsilon, random, greedy).reshape(-1))
+
+        played = play_trials(env, policy, self.env_config.max_steps)
+        return [
+            summarise_protocol(played.rows(i * trials, (i + 1) * trials), self.world, ev.trials_per_goal, ev.epsilon)
+            for i in range(len(members))
+        ]
+
+    def finish(self, members: list[Member], started: float, frames_at_start: int) -> None:
+        """Checkpoint, evaluate by the paper's protocol and write the run folder of members whose budget ended."""
+        self.save(members)
+        for member, (summary, trajectories) in zip(members, self.evaluate(members, [1] * len(members)), strict=True):
+            member.active = False
+            if not member.periodic_eval or member.periodic_eval[-1]["episode"] != member.counters["episodes"]:
+                log_eval(member.logger, summary, member.counters["episodes"])
+            timing = {
+                "train_seconds_this_session": time.perf_counter() - started,
+                "frames_this_session": member.counters["frames"] - frames_at_start,
+                "device": str(self.device),
+                "population": [m.cfg.seed for m in self.members],
+                "periodic_eval": member.eval_seconds,
+            }
+            finished = FinishedRun(
+                member.cfg, self.world, member.counters, list(member.recent_success), member.periodic_eval, timing
+            )
+            member.result = write_run_folder(member.run_dir, finished, summary, trajectories)
+
+    # ------------------------------------------------------------------ checkpoints: one file per member
+
+    def save(self, members: list[Member]) -> None:
+        for member in members:
+            save_checkpoint(member.checkpoint_path, self.member_state(self.members.index(member)), POPULATION_FORMAT)
+
+    def member_state(self, p: int) -> dict[str, Any]:
+        member, learner = self.members[p], self.learner
+        adam = [learner.optimizer.state.get(param, {}) for param in learner.params]
+        return {
+            "config": OmegaConf.to_container(member.cfg, resolve=True),
+            "actor": self.network.member_state(p, self.template),  # what launch/evaluate.py loads
+            "network": [param.detach()[p].clone() for param in learner.params],
+            "target": [target[p].clone() for target in learner.target],
+            "optimizer": {
+                "step": [float(s["step"]) if s else 0.0 for s in adam],
+                "exp_avg": [s["exp_avg"][p].clone() if s else None for s in adam],
+                "exp_avg_sq": [s["exp_avg_sq"][p].clone() if s else None for s in adam],
+            },
+            "epsilon": learner.epsilon[p].clone(),
+            "updates": learner.updates,
+            "update_credit": self.update_credit,
+            "counters": dict(member.counters),
+            "recent_success": list(member.recent_success),
+            "periodic_eval": member.periodic_eval,
+            "generator": self.agent_streams[p].get_state(),
+            "task": self._task_block(p),
+            "buffer": self.replay.member_state(p),
+            "csv_rows": csv_row_counts(member.csv_dir) if member.csv_dir.exists() else {},
+        }
+
+    def _task_block(self, p: int) -> dict[str, Any]:
+        """Member p's robots: its stream, simulator rows (torch backend: robots on the last dim), goals, steps."""
+        task, rows = self.nav_env.task, slice(p * self.num_envs, (p + 1) * self.num_envs)
+        return {
+            "generator": task.generators[p].get_state(),
+            "sim": {k: v[..., rows].clone() for k, v in task.sim.state_dict().items()},
+            "goal": task.goal[rows].clone(),
+            "steps": task.steps[rows].clone(),
+            "last": {name: value[rows].clone() for name, value in vars(task.last).items()},
+        }
+
+    def _load_members(self) -> None:
+        states = [m.state for m in self.members]
+        try:
+            self._load_states(states)
+        except (KeyError, RuntimeError, ValueError, TypeError, IndexError) as error:
+            reason = str(error).splitlines()[0] if str(error) else type(error).__name__
+            paths = ", ".join(str(m.checkpoint_path) for m in self.members)
+            raise CheckpointError(f"checkpoints {paths} do not fit this population ({reason})") from None
+        for member in self.members:
+            member.state = None
+            if member.csv_dir.exists():
+                truncate_csv_files(member.csv_dir, states[self.members.index(member)]["csv_rows"])
+        self.nav_env.resume_in_flight()
+
+    def _load_states(self, states: list[dict[str, Any]]) -> None:
+        learner = self.learner
+        with torch.no_grad():
+            for i, (param, target) in enumerate(zip(learner.params, learner.target, strict=True)):
+                param.copy_(torch.stack([s["network"][i] for s in states]))
+                target.copy_(torch.stack([s["target"][i] for s in states]))
+        if states[0]["optimizer"]["exp_avg"][0] is not None:
+            saved = learner.optimizer.state_dict()
+            saved["state"] = {
+                i: {
+                    "step": torch.tensor(states[0]["optimizer"]["step"][i]),
+                    "exp_avg": torch.stack([s["optimizer"]["exp_avg"][i] for s in states]),
+                    "exp_avg_sq": torch.stack([s["optimizer"]["exp_avg_sq"][i] for s in states]),
+                }
+                for i in range(len(learner.params))
+            }
+            learner.optimizer.load_state_dict(saved)
+        learner.epsilon = torch.stack([s["epsilon"] for s in states]).to(self.device)
+        learner.updates = states[0]["updates"]
+        self.update_credit = states[0]["update_credit"]
+        for stream, state in zip(self.agent_streams, states, strict=True):
+            stream.set_state(state["generator"])
+        self.replay.load_members([s["buffer"] for s in states])
+        task, blocks = self.nav_env.task, [s["task"] for s in states]
+        sim = {k: torch.cat([b["sim"][k] for b in blocks], -1) for k in blocks[0]["sim"]}
+        task.sim.load_state_dict(sim)
+        task.goal = torch.cat([b["goal"] for b in blocks]).to(self.device)
+        task.steps = torch.cat([b["steps"] for b in blocks]).to(self.device)
+        task.last = type(task.last)(
+            **{k: torch.cat([b["last"][k] for b in blocks]).to(self.device) for k in blocks[0]["last"]}
+        )
+        for generator, block in zip(task.generators, blocks, strict=True):
+            generator.set_state(block["generator"])
+
+
+def _next_multiple(value: int, every: int | None) -> int | None:
+    if not every:
+        return None
+    return (value // every + 1) * every
+
+
+def _progress(member: Member) -> tuple[int, int]:
+    return member.counters["frames"], member.counters["updates"]
+
+
+def train_population(cfgs: list[DictConfig]) -> list[dict[str, Any]]:
+    """Train every config to the end of its budget; their headline results, in order.
+
+    Members resumed from checkpoints written at different moments (a kill between two members'
+    files) train in separate groups of equal progress: a member's numbers do not depend on its mates.
+    """
+    members = [open_member(cfg) for cfg in cfgs]
+    keys = {population_key(m.cfg) for m in members}
+    if len(keys) > 1:
+        raise ConfigError("a population's jobs must differ only in seed and algo (DQN/DDQN); got several configs")
+    pending = [m for m in members if m.active]
+    for progress in sorted({_progress(m) for m in pending}):
+        Population([m for m in pending if _progress(m) == progress]).run()
+    return [m.result for m in members]
