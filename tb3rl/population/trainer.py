@@ -123,8 +123,11 @@ class Member:
     def csv_dir(self) -> Path:
         return self.run_dir / "csv" / "scalars"
 
+    def __post_init__(self) -> None:
+        self.budget = scaled_budget(self.cfg)  # (episodes, frames), read once: the loop asks every step
+
     def budget_left(self) -> bool:
-        episodes, frames = scaled_budget(self.cfg)
+        episodes, frames = self.budget
         if episodes is not None and self.counters["episodes"] >= episodes:
             return False
         return not (frames is not None and self.counters["frames"] >= frames)
@@ -201,10 +204,15 @@ class Population:
     def __init__(self, members: list[Member]) -> None:
         cfg = members[0].cfg
         self.members, self.cfg = members, cfg
+        # plain dataclasses for the loop: an OmegaConf attribute read costs microseconds, several a step
+        self.train_cfg, self.algo = OmegaConf.to_object(cfg.train), OmegaConf.to_object(cfg.algo)
         self.size, self.num_envs = len(members), cfg.train.num_envs
         self.device = factories.resolve_device(cfg.device)
         if cfg.train.torch_threads:
             torch.set_num_threads(cfg.train.torch_threads)
+        # Adam moments of dead ReLU units decay into subnormal floats, which made its step 10x slower
+        # (benchmarks/README.md); flushed to zero they stay exact zeros: the same arithmetic otherwise
+        torch.set_flush_denormal(True)
         self.world = world_from_config(cfg.world)
         self.env_config = env_config_from(cfg)
         seeds = [m.cfg.seed for m in members]
@@ -215,7 +223,10 @@ class Population:
         self.network = self._stacked_network(nav.observation_spec["observation"].shape[-1])
         self.dropout = self.network.dropout > 0
         double = torch.tensor([bool(m.cfg.algo.loss.double_dqn) for m in members], device=self.device)
-        self.learner = StackedLearner(self.network, double, cfg.algo, cfg.optim, cfg.exploration)
+        self.learner = StackedLearner(
+            self.network, double, self.algo, OmegaConf.to_object(cfg.optim), OmegaConf.to_object(cfg.exploration)
+        )
+        self.batch_size = cfg.replay_buffer.batch_size
         self.replay = StackedReplay(cfg.replay_buffer.capacity, self.size, self.device)
         self.agent_streams = generators(seeds, AGENT_STREAM, self.device)
         self.update_credit = 0.0
@@ -255,7 +266,7 @@ class Population:
             while any(m.active for m in self.members):
                 data = next(batches).reshape(self.size, self.num_envs)
                 ended = self.record_episodes(data)
-                if self.cfg.algo.target_update.copy_on_episode_end:
+                if self.algo.target_update.copy_on_episode_end:
                     self.learner.copy_targets(ended)
                 self.replay.extend(data.select(*factories.TRANSITION_KEYS).transpose(0, 1))
                 for member in self.active_members():
@@ -293,7 +304,7 @@ class Population:
 
     def learn(self) -> None:
         """The updates one collected step buys (updates_per_frame per transition), all members at once."""
-        train = self.cfg.train
+        train = self.train_cfg
         if self.replay.size < train.learning_starts:
             return
         self.update_credit += self.num_envs * train.updates_per_frame
@@ -301,7 +312,7 @@ class Population:
         self.update_credit -= count
         if count == 0:
             return
-        size = self.cfg.replay_buffer.batch_size
+        size = self.batch_size
         # one draw of count x batch rows split in count: the buffer does not change in between
         batches = self.replay.sample(self.agent_streams, count * size).reshape(self.size, count, size)
         keep = self._dropout_masks(count, size)
@@ -333,7 +344,7 @@ class Population:
         """Log (every log_every_frames), evaluate (every eval_every_episodes, each member by its own
         episodes) and checkpoint (every checkpoint_every_episodes of the member furthest on: all at once,
         so the members of a group resume at equal progress)."""
-        train, active = self.cfg.train, self.active_members()
+        train, active = self.train_cfg, self.active_members()
         logged = False
         for member in active:
             if member.counters["frames"] >= member.next_log:
