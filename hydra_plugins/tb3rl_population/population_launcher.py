@@ -1,0 +1,150 @@
+"""``hydra/launcher=population`` (tb3rl's default): group a sweep's jobs into population processes.
+
+Hydra finds launchers only in the ``hydra_plugins`` namespace, hence this package beside ``tb3rl``
+(no ``from __future__ import annotations``: Hydra imports plugins outside ``sys.modules``, where
+string annotations of a dataclass cannot be resolved).
+Each job still gets its own folder, saved config and logs from Hydra's ``run_job``; the training of
+jobs whose configs differ only in seed and DQN/DDQN happens in one ``tb3rl.population`` process,
+``n_jobs`` of them side by side. Jobs a population cannot train (another simulator backend,
+prioritised replay) run one after another as with ``hydra/launcher=basic``.
+"""
+
+import logging
+import sys
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+from hydra.core.hydra_config import HydraConfig
+from hydra.core.utils import JobReturn, JobStatus, configure_log, filter_overrides, run_job, setup_globals
+from hydra.plugins.launcher import Launcher
+from hydra.types import HydraContext, TaskFunction
+from omegaconf import DictConfig, open_dict
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class PopulationLauncherConf:
+    _target_: str = "hydra_plugins.tb3rl_population.population_launcher.PopulationLauncher"
+    n_jobs: int = 2  # population processes side by side: this project's machines have 2 cores
+    max_members: int = 32  # at most this many jobs in one population (more: several populations)
+
+
+ConfigStore.instance().store(group="hydra/launcher", name="population", node=PopulationLauncherConf)
+
+
+def _job_config(cfg: DictConfig) -> DictConfig:
+    """The task function ``run_job`` calls for each job: set the job's folder up, train nothing yet."""
+    with open_dict(cfg):
+        cfg.run_dir = HydraConfig.get().runtime.output_dir
+    return cfg
+
+
+def _train_group(configs: list[DictConfig]) -> list[dict[str, Any]]:
+    """One population, in whatever process runs it (a DictConfig pickles with its schema)."""
+    from tb3rl.population import train_population
+
+    return train_population(configs)
+
+
+class PopulationLauncher(Launcher):
+    def __init__(self, n_jobs: int = 2, max_members: int = 32) -> None:
+        if n_jobs < 1 or max_members < 1:
+            raise ValueError(f"hydra.launcher: n_jobs and max_members must be >= 1, got {n_jobs}, {max_members}")
+        self.n_jobs, self.max_members = n_jobs, max_members
+        self.config: DictConfig | None = None
+        self.task_function: TaskFunction | None = None
+        self.hydra_context: HydraContext | None = None
+
+    def setup(self, *, hydra_context: HydraContext, task_function: TaskFunction, config: DictConfig) -> None:
+        self.config, self.hydra_context, self.task_function = config, hydra_context, task_function
+
+    def launch(self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int) -> Sequence[JobReturn]:
+        from tb3rl.population.trainer import population_key, unsupported_reason
+
+        setup_globals()
+        assert self.config is not None and self.hydra_context is not None and self.task_function is not None
+        configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
+        Path(str(self.config.hydra.sweep.dir)).mkdir(parents=True, exist_ok=True)
+        returns: list[JobReturn] = []
+        alone: list[int] = []
+        groups: dict[str, list[int]] = {}
+        for offset, overrides in enumerate(job_overrides):
+            idx = initial_job_idx + offset
+            log.info(f"\t#{idx} : {' '.join(filter_overrides(overrides))}")
+            sweep_config = self.hydra_context.config_loader.load_sweep_config(self.config, list(overrides))
+            with open_dict(sweep_config):
+                sweep_config.hydra.job.id = idx
+                sweep_config.hydra.job.num = idx
+            if unsupported_reason(sweep_config) is not None:
+                log.info(f"\t#{idx} trains on its own: {unsupported_reason(sweep_config)}")
+                returns.append(self._run_alone(sweep_config))
+                alone.append(offset)
+                continue
+            ret = run_job(
+                hydra_context=self.hydra_context,
+                task_function=_job_config,
+                config=sweep_config,
+                job_dir_key="hydra.sweep.dir",
+                job_subdir_key="hydra.sweep.subdir",
+            )
+            returns.append(ret)
+            groups.setdefault(population_key(ret.return_value), []).append(offset)
+        chunks = [g[i : i + self.max_members] for g in groups.values() for i in range(0, len(g), self.max_members)]
+        errors = self._train(chunks, returns)
+        if errors:
+            for message in errors:
+                print(f"error: {message}", file=sys.stderr)
+            raise SystemExit(1)
+        return returns
+
+    def _run_alone(self, sweep_config: DictConfig) -> JobReturn:
+        assert self.hydra_context is not None and self.task_function is not None
+        return run_job(
+            hydra_context=self.hydra_context,
+            task_function=self.task_function,
+            config=sweep_config,
+            job_dir_key="hydra.sweep.dir",
+            job_subdir_key="hydra.sweep.subdir",
+        )
+
+    def _train(self, chunks: list[list[int]], returns: list[JobReturn]) -> list[str]:
+        """Train every population (side by side where there are several); the one-line errors."""
+        from tb3rl.errors import UserInputError
+
+        texts = [[returns[i].return_value for i in chunk] for chunk in chunks]
+        for chunk in chunks:
+            seeds = [returns[i].return_value.seed for i in chunk]
+            jobs = [returns[i].hydra_cfg.hydra.job.num for i in chunk]
+            log.info(f"population of {len(chunk)} (seeds {seeds}): jobs {jobs}")
+        errors: list[str] = []
+        if self.n_jobs == 1 or len(chunks) <= 1:
+            outcomes = []
+            for text in texts:
+                try:
+                    outcomes.append(_train_group(text))
+                except UserInputError as error:
+                    outcomes.append(error)
+        else:
+            with ProcessPoolExecutor(min(self.n_jobs, len(chunks)), mp_context=get_context("spawn")) as pool:
+                futures = [pool.submit(_train_group, text) for text in texts]
+                outcomes = []
+                for future in futures:
+                    try:
+                        outcomes.append(future.result())
+                    except UserInputError as error:
+                        outcomes.append(error)
+        for chunk, outcome in zip(chunks, outcomes, strict=True):
+            if isinstance(outcome, Exception):
+                errors.append(str(outcome))
+                for i in chunk:
+                    returns[i].status, returns[i].return_value = JobStatus.FAILED, outcome
+                continue
+            for i, result in zip(chunk, outcome, strict=True):
+                returns[i].return_value = result["success_rate"]  # what run.py's task returns, for sweepers
+        return errors
