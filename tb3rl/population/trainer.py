@@ -232,11 +232,15 @@ class Population:
         self.update_credit = 0.0
         self.last_loss = torch.full((self.size,), float("nan"))
         self._window = (time.perf_counter(), members[0].counters["frames"])  # (time, frames) of the last log
+        agent_states = [m.state["generator"] for m in members] if members[0].state is not None else None
+        if agent_states is not None:  # before the collector, whose first reset must re-emit the episodes
+            self._load_members()
         self.collector = factories.make_collector(
             self.env, PopulationPolicy(self), self.size * self.num_envs, self.device
         )
-        if members[0].state is not None:  # after the collector, which may run the policy once
-            self._load_members()
+        if agent_states is not None:  # again after it: building it may run the policy
+            for stream, state in zip(self.agent_streams, agent_states, strict=True):
+                stream.set_state(state)
         for member in members:
             self._start_logging(member)
 
@@ -483,6 +487,7 @@ class Population:
             paths = ", ".join(str(m.checkpoint_path) for m in self.members)
             raise CheckpointError(f"checkpoints {paths} do not fit this population ({reason})") from None
         for member in self.members:
+            print(f"resumed from {member.checkpoint_path} at episode {member.counters['episodes']}")
             member.state = None
             if member.csv_dir.exists():
                 truncate_csv_files(member.csv_dir, states[self.members.index(member)]["csv_rows"])

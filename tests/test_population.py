@@ -1,0 +1,203 @@
+"""Population training: the stacked update's math, member independence, determinism, exact resume."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from tb3rl.errors import ConfigError
+from tb3rl.population import train_population
+from tb3rl.population.stacked import StackedLearner, StackedQNetwork
+from tb3rl.report import write_report
+from tb3rl.training import factories
+
+from .helpers import TINY_RUN, compose_run
+from .test_pipeline import ROOT, run_launcher
+
+POPULATION_RUN = [*TINY_RUN, "train.frames=600", "env.max_steps=40"]
+
+
+def _random_batches(members: int, count: int, seed: int = 0) -> list[TensorDict]:
+    g = torch.Generator().manual_seed(seed)
+    shape = (members, 64)
+    return [
+        TensorDict(
+            {
+                "observation": torch.randn(*shape, 26, generator=g),
+                "action": torch.randint(0, 5, shape, generator=g),
+                ("next", "observation"): torch.randn(*shape, 26, generator=g),
+                ("next", "reward"): torch.randn(*shape, 1, generator=g),
+                ("next", "terminated"): torch.rand(*shape, 1, generator=g) < 0.2,
+            },
+            batch_size=shape,
+        )
+        for _ in range(count)
+    ]
+
+
+@pytest.mark.parametrize("double", [False, True])
+def test_stacked_update_equals_separate_torchrl_updates(double: bool) -> None:
+    """P members updated together = P TorchRL DQNLoss + Adam updates of the same networks on the same batches."""
+    cfg = compose_run(["network=mlp3x256", f"algo={'ddqn' if double else 'dqn'}", "algo.target_update.period=3"])
+    members, steps = 3, 6
+    networks = []
+    for seed in range(members):
+        torch.manual_seed(seed)
+        networks.append(factories.make_q_network(cfg.network, 26, 5))
+    stacked = StackedQNetwork(networks, torch.nn.ReLU, 0.0)
+    learner = StackedLearner(stacked, torch.tensor([double] * members), cfg.algo, cfg.optim, cfg.exploration)
+    references = []
+    for network in networks:
+        actor = factories.make_actor(cfg.network, _spec_env(), torch.device("cpu"))
+        actor.load_state_dict({f"module.0.module.{k}": v for k, v in network.state_dict().items()})
+        loss = factories.make_loss(cfg.algo, actor)
+        updater, optimizer = factories.make_target_updater(cfg.algo, loss), factories.make_optimizer(cfg.optim, loss)
+        references.append((actor, loss, updater, optimizer))
+    for batch in _random_batches(members, steps):
+        learner.update(batch, None)
+        for p, (_, loss, updater, optimizer) in enumerate(references):
+            sample = batch[p].clone()
+            sample["next", "done"] = sample["next", "terminated"]
+            optimizer.zero_grad()
+            loss(sample)["loss"].backward()
+            optimizer.step()
+            updater.step()
+    for p, (actor, *_rest) in enumerate(references):
+        mine = stacked.member_state(p, factories.make_actor(cfg.network, _spec_env(), torch.device("cpu")))
+        for key, value in actor.state_dict().items():
+            assert torch.allclose(mine[key], value, atol=1e-5), (p, key)
+
+
+def _spec_env():
+    from tb3rl.envs.nav_env import make_env
+
+    return factories.with_episode_stats(make_env("first"))
+
+
+def _population(root: Path, seeds: list[int], algos: list[str] | None = None, extra: list[str] | None = None) -> Path:
+    algos = algos or ["dqn"] * len(seeds)
+    cfgs = [
+        compose_run([*POPULATION_RUN, f"seed={s}", f"algo={a}", *(extra or [])], run_dir=root / f"{a}_{s}")
+        for s, a in zip(seeds, algos, strict=True)
+    ]
+    train_population(cfgs)
+    return root
+
+
+def _same_run(a: Path, b: Path) -> None:
+    assert json.loads((a / "results.json").read_text()) == json.loads((b / "results.json").read_text())
+    for csv in sorted((a / "csv" / "scalars").rglob("*.csv")):
+        if csv.name != "steps_per_second.csv":
+            assert csv.read_text() == (b / csv.relative_to(a)).read_text(), csv.name
+
+
+def test_a_member_does_not_depend_on_its_mates(tmp_path: Path) -> None:
+    """Seed 3 beside seeds 1-2 (last), beside seeds 4-5 (first, with DDQN mates) and alone: one run."""
+    beside_lower = _population(tmp_path / "a", [1, 2, 3])
+    beside_higher = _population(tmp_path / "b", [3, 4, 5], ["dqn", "ddqn", "ddqn"])
+    alone = _population(tmp_path / "c", [3])
+    _same_run(beside_lower / "dqn_3", beside_higher / "dqn_3")
+    _same_run(beside_lower / "dqn_3", alone / "dqn_3")
+    # and the members really are different runs
+    weights = [
+        torch.load(beside_lower / f"dqn_{s}" / "checkpoint.pt", weights_only=True)["network"][0] for s in (1, 2, 3)
+    ]
+    assert not torch.equal(weights[0], weights[1]) and not torch.equal(weights[1], weights[2])
+
+
+def test_population_is_deterministic_and_reports(tmp_path: Path) -> None:
+    first = _population(tmp_path / "a", [1, 2], ["dqn", "ddqn"])
+    second = _population(tmp_path / "b", [1, 2], ["dqn", "ddqn"])
+    for name in ("dqn_1", "ddqn_2"):
+        _same_run(first / name, second / name)
+        assert (first / name / "checkpoint.pt").is_file() and (first / name / "test_trajectories.png").is_file()
+    report = write_report([first], tmp_path / "report")
+    assert report["runs"] == 2 and {r["algo"] for r in report["rows"]} == {"dqn", "ddqn"}
+
+
+def test_jobs_of_different_configs_cannot_share_a_population(tmp_path: Path) -> None:
+    cfgs = [
+        compose_run([*POPULATION_RUN, "world=first"], run_dir=tmp_path / "a"),
+        compose_run([*POPULATION_RUN, "world=second"], run_dir=tmp_path / "b"),
+    ]
+    with pytest.raises(ConfigError, match="differ only in seed and algo"):
+        train_population(cfgs)
+
+
+def test_population_checkpoint_evaluates_with_the_evaluate_launcher(tmp_path: Path) -> None:
+    run = _population(tmp_path, [1])
+    result = run_launcher(
+        [f"checkpoint={run}/dqn_1/checkpoint.pt", "eval.trials_per_goal=1", f"out_dir={tmp_path}/eval"],
+        cwd=tmp_path,
+        script="evaluate.py",
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert json.loads((tmp_path / "eval" / "results.json").read_text())["eval"]["trials"] == 4
+
+
+SWEEP = [
+    "seed=1..3",
+    "multirun",
+    "train.episodes=24",
+    "train.progress=false",
+    "train.checkpoint_every_episodes=4",
+    "replay_buffer.capacity=20000",
+    "eval.trials_per_goal=2",
+    "env.max_steps=60",
+    "hydra.launcher.n_jobs=1",
+]
+
+
+def test_population_sweep_resumes_after_sigkill_as_if_uninterrupted(tmp_path: Path) -> None:
+    sweep = tmp_path / "sweep"
+    args = [*SWEEP, f"hydra.sweep.dir={sweep}"]
+    process = subprocess.Popen(
+        [sys.executable, str(ROOT / "launch" / "run.py"), *args],
+        cwd=tmp_path,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+    deadline = time.time() + 240
+    while len(list(sweep.glob("*/checkpoint.pt"))) < 3 and time.time() < deadline and process.poll() is None:
+        time.sleep(0.2)
+    time.sleep(1.0)  # somewhere past the first checkpoint round
+    assert process.poll() is None, "the sweep finished before it could be killed"
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert not list(sweep.glob("*/results.json"))
+    resumed = run_launcher([*args, "resume=true"], cwd=tmp_path)
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    assert resumed.stdout.count("resumed from") == 3
+    whole = tmp_path / "whole"
+    finished = run_launcher([*SWEEP, f"hydra.sweep.dir={whole}"], cwd=tmp_path)
+    assert finished.returncode == 0, finished.stderr[-2000:]
+    for folder in sorted(sweep.glob("*seed=*")):
+        _same_run(folder, whole / folder.name)
+    again = run_launcher([*args, "resume=true"], cwd=tmp_path)
+    assert again.returncode == 0 and again.stdout.count("already finished") == 3
+
+
+def test_jobs_a_population_cannot_train_run_on_their_own(tmp_path: Path) -> None:
+    result = run_launcher(
+        [*SWEEP, "seed=1,2", "env.sim=pymunk", "train.episodes=3", f"hydra.sweep.dir={tmp_path}/sweep"], cwd=tmp_path
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "trains on its own: env.sim=pymunk" in result.stdout + result.stderr
+    checkpoints = [torch.load(p, weights_only=True)["format"] for p in (tmp_path / "sweep").glob("*/checkpoint.pt")]
+    assert checkpoints == ["tb3rl-checkpoint/1"] * 2
+
+
+def test_a_bad_value_in_a_population_sweep_is_one_line(tmp_path: Path) -> None:
+    result = run_launcher([*SWEEP, "train.num_envs=0", f"hydra.sweep.dir={tmp_path}/sweep"], cwd=tmp_path)
+    assert result.returncode != 0
+    assert result.stderr.strip().splitlines()[-1] == "error: train.num_envs: expected >= 1, got 0"
