@@ -88,9 +88,7 @@ def run_one(kind: str, members: int, frames: int, warmup: int, dropout: bool) ->
     import torch
 
     torch.set_num_threads(1)
-    result = (
-        measure_sb3(frames, warmup) if kind == "sb3" else measure_population(members, frames, warmup, dropout)
-    )
+    result = measure_sb3(frames, warmup) if kind == "sb3" else measure_population(members, frames, warmup, dropout)
     result["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return result
 

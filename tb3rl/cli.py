@@ -74,10 +74,25 @@ def composition_error(config_dir: str, config_name: str, argv: Sequence[str]) ->
                 text = f"{override.get_key_element()}={first}"
             overrides.append(text)
         with initialize_config_dir(config_dir=config_dir, version_base="1.3"):
-            compose(config_name=config_name, overrides=overrides)
+            cfg = compose(config_name=config_name, overrides=overrides)
     except Exception as error:  # Hydra and OmegaConf raise many types; all are the user's override
         return _one_line(error)
+    try:
+        check_config(cfg, config_name)
+    except UserInputError as error:
+        return str(error)
     return None
+
+
+def check_config(cfg: Any, config_name: str) -> None:
+    """The schema's value ranges, at compose time (before any job starts)."""
+    from tb3rl.config import EvaluateConfig, check_run_config
+    from tb3rl.ranges import check_ranges
+
+    if config_name == "config":
+        check_run_config(cfg)
+    elif config_name == "evaluate":
+        check_ranges(cfg, EvaluateConfig)
 
 
 def one_line_errors(function: F) -> F:

@@ -14,6 +14,8 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
 
 from tb3rl.envs.config import EnvConfig
+from tb3rl.errors import ConfigError
+from tb3rl.ranges import bounded, check_ranges
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 """The Hydra config tree; the package is installed in editable mode, so it sits beside it."""
@@ -23,9 +25,9 @@ CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 class NetworkConfig:
     """An MLP Q-network; input and output sizes come from the environment's specs."""
 
-    hidden_sizes: list[int] = field(default_factory=lambda: [256, 256])
+    hidden_sizes: list[int] = bounded([256, 256], 1, 1 << 16)
     activation: str = "relu"  # a torch.nn class name, case-insensitive: relu, tanh, elu, ...
-    dropout: float = 0.2  # before the output layer, as in the authors' code; 0 for none
+    dropout: float = bounded(0.2, 0.0, 1.0, high_open=True)  # before the output layer (authors' code); 0: none
 
 
 @dataclass
@@ -42,15 +44,15 @@ class TargetUpdateConfig:
     """How the target network follows the online one (torchrl HardUpdate or SoftUpdate)."""
 
     kind: str = "hard"  # "hard" copies every `period` gradient steps; "soft" is Polyak averaging
-    period: int = 2000  # authors: hard copy every 2000 steps
-    tau: float = 0.005  # soft-update rate (only for kind=soft)
+    period: int = bounded(2000, 1)  # authors: hard copy every 2000 steps
+    tau: float = bounded(0.005, 0.0, 1.0, low_open=True)  # soft-update rate (only for kind=soft)
     copy_on_episode_end: bool = True  # authors' code also copies at every episode end
 
 
 @dataclass
 class AlgoConfig:
     name: str = MISSING
-    gamma: float = 0.99
+    gamma: float = bounded(0.99, 0.0, 1.0)
     loss: LossConfig = field(default_factory=LossConfig)
     target_update: TargetUpdateConfig = field(default_factory=TargetUpdateConfig)
 
@@ -60,54 +62,54 @@ class ExplorationConfig:
     """Epsilon-greedy exploration during training."""
 
     schedule: str = "multiplicative"  # authors: eps *= decay at every learning step; or "linear"
-    eps_init: float = 1.0
-    eps_end: float = 0.05
-    decay: float = 0.99  # multiplicative schedule
-    annealing_steps: int = 10_000  # linear schedule: learning steps from eps_init to eps_end
+    eps_init: float = bounded(1.0, 0.0, 1.0)
+    eps_end: float = bounded(0.05, 0.0, 1.0)
+    decay: float = bounded(0.99, 0.0, 1.0, low_open=True)  # multiplicative schedule
+    annealing_steps: int = bounded(10_000, 1)  # linear schedule: learning steps from eps_init to eps_end
 
 
 @dataclass
 class ReplayBufferConfig:
-    capacity: int = 1_000_000
-    batch_size: int = 64
+    capacity: int = bounded(1_000_000, 1)  # at least batch_size (checked with it)
+    batch_size: int = bounded(64, 1)
     prioritized: bool = False
-    alpha: float = 0.6  # prioritized replay only
-    beta: float = 0.4
+    alpha: float = bounded(0.6, 0.0, 1.0)  # prioritized replay only
+    beta: float = bounded(0.4, 0.0, 1.0)
 
 
 @dataclass
 class OptimConfig:
-    lr: float = 2.5e-4  # Adam, authors' learning rate
+    lr: float = bounded(2.5e-4, 0.0, 1.0, low_open=True)  # Adam, authors' learning rate
     fused: bool = True  # torch's fused Adam kernel (CPU and CUDA): measured ~0.1 ms vs ~1 ms per step here
-    max_grad_norm: float | None = None  # the authors do not clip
+    max_grad_norm: float | None = bounded(None, 0.0, low_open=True)  # the authors do not clip
 
 
 @dataclass
 class TrainConfig:
     """Training budget and loop settings; the budget is episodes or frames, whichever ends first."""
 
-    episodes: int | None = 300  # quick-start budget (~4 min on 2 cores); the paper: 3000 first, 5000 others
-    frames: int | None = None  # environment steps over all environments
-    budget_scale: float = 1.0  # multiplies both budgets (0.1: a tenth of the paper's episodes)
-    num_envs: int = 1  # environments stepped together; each env step is one transition
-    frames_per_batch: int | None = None  # per collector batch; default one step of every env
-    learning_starts: int = 64  # transitions in the buffer before the first update (authors)
-    updates_per_frame: float = 1.0  # gradient steps per collected transition (authors: 1)
-    checkpoint_every_episodes: int = 100
-    eval_every_episodes: int | None = None  # also run the test protocol every K episodes
-    stop_at_success_rate: float | None = None  # end training once a periodic eval reaches this SR (0-1)
-    log_every_frames: int = 1000
+    episodes: int | None = bounded(300, 1)  # quick start; the paper: 3000 first world, 5000 others
+    frames: int | None = bounded(None, 1)  # environment steps over all environments
+    budget_scale: float = bounded(1.0, 0.0, low_open=True)  # multiplies both budgets (0.1: a tenth)
+    num_envs: int = bounded(1, 1)  # environments stepped together; each env step is one transition
+    frames_per_batch: int | None = bounded(None, 1)  # per collector batch; default one step of every env
+    learning_starts: int = bounded(64, 0)  # transitions in the buffer before the first update (authors)
+    updates_per_frame: float = bounded(1.0, 0.0, 1024.0, low_open=True)  # gradient steps per transition (authors: 1)
+    checkpoint_every_episodes: int = bounded(100, 0)  # 0: only at the end
+    eval_every_episodes: int | None = bounded(None, 1)  # also run the test protocol every K episodes
+    stop_at_success_rate: float | None = bounded(None, 0.0, 1.0)  # stop once a periodic eval reaches this SR
+    log_every_frames: int = bounded(1000, 1)
     progress: bool = True  # tqdm progress bar
     compile: bool = False  # torch.compile the loss (about 2x faster updates after ~10 s of compiling)
-    torch_threads: int | None = 1  # intra-op threads; 1 is fastest for batch-64 updates on a 2-core machine
+    torch_threads: int | None = bounded(1, 1, 1024)  # intra-op threads; 1 is fastest for batch-64 updates
 
 
 @dataclass
 class EvalConfig:
     """The paper's test protocol: trials_per_goal trials of each of the world's test goals."""
 
-    trials_per_goal: int = 25
-    epsilon: float = 0.1  # authors test with 10 % random actions; 0 is greedy
+    trials_per_goal: int = bounded(25, 1)
+    epsilon: float = bounded(0.1, 0.0, 1.0)  # authors test with 10 % random actions; 0 is greedy
     save_trajectories: bool = True
 
 
@@ -122,7 +124,7 @@ class RunConfig:
     env: EnvConfig = field(default_factory=EnvConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
-    seed: int = 0
+    seed: int = bounded(0, 0, 2**63 - 1)
     device: str = "auto"  # auto | cpu | cuda | cuda:N
     resume: bool = False  # continue from <run dir>/checkpoint.pt
     run_dir: str | None = None  # where artefacts go; None uses Hydra's output directory
@@ -135,9 +137,23 @@ class EvaluateConfig:
     checkpoint: str = MISSING  # path to a run's checkpoint.pt
     world: Any = None  # from the world group (world=third); None: the world it was trained in
     eval: EvalConfig = field(default_factory=EvalConfig)
-    seed: int = 0
+    seed: int = bounded(0, 0, 2**63 - 1)
     device: str = "auto"
     out_dir: str | None = None  # None uses Hydra's output directory
+
+
+def check_run_config(cfg: Any) -> None:
+    """Every numeric key within its schema range, and the few limits that join two keys: one line each."""
+    check_ranges(cfg, RunConfig)
+    if cfg.replay_buffer.capacity < cfg.replay_buffer.batch_size:
+        raise ConfigError(
+            f"replay_buffer.capacity: {cfg.replay_buffer.capacity} is below replay_buffer.batch_size "
+            f"{cfg.replay_buffer.batch_size}; expected at least one batch of rows"
+        )
+    if cfg.exploration.eps_end > cfg.exploration.eps_init:
+        raise ConfigError(
+            f"exploration.eps_end: {cfg.exploration.eps_end} is above exploration.eps_init {cfg.exploration.eps_init}"
+        )
 
 
 def compose_config(overrides: list[str] | None = None, config_name: str = "config") -> Any:

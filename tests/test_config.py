@@ -146,3 +146,54 @@ def test_worlds_from_a_search_path_compose(tmp_path) -> None:
     search = f"hydra.searchpath=[file://{tmp_path}]"
     assert composition_error(str(CONF_DIR), "config", [search, "world=mine"]) is None
     assert "Could not find 'world/mine'" in composition_error(str(CONF_DIR), "config", ["world=mine"])
+
+
+@pytest.mark.parametrize(
+    ("override", "key"),
+    [
+        ("optim.max_grad_norm=-1", "optim.max_grad_norm"),
+        ("replay_buffer.batch_size=0", "replay_buffer.batch_size"),
+        ("replay_buffer.capacity=10", "replay_buffer.capacity"),
+        ("algo.gamma=1.5", "algo.gamma"),
+        ("optim.lr=0", "optim.lr"),
+        ("optim.lr=-0.01", "optim.lr"),
+        ("eval.epsilon=-1", "eval.epsilon"),
+        ("exploration.decay=2", "exploration.decay"),
+        ("exploration.eps_init=5", "exploration.eps_init"),
+        ("train.checkpoint_every_episodes=-1", "train.checkpoint_every_episodes"),
+        ("network.dropout=1.5", "network.dropout"),
+        ("train.torch_threads=-1", "train.torch_threads"),
+        ("replay_buffer.alpha=-1", "replay_buffer.alpha"),
+        ("eval.trials_per_goal=0", "eval.trials_per_goal"),
+        ("env.goal_radius=nan", "env.goal_radius"),
+        ("env.max_steps=0", "env.max_steps"),
+        ("network.hidden_sizes=[256,0]", "network.hidden_sizes"),
+        ("train.updates_per_frame=0", "train.updates_per_frame"),
+        ("seed=-3", "seed"),
+    ],
+)
+def test_a_value_out_of_its_schema_range_is_one_line_at_compose_time(override: str, key: str) -> None:
+    message = composition_error(str(CONF_DIR), "config", [override])
+    assert message is not None and message.startswith(f"{key}:") and "\n" not in message, message
+
+
+def test_every_numeric_schema_field_has_a_range() -> None:
+    import dataclasses
+
+    from tb3rl.config import RunConfig
+    from tb3rl.envs.config import EnvConfig
+
+    def numeric_fields(schema: type, prefix: str = "") -> list[tuple[str, dataclasses.Field]]:
+        found = []
+        for item in dataclasses.fields(schema):
+            factory = item.default_factory
+            if isinstance(factory, type) and dataclasses.is_dataclass(factory):
+                found += numeric_fields(factory, f"{prefix}{item.name}.")
+            elif any(word in str(item.type) for word in ("int", "float")):
+                found.append((f"{prefix}{item.name}", item))
+        return found
+
+    fields = numeric_fields(RunConfig) + numeric_fields(EnvConfig, "env.")
+    assert len(fields) > 40
+    missing = [name for name, item in fields if "range" not in item.metadata]
+    assert not missing, missing

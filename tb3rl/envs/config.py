@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 
 from tb3rl import robot
 from tb3rl.errors import ConfigError
+from tb3rl.ranges import bounded, check_ranges
 
 
 @dataclass
@@ -21,24 +22,24 @@ class EnvConfig:
     # torch.compile the torch backend's lidar and kinematics: ~30 s of compiling, then faster at
     # any batch (benchmarks/README.md); within 1e-4 of eager, not bit-identical, so off by default
     sim_compile: bool = False
-    goal_radius: float = 0.25  # m, goal reached (paper text)
-    collision_distance: float = 0.12  # m, any reading below this is a collision (paper text)
-    max_steps: int = 500  # steps without goal or collision before an idle truncation (paper)
-    reward_goal: float = 200.0
-    reward_collision: float = -20.0
-    reward_step: float = 0.0  # the paper's idle and ordinary steps both give 0
-    goal_clearance: float = 0.2  # m of free space around sampled training goals
-    lidar_noise_std: float = robot.LIDAR_NOISE_STD  # m, 0 turns noise off
-    lidar_range_min: float = robot.LIDAR_RANGE_MIN
-    lidar_range_max: float = robot.LIDAR_RANGE_MAX
-    lidar_beyond_range_value: float | None = 2.5  # authors: inf -> 2.5; None clips to range max
-    lidar_below_range_value: float | None = 0.1  # authors: nan -> 0.1; None clips to range min
-    distance_decimals: int | None = 2  # authors round the goal distance to 0.01 m; None keeps it raw
-    linear_velocity: float = robot.LINEAR_VELOCITY
-    angular_velocities: list[float] = field(default_factory=lambda: list(robot.ANGULAR_VELOCITIES))
-    control_dt: float = robot.CONTROL_DT
-    physics_substeps: int = robot.PHYSICS_SUBSTEPS
-    max_wheel_acceleration: float = robot.MAX_WHEEL_ACCELERATION
+    goal_radius: float = bounded(0.25, 0.0, 10.0, low_open=True)  # m, goal reached (paper text)
+    collision_distance: float = bounded(0.12, 0.0, 10.0)  # m, any reading below this is a collision (paper text)
+    max_steps: int = bounded(500, 1, 10**7)  # steps without goal or collision before an idle truncation (paper)
+    reward_goal: float = bounded(200.0, -1e9, 1e9)
+    reward_collision: float = bounded(-20.0, -1e9, 1e9)
+    reward_step: float = bounded(0.0, -1e9, 1e9)  # the paper's idle and ordinary steps both give 0
+    goal_clearance: float = bounded(0.2, 0.0, 10.0)  # m of free space around sampled training goals
+    lidar_noise_std: float = bounded(robot.LIDAR_NOISE_STD, 0.0, 10.0)  # m, 0 turns noise off
+    lidar_range_min: float = bounded(robot.LIDAR_RANGE_MIN, 0.0, 100.0)
+    lidar_range_max: float = bounded(robot.LIDAR_RANGE_MAX, 0.0, 100.0, low_open=True)
+    lidar_beyond_range_value: float | None = bounded(2.5, 0.0, 100.0)  # authors: inf -> 2.5; None clips to range max
+    lidar_below_range_value: float | None = bounded(0.1, 0.0, 100.0)  # authors: nan -> 0.1; None clips to range min
+    distance_decimals: int | None = bounded(2, 0, 8)  # authors round the goal distance to 0.01 m; None keeps it raw
+    linear_velocity: float = bounded(robot.LINEAR_VELOCITY, 0.0, 10.0, low_open=True)
+    angular_velocities: list[float] = bounded(list(robot.ANGULAR_VELOCITIES), -100.0, 100.0)
+    control_dt: float = bounded(robot.CONTROL_DT, 0.0, 10.0, low_open=True)
+    physics_substeps: int = bounded(robot.PHYSICS_SUBSTEPS, 1, 10_000)
+    max_wheel_acceleration: float = bounded(robot.MAX_WHEEL_ACCELERATION, 0.0, 1000.0, low_open=True)
 
     @classmethod
     def from_overrides(cls, **overrides: object) -> EnvConfig:
@@ -50,6 +51,7 @@ class EnvConfig:
         return cls(**overrides)  # type: ignore[arg-type]
 
     def validate(self) -> None:
+        check_ranges(vars(self), EnvConfig, "env.")
         if self.sim not in SIM_BACKENDS:
             raise ConfigError(f"env.sim: unknown backend '{self.sim}' (expected one of {sorted(SIM_BACKENDS)})")
         if self.sim_dtype not in {"float32", "float64"}:

@@ -22,6 +22,7 @@ from tensordict.nn import TensorDictSequential
 from torchrl.record.loggers.csv import CSVLogger
 from tqdm import tqdm
 
+from tb3rl.config import check_run_config
 from tb3rl.envs.config import EnvConfig
 from tb3rl.envs.nav_env import NavEnv
 from tb3rl.errors import ConfigError
@@ -77,6 +78,7 @@ def scaled_budget(cfg: DictConfig) -> tuple[int | None, int | None]:
 
 
 def check_budget(cfg: DictConfig) -> None:
+    check_run_config(cfg)
     train = cfg.train
     if train.episodes is None and train.frames is None:
         raise ConfigError("train: set train.episodes or train.frames (both are null)")
