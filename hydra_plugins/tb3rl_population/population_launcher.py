@@ -52,6 +52,11 @@ def _train_group(configs: list[DictConfig]) -> list[dict[str, Any]]:
     return train_population(configs)
 
 
+def _budget(cfg: DictConfig) -> float:
+    """A population's length for scheduling: its episode (or frame) budget."""
+    return float((cfg.train.episodes or 0) * cfg.train.budget_scale or (cfg.train.frames or 0))
+
+
 class PopulationLauncher(Launcher):
     def __init__(self, n_jobs: int = 2, max_members: int = 32) -> None:
         if n_jobs < 1 or max_members < 1:
@@ -96,6 +101,8 @@ class PopulationLauncher(Launcher):
             returns.append(ret)
             groups.setdefault(population_key(ret.return_value), []).append(offset)
         chunks = [g[i : i + self.max_members] for g in groups.values() for i in range(0, len(g), self.max_members)]
+        # the longest budgets first, so that side-by-side workers finish close together
+        chunks.sort(key=lambda chunk: -_budget(returns[chunk[0]].return_value))
         errors = self._train(chunks, returns)
         if errors:
             for message in errors:

@@ -120,6 +120,7 @@ class StackedLearner:
     ) -> None:
         self.network = network
         self.double_dqn = double_dqn  # [P] bool
+        self.any_double = bool(double_dqn.any())  # read once: a device tensor's truth value syncs the host
         self.algo, self.optim_cfg, self.exploration = algo, optim, exploration
         self.params = list(network.parameters())
         self.target = [p.detach().clone() for p in self.params]
@@ -146,7 +147,7 @@ class StackedLearner:
         with torch.no_grad():
             target_q = self.target_q_values(nxt["observation"], drop(1))
             value = target_q.max(-1, keepdim=True).values
-            if bool(self.double_dqn.any()):
+            if self.any_double:
                 chosen = self.q_values(nxt["observation"], drop(2)).argmax(-1, keepdim=True)
                 double = _per_member(value, self.double_dqn)
                 value = torch.where(double, target_q.gather(-1, chosen), value)
@@ -184,8 +185,6 @@ class StackedLearner:
 
     def copy_targets(self, members: Tensor) -> None:
         """The authors' copy at an episode end, for the members ([P] bool) whose episode ended."""
-        if not bool(members.any()):
-            return
         with torch.no_grad():
             for target, online in zip(self.target, self.params, strict=True):
                 target.copy_(torch.where(_per_member(target, members), online, target))

@@ -332,7 +332,7 @@ class Population:
         if not self.dropout:
             return None
         hidden, p = self.network.last_hidden, self.network.dropout
-        forwards = 3 if bool(self.learner.double_dqn.any()) else 2
+        forwards = 3 if self.learner.any_double else 2
         masks = []
         for stream, double in zip(self.agent_streams, self.learner.double_dqn.tolist(), strict=True):
             own = 3 if double else 2
