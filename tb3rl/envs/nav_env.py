@@ -13,6 +13,7 @@ from torchrl.envs import EnvBase
 
 from tb3rl.envs.config import EnvConfig
 from tb3rl.envs.task import NavTask, StepResult
+from tb3rl.errors import ConfigError
 from tb3rl.worlds import World, world_from_config
 
 
@@ -124,6 +125,8 @@ def make_env(
 
     Keyword ``overrides`` set :class:`~tb3rl.envs.config.EnvConfig` fields, e.g. ``lidar_noise_std=0``.
     """
+    if torch.device(device).type == "cuda" and not torch.cuda.is_available():
+        raise ConfigError(f"device: '{device}' was asked for but CUDA is not available (use cpu)")
     if config is None:
         config = EnvConfig.from_overrides(**overrides)
     elif overrides:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import time
 from collections import deque
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,6 +38,7 @@ from tb3rl.training.checkpoint import (
     truncate_csv_files,
 )
 from tb3rl.training.evaluate import play_trials, summarise_protocol, test_protocol_goals
+from tb3rl.training.run_folder import exclusive, read_results
 from tb3rl.training.train import (
     CHECKPOINT_NAME,
     FinishedRun,
@@ -44,6 +46,7 @@ from tb3rl.training.train import (
     env_config_from,
     headline,
     log_eval,
+    refuse_stray_results,
     scaled_budget,
     write_run_folder,
 )
@@ -143,6 +146,7 @@ def open_member(cfg: DictConfig) -> Member:
         raise ConfigError("run_dir: a population member needs its own run folder")
     member = Member(cfg, Path(cfg.run_dir))
     path = member.checkpoint_path
+    refuse_stray_results(member.run_dir, path)
     if not path.exists():
         if cfg.resume:
             print(f"resume=true but '{path}' does not exist yet: starting from scratch")
@@ -155,10 +159,10 @@ def open_member(cfg: DictConfig) -> Member:
     device = factories.resolve_device(cfg.device)
     state = load_checkpoint(path, map_location=device, required=MEMBER_KEYS, formats=(POPULATION_FORMAT,))
     check_compatible(state["config"], OmegaConf.to_container(cfg, resolve=True), path)
-    finished = member.run_dir / "results.json"
-    if finished.exists():
+    finished = read_results(member.run_dir)
+    if finished is not None:
         print(f"{member.run_dir} already finished; not training again (delete results.json to re-evaluate)")
-        member.result = {"run_dir": str(member.run_dir), **headline(json.loads(finished.read_text())["eval"])}
+        member.result = {"run_dir": str(member.run_dir), **headline(finished["eval"])}
         member.active = False
         return member
     member.state = state
@@ -544,11 +548,14 @@ def train_population(cfgs: list[DictConfig]) -> list[dict[str, Any]]:
     Members resumed from checkpoints written at different moments (a kill between two members'
     files) train in separate groups of equal progress: a member's numbers do not depend on its mates.
     """
-    members = [open_member(cfg) for cfg in cfgs]
-    keys = {population_key(m.cfg) for m in members}
-    if len(keys) > 1:
+    if len({population_key(cfg) for cfg in cfgs}) > 1:
         raise ConfigError("a population's jobs must differ only in seed and algo (DQN/DDQN); got several configs")
-    pending = [m for m in members if m.active]
-    for progress in sorted({_progress(m) for m in pending}):
-        Population([m for m in pending if _progress(m) == progress]).run()
+    with ExitStack() as locks:
+        for cfg in cfgs:
+            if cfg.run_dir:
+                locks.enter_context(exclusive(Path(cfg.run_dir)))
+        members = [open_member(cfg) for cfg in cfgs]
+        pending = [m for m in members if m.active]
+        for progress in sorted({_progress(m) for m in pending}):
+            Population([m for m in pending if _progress(m) == progress]).run()
     return [m.result for m in members]

@@ -22,6 +22,7 @@ from torchrl.modules import EGreedyModule
 from tb3rl.envs.config import EnvConfig
 from tb3rl.envs.nav_env import NavEnv
 from tb3rl.envs.render import plot_trajectories
+from tb3rl.training.run_folder import RESULTS_NAME, RunFolderError, write_json_atomic
 from tb3rl.worlds import World
 
 OUTCOMES = ("success", "collision", "timeout")
@@ -164,9 +165,9 @@ def save_evaluation(
     label: str,
     save_trajectories: bool,
 ) -> None:
-    """Write ``results.json``, the trajectories and their picture (the paper's Figure 5) to ``out_dir``."""
+    """Write the trajectories, their picture (the paper's Figure 5) and, last and atomically,
+    ``results.json`` to ``out_dir``: a folder with results holds everything else too."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "results.json").write_text(json.dumps(results, indent=1))
     if save_trajectories:
         (out_dir / "trajectories.json").write_text(json.dumps(trajectories))
     summary = results["eval"]
@@ -177,6 +178,7 @@ def save_evaluation(
         [t["outcome"] for t in summary["trial_outcomes"]],
         title=f"{label}: {100 * summary['success_rate']:.0f} % success",
     )
+    write_json_atomic(out_dir / RESULTS_NAME, results)
 
 
 def one_line_summary(results: dict[str, Any], where: Path) -> str:
@@ -196,6 +198,8 @@ def evaluate_checkpoint(cfg: Any, out_dir: Path) -> dict[str, Any]:
     from tb3rl.training.train import env_config_from  # train imports this module at its top
     from tb3rl.worlds import world_from_config
 
+    if (out_dir / "checkpoint.pt").exists() or (out_dir / RESULTS_NAME).exists():
+        raise RunFolderError(f"out_dir '{out_dir}' already holds a run's results or checkpoint; choose another folder")
     device = factories.resolve_device(cfg.device)
     state = load_checkpoint(
         Path(cfg.checkpoint), device, required=("config", "actor", "counters"), formats=(FORMAT, POPULATION_FORMAT)

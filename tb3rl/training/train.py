@@ -37,6 +37,7 @@ from tb3rl.training.checkpoint import (
 )
 from tb3rl.training.evaluate import one_line_summary, run_test_protocol, save_evaluation
 from tb3rl.training.plots import plot_learning_curve
+from tb3rl.training.run_folder import RESULTS_NAME, RunFolderError, exclusive, read_results
 from tb3rl.worlds import World, world_from_config
 
 CHECKPOINT_NAME = "checkpoint.pt"
@@ -252,7 +253,13 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     run_dir = resolve_run_dir(cfg)
     world = world_from_config(cfg.world)
     env_config = env_config_from(cfg)
+    with exclusive(run_dir):
+        return _train_in(cfg, run_dir, world, env_config)
+
+
+def _train_in(cfg: DictConfig, run_dir: Path, world: World, env_config: EnvConfig) -> dict[str, Any]:
     checkpoint_path = run_dir / CHECKPOINT_NAME
+    refuse_stray_results(run_dir, checkpoint_path)
 
     # ---- resume: check the checkpoint before building anything, so a finished job costs nothing
     state = None
@@ -266,10 +273,10 @@ def train(cfg: DictConfig) -> dict[str, Any]:
             checkpoint_path, map_location=factories.resolve_device(cfg.device), required=RESUME_KEYS
         )
         check_compatible(state["config"], OmegaConf.to_container(cfg, resolve=True), checkpoint_path)
-        finished = run_dir / "results.json"
-        if finished.exists():
+        finished = read_results(run_dir)
+        if finished is not None:
             print(f"{run_dir} already finished; not training again (delete results.json to re-evaluate)")
-            return {"run_dir": str(run_dir), **headline(json.loads(finished.read_text())["eval"])}
+            return {"run_dir": str(run_dir), **headline(finished["eval"])}
     elif cfg.resume:
         print(f"resume=true but '{checkpoint_path}' does not exist yet: starting from scratch")
     run = _Run(cfg, run_dir, world, env_config)
@@ -372,6 +379,15 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     return write_run_folder(run_dir, finished, summary, trajectories)
 
 
+def refuse_stray_results(run_dir: Path, checkpoint_path: Path) -> None:
+    """Results without the checkpoint they came from: not a run to continue, and not to overwrite."""
+    if (run_dir / RESULTS_NAME).exists() and not checkpoint_path.exists():
+        raise RunFolderError(
+            f"run folder '{run_dir}' holds results.json but no checkpoint (an evaluation or a copied run); "
+            "choose another folder"
+        )
+
+
 @dataclass
 class FinishedRun:
     """What a trainer hands to :func:`write_run_folder` once a run's training is over."""
@@ -397,13 +413,13 @@ def write_run_folder(run_dir: Path, run: FinishedRun, summary: dict[str, Any], t
         "periodic_eval": run.periodic_eval,
     }
     label = f"{cfg.algo.name} on {run.world.name}"
-    save_evaluation(run_dir, results, trajectories, run.world, label, cfg.eval.save_trajectories)
     (run_dir / "timing.json").write_text(json.dumps(run.timing, indent=1))
     plot_learning_curve(
         run_dir / "csv" / "scalars" / "train" / "episode_reward.csv",
         run_dir / "learning_curve.png",
         title=f"{label}, seed {cfg.seed}",
     )
+    save_evaluation(run_dir, results, trajectories, run.world, label, cfg.eval.save_trajectories)  # results last
     print(one_line_summary(results, run_dir))
     return {"run_dir": str(run_dir), **headline(summary)}
 

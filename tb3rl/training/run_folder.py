@@ -1,0 +1,57 @@
+"""A run folder is complete or resumable, never half-written, and has one writer at a time."""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from tb3rl.errors import UserInputError
+
+RESULTS_NAME = "results.json"  # written last: its presence means every other artefact is there
+
+
+class RunFolderError(UserInputError):
+    """The run folder cannot be used as asked (another writer, or not a run to continue)."""
+
+
+def write_json_atomic(path: Path, data: Any) -> None:
+    """Temporary file, fsync, rename: a reader never sees a truncated file."""
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with open(tmp, "w") as handle:
+        handle.write(json.dumps(data, indent=1))
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+
+
+def read_results(run_dir: Path) -> dict[str, Any] | None:
+    """The run's results, or None where there are none or they are unreadable (evaluate again)."""
+    try:
+        return json.loads((run_dir / RESULTS_NAME).read_text())
+    except (FileNotFoundError, json.JSONDecodeError, UnicodeDecodeError):
+        return None
+
+
+@contextmanager
+def exclusive(run_dir: Path) -> Iterator[None]:
+    """Hold the folder's lock while writing to it; a second writer is refused in one line.
+
+    An OS lock (fcntl.flock) rather than a marker file, so a killed run leaves no stale lock.
+    """
+    run_dir.mkdir(parents=True, exist_ok=True)
+    handle = open(run_dir / ".lock", "w")  # noqa: SIM115 (held open for the lock's lifetime)
+    try:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise RunFolderError(
+                f"run folder '{run_dir}' is in use by another run; wait for it or choose another"
+            ) from None
+        yield
+    finally:
+        handle.close()

@@ -1,0 +1,78 @@
+"""Run folders stay whole and single-writer; bad devices are one line (issue: hardening)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from tb3rl.errors import ConfigError
+from tb3rl.training.run_folder import RunFolderError, exclusive
+from tb3rl.training.train import train
+
+from .helpers import TINY_RUN, compose_run
+from .test_pipeline import run_launcher
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_a_second_writer_is_refused_and_changes_nothing(tmp_path: Path) -> None:
+    with exclusive(tmp_path):
+        before = _snapshot(tmp_path)
+        with pytest.raises(RunFolderError, match="in use by another run"):
+            train(compose_run(TINY_RUN, run_dir=tmp_path))
+        assert _snapshot(tmp_path) == before
+    train(compose_run(TINY_RUN, run_dir=tmp_path))  # the lock goes with its holder
+    assert (tmp_path / "results.json").is_file()
+
+
+def test_results_without_a_checkpoint_are_not_overwritten(tmp_path: Path) -> None:
+    (tmp_path / "results.json").write_text('{"mine": true}')
+    result = run_launcher([*TINY_RUN, f"run_dir={tmp_path}"], cwd=tmp_path)
+    assert result.returncode != 0 and "holds results.json but no checkpoint" in result.stderr.splitlines()[-1]
+    assert (tmp_path / "results.json").read_text() == '{"mine": true}'
+
+
+def test_evaluating_into_a_training_run_is_refused(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    train(compose_run(TINY_RUN, run_dir=run))
+    before = _snapshot(run)
+    result = run_launcher([f"checkpoint={run}/checkpoint.pt", f"out_dir={run}"], cwd=tmp_path, script="evaluate.py")
+    assert result.returncode != 0 and "already holds a run's results or checkpoint" in result.stderr
+    assert _snapshot(run) == before
+
+
+def test_a_truncated_results_file_is_evaluated_again_on_resume(tmp_path: Path) -> None:
+    train(compose_run(TINY_RUN, run_dir=tmp_path))
+    whole = json.loads((tmp_path / "results.json").read_text())
+    (tmp_path / "results.json").write_text('{"algo": "ddq')  # a kill in the middle of an old-style write
+    train(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))
+    assert json.loads((tmp_path / "results.json").read_text()) == whole
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_results_are_written_after_everything_else(tmp_path: Path) -> None:
+    train(compose_run(TINY_RUN, run_dir=tmp_path))
+    results = (tmp_path / "results.json").stat().st_mtime_ns
+    for name in ("trajectories.json", "test_trajectories.png", "timing.json", "learning_curve.png"):
+        assert (tmp_path / name).stat().st_mtime_ns <= results, name
+
+
+@pytest.mark.parametrize("device", ["mps", "tpu", "cuda:x"])
+def test_an_unsupported_device_is_one_line(tmp_path: Path, device: str) -> None:
+    result = run_launcher([*TINY_RUN, f"device={device}", f"run_dir={tmp_path}"], cwd=tmp_path)
+    assert result.returncode != 0
+    assert result.stderr.strip().splitlines()[-1].startswith("error: device:"), result.stderr[-500:]
+    assert not (tmp_path / "checkpoint.pt").exists()
+
+
+def test_make_env_on_cuda_without_a_gpu_is_one_line(monkeypatch: pytest.MonkeyPatch) -> None:
+    import tb3rl
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    with pytest.raises(ConfigError, match="CUDA is not available"):
+        tb3rl.make_env("first", device="cuda")
