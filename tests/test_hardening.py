@@ -76,3 +76,66 @@ def test_make_env_on_cuda_without_a_gpu_is_one_line(monkeypatch: pytest.MonkeyPa
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
     with pytest.raises(ConfigError, match="CUDA is not available"):
         tb3rl.make_env("first", device="cuda")
+
+
+# ---- the environments refuse what is outside their spaces and worlds
+
+
+@pytest.mark.parametrize("action", [-1, 2.7, "3", 5, None, True])
+def test_gym_env_refuses_actions_outside_its_space(action: object) -> None:
+    import gymnasium as gym
+
+    import tb3rl
+
+    env = gym.make(tb3rl.GYM_ID, world="first")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="not in the action space"):
+        env.step(action)
+
+
+def test_gym_env_refuses_a_step_after_the_episode_ended() -> None:
+    import gymnasium as gym
+
+    import tb3rl
+
+    env = gym.make(tb3rl.GYM_ID, world="first", max_steps=3)
+    env.reset(seed=0)
+    for _ in range(3):
+        *_, terminated, truncated, _ = env.step(2)
+    assert terminated or truncated
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.step(2)
+    env.reset()
+    env.step(2)  # a fresh episode steps again
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"pose": (9.0, 9.0, 0.0)}, "outside the arena"),
+        ({"pose": (0.6, 0.6, 0.0)}, "inside or against an obstacle"),
+        ({"pose": (float("nan"), 0.0, 0.0)}, "finite numbers"),
+        ({"pose": (0.0, 0.0)}, "3 finite numbers"),
+        ({"goal": (5.0, 5.0)}, "outside the arena"),
+        ({"goal": "north"}, "2 finite numbers"),
+    ],
+)
+def test_gym_reset_options_are_checked_against_the_world(options: dict, message: str) -> None:
+    import gymnasium as gym
+
+    import tb3rl
+
+    env = gym.make(tb3rl.GYM_ID, world="second")
+    with pytest.raises(ValueError, match=message):
+        env.reset(seed=0, options=options)
+
+
+@pytest.mark.parametrize("action", [-1, 2.7, float("nan"), 7])
+def test_nav_env_refuses_bad_actions_by_value(action: float) -> None:
+    import tb3rl
+
+    env = tb3rl.make_env("first", num_envs=3)
+    td = env.reset()
+    actions = torch.tensor([2, action, 1])  # a float action makes the whole tensor float, as a policy might
+    with pytest.raises(ValueError, match=r"action .* (out of range|not an integer)"):
+        env.step(td.set("action", actions))

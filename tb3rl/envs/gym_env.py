@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from tb3rl import robot
 from tb3rl.envs.config import EnvConfig
 from tb3rl.envs.render import render_frame
 from tb3rl.envs.task import NavTask
@@ -42,6 +43,7 @@ class TurtleBot3NavEnv(gym.Env):
         self.observation_space = _observation_space(self.config, self.task.num_beams, self.world)
         self.action_space = gym.spaces.Discrete(self.task.num_actions)
         self._seeded = False
+        self._ended = True  # no episode until reset
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
@@ -49,19 +51,39 @@ class TurtleBot3NavEnv(gym.Env):
             self.task.seed(seed if seed is not None else int(self.np_random.integers(2**31)))
             self._seeded = True
         options = options or {}
-        poses = goals = None
-        if "pose" in options:
-            poses = torch.tensor([options["pose"]], dtype=torch.float32)
-        if "goal" in options:
-            goals = torch.tensor([options["goal"]], dtype=torch.float32)
         unknown = set(options) - {"pose", "goal"}
         if unknown:
             raise ValueError(f"reset options: unknown key '{sorted(unknown)[0]}' (expected 'pose' or 'goal')")
+        poses = self._free_point("pose", options["pose"], 3) if "pose" in options else None
+        goals = self._free_point("goal", options["goal"], 2) if "goal" in options else None
         result = self.task.reset(poses=poses, goals=goals)
+        self._ended = False
         return result.observation[0].numpy(), self._info(result)
 
+    def _free_point(self, name: str, value: Any, size: int) -> torch.Tensor:
+        """A pose (x, y, yaw) or goal (x, y) of finite numbers inside the arena; a pose also clear of obstacles."""
+        try:
+            point = torch.as_tensor(np.asarray(value, dtype=np.float64).reshape(-1))
+        except (TypeError, ValueError):
+            point = None
+        if point is None or point.numel() != size or not bool(torch.isfinite(point).all()):
+            raise ValueError(f"reset options: {name} {value!r} is not {size} finite numbers")
+        xy = (float(point[0]), float(point[1]))
+        if not self.world.arena.contains(xy):
+            raise ValueError(f"reset options: {name} {list(xy)} is outside the arena {self.world.arena}")
+        if name == "pose" and float(self.task.geometry.clearance_of(xy)) < robot.BODY_RADIUS:
+            raise ValueError(f"reset options: pose {list(xy)} puts the robot inside or against an obstacle")
+        return point[None].to(torch.float32)
+
     def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """Gymnasium's contract: ``action`` in the action space, and no step after an episode ended
+        (terminated or truncated) until ``reset``; both are errors here, naming what was wrong."""
+        if isinstance(action, bool) or not self.action_space.contains(action):
+            raise ValueError(f"action {action!r} is not in the action space {self.action_space} (an integer 0..4)")
+        if self._ended:
+            raise RuntimeError("step() after the episode ended (or before reset()): call reset() first")
         result = self.task.step(torch.as_tensor([int(action)]))
+        self._ended = bool(result.terminated[0] | result.truncated[0])
         return (
             result.observation[0].numpy(),
             float(result.reward[0]),

@@ -200,12 +200,27 @@ class NavTask:
 
     def step(self, action: Tensor) -> StepResult:
         cfg = self.config
-        angular = self.angular_table[action.long().to(self.device)]
+        action = self._checked(action)
+        angular = self.angular_table[action]
         linear = torch.full_like(angular, cfg.linear_velocity)
         touched = self.sim.step(linear, angular)
         self.steps += 1
         self.last = self._observe(touched)
         return self.last
+
+    def _checked(self, action: Tensor) -> Tensor:
+        """Action indices 0..num_actions-1 as long; anything else (-1, 2.7, NaN) is an error naming it."""
+        action = torch.as_tensor(action, device=self.device)
+        if action.dtype.is_floating_point:
+            whole = torch.isfinite(action) & (action == torch.round(action))
+            if not bool(whole.all()):
+                bad = action[~whole][0].item()
+                raise ValueError(f"action {bad!r} is not an integer (expected 0..{self.num_actions - 1})")
+        action = action.long()
+        wrong = (action < 0) | (action >= self.num_actions)
+        if bool(wrong.any()):
+            raise ValueError(f"action {action[wrong][0].item()} is out of range (expected 0..{self.num_actions - 1})")
+        return action
 
     def _observe(self, touched: Tensor, env_ids: Tensor | None = None) -> StepResult:
         """The result of the last step for every robot, or for ``env_ids`` only."""
