@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import warnings
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
@@ -94,16 +95,50 @@ class Run:
 
 
 def find_runs(paths: list[Path]) -> list[Run]:
-    """Every run folder (one holding results.json) under the given folders."""
-    runs = []
+    """Every training run folder (one holding results.json) under the given folders.
+
+    Skipped with a warning that names the folder: an unreadable results.json, an evaluation of a
+    saved agent (``launch/evaluate.py`` output), and a second folder with the same world, algorithm
+    and seed (a copied run would count twice).
+    """
+    runs: list[Run] = []
+    seen: dict[tuple[str, str, Any], Path] = {}
     for root in paths:
         if not root.exists():
             raise UserInputError(f"report: '{root}' does not exist")
         found = [root / "results.json"] if (root / "results.json").is_file() else sorted(root.rglob("results.json"))
-        runs += [Run(p.parent, json.loads(p.read_text())) for p in found]
+        for path in found:
+            results = _readable_results(path)
+            if results is None:
+                continue
+            if "trained_in" in results:
+                warnings.warn(
+                    f"report: skipping {path.parent}: an evaluation of a saved agent, not a training run", stacklevel=2
+                )
+                continue
+            key = (results["world"], results["algo"], results["seed"])
+            if key in seen:
+                warnings.warn(
+                    f"report: skipping {path.parent}: the same world, algo and seed as {seen[key]}", stacklevel=2
+                )
+                continue
+            seen[key] = path.parent
+            runs.append(Run(path.parent, results))
     if not runs:
         raise UserInputError(f"report: no results.json under {', '.join(map(str, paths))}")
     return runs
+
+
+def _readable_results(path: Path) -> dict[str, Any] | None:
+    try:
+        results = json.loads(path.read_text())
+        if all(key in results for key in ("world", "algo", "seed", "eval")):
+            return results
+        reason = "missing world, algo, seed or eval"
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        reason = str(error)
+    warnings.warn(f"report: skipping {path}: unreadable results ({reason})", stacklevel=2)
+    return None
 
 
 def mean_ci(values: list[float]) -> tuple[float, float | None]:
@@ -297,6 +332,18 @@ def _panels_per_world(runs: list[Run]) -> tuple[Figure, list[tuple[Any, str]]]:
     return fig, list(zip(axes, worlds, strict=True))
 
 
+def _rewards(run: Run) -> np.ndarray:
+    """A run's episode rewards; a broken CSV is skipped with a warning naming it (the table still counts the run)."""
+    path = run.path / "csv" / "scalars" / "train" / "episode_reward.csv"
+    try:
+        return read_scalar_csv(path)[1]
+    except ValueError as error:
+        warnings.warn(
+            f"report: {path} is unreadable ({str(error).splitlines()[0]}); left out of Figure 4", stacklevel=2
+        )
+        return np.zeros(0)
+
+
 def plot_learning_curves(runs: list[Run], out_path: Path) -> Path:
     """Figure 4: moving average of episode reward per world, mean over seeds with a min-max band."""
     fig, panels = _panels_per_world(runs)
@@ -305,7 +352,7 @@ def plot_learning_curves(runs: list[Run], out_path: Path) -> Path:
             curves = []
             for run in runs:
                 if run.key == (world, algo):
-                    _, rewards = read_scalar_csv(run.path / "csv" / "scalars" / "train" / "episode_reward.csv")
+                    rewards = _rewards(run)
                     if rewards.size:
                         curves.append(moving_average(rewards, default_window(rewards.size)))
             if not curves:

@@ -98,3 +98,23 @@ def test_a_run_is_drawn_in_the_world_it_was_trained_in(tmp_path: Path) -> None:
     run = Run(tmp_path, {"world": "third", "algo": "dqn"})
     assert run.world().name == "third" and run.world().arena.x == (0.0, 4.1)
     assert Run(tmp_path / "elsewhere", {"world": "third", "algo": "dqn"}).world().arena.x == (0.0, 4.2)
+
+
+def test_broken_copied_and_evaluation_folders_are_skipped_by_name(sweep: Path, tmp_path: Path) -> None:
+    import shutil
+
+    root = tmp_path / "runs"
+    shutil.copytree(sweep, root)
+    shutil.copytree(root / "dqn_1", root / "dqn_1_copy")  # the same run twice
+    (root / "broken").mkdir()
+    (root / "broken" / "results.json").write_text('{"algo": "dq')
+    evaluation = json.loads((root / "dqn_2" / "results.json").read_text()) | {"trained_in": "second", "seed": 9}
+    (root / "evaluation").mkdir()
+    (root / "evaluation" / "results.json").write_text(json.dumps(evaluation))
+    (root / "ddqn_2" / "csv/scalars/train/episode_reward.csv").write_text("1,2\nnot,a number\n")
+    with pytest.warns(UserWarning) as caught:
+        report = write_report([root], tmp_path / "out")
+    messages = " ".join(str(w.message) for w in caught)
+    assert "dqn_1_copy" in messages and "broken" in messages and "evaluation" in messages
+    assert "episode_reward.csv is unreadable" in messages
+    assert report["runs"] == 4
