@@ -19,6 +19,10 @@ import yaml
 from tb3rl import robot
 from tb3rl.errors import UserInputError
 
+# what a world may ask for: the simulator's cost grows with obstacles, its buffers with the arena
+MAX_WORLD_FILE_BYTES = 1 << 20
+MAX_OBSTACLES = 1000
+MAX_ARENA_SIDE = 1000.0  # m
 WORLD_DIR = Path(__file__).resolve().parent.parent / "conf" / "world"  # == tb3rl.config.CONF_DIR / "world"
 """The built-in worlds are the Hydra ``world`` group, so Hydra and Gymnasium read the same files."""
 
@@ -260,6 +264,9 @@ def parse_world(data: Mapping[str, Any], source: str = "world") -> World:
     name = str(data["name"])
     where = f"world '{name}'"
     arena = _bounds(f"{where}: arena", data["arena"])
+    side = max(arena.x[1] - arena.x[0], arena.y[1] - arena.y[0], *map(abs, (*arena.x, *arena.y)))
+    if side > MAX_ARENA_SIDE:
+        raise WorldError(f"{where}: arena {arena} is larger than {MAX_ARENA_SIDE:g} m (sides and coordinates)")
     goal_region = _bounds(f"{where}: goal_region", data["goal_region"])
     start_data = data["start"]
     if not isinstance(start_data, Mapping):
@@ -277,6 +284,8 @@ def parse_world(data: Mapping[str, Any], source: str = "world") -> World:
     obstacles_data = data["obstacles"]
     if not isinstance(obstacles_data, Sequence) or isinstance(obstacles_data, str):
         raise WorldError(f"{where}: obstacles: expected a list")
+    if len(obstacles_data) > MAX_OBSTACLES:
+        raise WorldError(f"{where}: obstacles: {len(obstacles_data)} is more than {MAX_OBSTACLES}")
     obstacles = tuple(_obstacle(f"{where}: obstacles[{i}]", o) for i, o in enumerate(obstacles_data))
     paper_episodes = data.get("paper_episodes")
     if paper_episodes is not None and (not isinstance(paper_episodes, int) or paper_episodes < 1):
@@ -327,11 +336,24 @@ def load_world(name_or_path: str | Path) -> World:
             raise WorldError(f"unknown world '{name_or_path}' (expected one of {known} or a path to a .yaml file)")
     if not path.is_file():
         raise WorldError(f"world file '{path}' does not exist")
+    if path.stat().st_size > MAX_WORLD_FILE_BYTES:
+        raise WorldError(f"world file '{path}' is larger than {MAX_WORLD_FILE_BYTES} bytes")
     try:
-        data = yaml.safe_load(path.read_text())
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as error:
+        raise WorldError(f"world file '{path}' is not UTF-8 text ({error.reason} at byte {error.start})") from None
+    return parse_world(_safe_yaml(text, path), source=str(path))
+
+
+def _safe_yaml(text: str, path: Path) -> Any:
+    """``yaml.safe_load`` without anchors and aliases: a world needs none, and a nest of aliases (an
+    "alias bomb") expands into gigabytes in whatever walks it afterwards."""
+    try:
+        if any(isinstance(event, yaml.AliasEvent) for event in yaml.parse(text, Loader=yaml.SafeLoader)):
+            raise WorldError(f"world file '{path}' uses YAML aliases (*name), which world files may not")
+        return yaml.safe_load(text)
     except yaml.YAMLError as error:
         raise WorldError(f"world file '{path}' is not valid YAML: {str(error).splitlines()[0]}") from None
-    return parse_world(data, source=str(path))
 
 
 def world_from_config(config: Mapping[str, Any] | str | Path | World) -> World:

@@ -120,3 +120,27 @@ def test_non_convex_polygon_is_solid() -> None:
     geometry = WorldGeometry.from_world(world)
     assert geometry.clearance_of((0.6, 1.0)) < 0  # inside the upright of the L
     assert geometry.clearance_of((1.0, 1.0)) == pytest.approx(0.3)  # in the notch, outside
+
+
+def test_world_files_are_bounded(tmp_path: Path) -> None:
+    bomb = tmp_path / "bomb.yaml"
+    lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x, x]"]
+    lines += [f"a{i}: &a{i} [*a{i - 1}, *a{i - 1}, *a{i - 1}, *a{i - 1}, *a{i - 1}]" for i in range(1, 30)]
+    bomb.write_text("\n".join(lines) + "\n")
+    with pytest.raises(WorldError, match="uses YAML aliases"):
+        load_world(bomb)
+    huge = tmp_path / "huge.yaml"
+    huge.write_text(yaml.safe_dump(variant(arena={"x": [0, 1e300], "y": [0, 1e300]})))
+    with pytest.raises(WorldError, match="larger than 1000 m"):
+        load_world(huge)
+    crowded = variant(obstacles=[{"kind": "circle", "center": [1.5, 1.5], "radius": 0.01}] * 1001)
+    with pytest.raises(WorldError, match="1001 is more than 1000"):
+        parse_world(crowded)
+    latin = tmp_path / "latin.yaml"
+    latin.write_bytes(yaml.safe_dump(BASE).encode() + b"# caf\xe9\n")
+    with pytest.raises(WorldError, match=r"latin\.yaml' is not UTF-8"):
+        load_world(latin)
+    big = tmp_path / "big.yaml"
+    big.write_text(yaml.safe_dump(BASE) + "#" * (1 << 20))
+    with pytest.raises(WorldError, match="larger than"):
+        load_world(big)
