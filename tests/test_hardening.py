@@ -139,3 +139,13 @@ def test_nav_env_refuses_bad_actions_by_value(action: float) -> None:
     actions = torch.tensor([2, action, 1])  # a float action makes the whole tensor float, as a policy might
     with pytest.raises(ValueError, match=r"action .* (out of range|not an integer)"):
         env.step(td.set("action", actions))
+
+
+def test_a_refused_resume_leaves_the_saved_config_as_it_was(tmp_path: Path) -> None:
+    args = [*TINY_RUN, f"hydra.run.dir={tmp_path}"]
+    assert run_launcher(args, cwd=tmp_path).returncode == 0
+    (tmp_path / "results.json").unlink()  # as if killed after its last checkpoint
+    before = {p.name: p.read_text() for p in (tmp_path / ".hydra").glob("*.yaml")}
+    refused = run_launcher([*args, "network=mlp3x256", "resume=true"], cwd=tmp_path)
+    assert refused.returncode != 0 and "another configuration" in refused.stderr.splitlines()[-1]
+    assert {p.name: p.read_text() for p in (tmp_path / ".hydra").glob("*.yaml")} == before

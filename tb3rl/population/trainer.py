@@ -38,7 +38,7 @@ from tb3rl.training.checkpoint import (
     truncate_csv_files,
 )
 from tb3rl.training.evaluate import play_trials, summarise_protocol, test_protocol_goals
-from tb3rl.training.run_folder import exclusive, read_results
+from tb3rl.training.run_folder import exclusive, read_results, saved_hydra_files
 from tb3rl.training.train import (
     CHECKPOINT_NAME,
     FinishedRun,
@@ -117,6 +117,7 @@ class Member:
     next_eval: int | None = None
     next_checkpoint: int | None = None
     next_log: int | None = None
+    hydra_files: dict[str, str] = field(default_factory=dict)  # this run's own .hydra/*.yaml
 
     @property
     def checkpoint_path(self) -> Path:
@@ -145,6 +146,7 @@ def open_member(cfg: DictConfig) -> Member:
     if not cfg.run_dir:
         raise ConfigError("run_dir: a population member needs its own run folder")
     member = Member(cfg, Path(cfg.run_dir))
+    member.hydra_files = saved_hydra_files(member.run_dir)
     path = member.checkpoint_path
     refuse_stray_results(member.run_dir, path)
     if not path.exists():
@@ -158,7 +160,7 @@ def open_member(cfg: DictConfig) -> Member:
         )
     device = factories.resolve_device(cfg.device)
     state = load_checkpoint(path, map_location=device, required=MEMBER_KEYS, formats=(POPULATION_FORMAT,))
-    check_compatible(state["config"], OmegaConf.to_container(cfg, resolve=True), path)
+    check_compatible(state["config"], OmegaConf.to_container(cfg, resolve=True), path, state.get("hydra_files"))
     finished = read_results(member.run_dir)
     if finished is not None:
         print(f"{member.run_dir} already finished; not training again (delete results.json to re-evaluate)")
@@ -169,6 +171,7 @@ def open_member(cfg: DictConfig) -> Member:
     member.counters = dict(state["counters"])
     member.recent_success.extend(state["recent_success"])
     member.periodic_eval = list(state["periodic_eval"])
+    member.hydra_files = state.get("hydra_files") or member.hydra_files
     return member
 
 
@@ -469,6 +472,7 @@ class Population:
             "task": self._task_block(p),
             "buffer": self.replay.member_state(p),
             "csv_rows": csv_row_counts(member.csv_dir) if member.csv_dir.exists() else {},
+            "hydra_files": member.hydra_files,
         }
 
     def _task_block(self, p: int) -> dict[str, Any]:

@@ -101,10 +101,18 @@ def _first_difference(saved: Any, current: Any, prefix: str) -> str | None:
     return None if saved == current else f"{prefix}: checkpoint has {saved!r}, this run has {current!r}"
 
 
-def check_compatible(saved_config: Mapping[str, Any], config: Mapping[str, Any], path: Path) -> None:
+def check_compatible(
+    saved_config: Mapping[str, Any], config: Mapping[str, Any], path: Path, hydra_files: Mapping[str, str] | None = None
+) -> None:
+    """Refuse to continue a checkpoint under another configuration; ``hydra_files`` (the run's own
+    ``.hydra/*.yaml``, saved in the checkpoint) are put back first, since Hydra has just rewritten them."""
     for key in IDENTITY_KEYS:
         difference = _first_difference(_lookup(saved_config, key), _lookup(config, key), key)
         if difference:
+            if hydra_files:
+                from tb3rl.training.run_folder import restore_hydra_files
+
+                restore_hydra_files(path.parent, dict(hydra_files))
             raise CheckpointError(f"checkpoint '{path}' was made with another configuration ({difference})")
 
 

@@ -37,6 +37,18 @@ def read_results(run_dir: Path) -> dict[str, Any] | None:
         return None
 
 
+def saved_hydra_files(run_dir: Path) -> dict[str, str]:
+    """The run's ``.hydra/*.yaml`` as text, for its checkpoint: Hydra rewrites them before a job
+    starts, so a resume refused for a config mismatch puts the run's own back."""
+    folder = run_dir / ".hydra"
+    return {p.name: p.read_text() for p in sorted(folder.glob("*.yaml"))} if folder.is_dir() else {}
+
+
+def restore_hydra_files(run_dir: Path, files: dict[str, str]) -> None:
+    for name, text in files.items():
+        (run_dir / ".hydra" / name).write_text(text)
+
+
 @contextmanager
 def exclusive(run_dir: Path) -> Iterator[None]:
     """Hold the folder's lock while writing to it; a second writer is refused in one line.

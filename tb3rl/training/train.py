@@ -37,7 +37,7 @@ from tb3rl.training.checkpoint import (
 )
 from tb3rl.training.evaluate import one_line_summary, run_test_protocol, save_evaluation
 from tb3rl.training.plots import plot_learning_curve
-from tb3rl.training.run_folder import RESULTS_NAME, RunFolderError, exclusive, read_results
+from tb3rl.training.run_folder import RESULTS_NAME, RunFolderError, exclusive, read_results, saved_hydra_files
 from tb3rl.worlds import World, world_from_config
 
 CHECKPOINT_NAME = "checkpoint.pt"
@@ -127,6 +127,7 @@ class _Run:
         self.recent_success: deque[float] = deque(maxlen=100)
         self.periodic_eval: list[dict[str, Any]] = []
         self.last_loss = float("nan")
+        self.hydra_files = saved_hydra_files(run_dir)  # as this run's first session wrote them
 
     # ------------------------------------------------------------------ checkpoints
 
@@ -149,6 +150,7 @@ class _Run:
             "periodic_eval": self.periodic_eval,
             "rng": {"torch": torch.get_rng_state(), "task": self.nav_env.task.state_dict()},
             "csv_rows": csv_row_counts(self.csv_dir) if self.csv_dir.exists() else {},
+            "hydra_files": self.hydra_files,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -166,6 +168,7 @@ class _Run:
         self.update_credit = state["update_credit"]
         self.recent_success.extend(state["recent_success"])
         self.periodic_eval = list(state["periodic_eval"])
+        self.hydra_files = state.get("hydra_files") or self.hydra_files
         self.nav_env.restore_episodes(state["rng"]["task"])
         if self.csv_dir.exists():
             truncate_csv_files(self.csv_dir, state["csv_rows"])
@@ -272,7 +275,9 @@ def _train_in(cfg: DictConfig, run_dir: Path, world: World, env_config: EnvConfi
         state = load_checkpoint(
             checkpoint_path, map_location=factories.resolve_device(cfg.device), required=RESUME_KEYS
         )
-        check_compatible(state["config"], OmegaConf.to_container(cfg, resolve=True), checkpoint_path)
+        check_compatible(
+            state["config"], OmegaConf.to_container(cfg, resolve=True), checkpoint_path, state.get("hydra_files")
+        )
         finished = read_results(run_dir)
         if finished is not None:
             print(f"{run_dir} already finished; not training again (delete results.json to re-evaluate)")
