@@ -262,7 +262,7 @@ def parse_world(data: Mapping[str, Any], source: str = "world") -> World:
         raise WorldError(f"{source}: expected a mapping at the top level, got {type(data).__name__}")
     _check_keys(source, data, _TOP_KEYS, _TOP_KEYS - _OPTIONAL_TOP_KEYS)
     name = str(data["name"])
-    where = f"world '{name}'"
+    where = f"world {name!r}"  # repr: a name with a newline stays one line
     arena = _bounds(f"{where}: arena", data["arena"])
     side = max(arena.x[1] - arena.x[0], arena.y[1] - arena.y[0], *map(abs, (*arena.x, *arena.y)))
     if side > MAX_ARENA_SIDE:
