@@ -66,6 +66,12 @@ def composition_error(config_dir: str, config_name: str, argv: Sequence[str]) ->
     ]
     try:
         parsed = OverridesParser.create().parse_overrides(candidates)
+        _check_world_files(config_dir, parsed)
+    except UserInputError as error:
+        return str(error)
+    except Exception as error:  # Hydra's parser raises many types; all are the user's override
+        return _one_line(error)
+    try:
         overrides = []
         for override in parsed:
             text = override.input_line or ""
@@ -82,6 +88,31 @@ def composition_error(config_dir: str, config_name: str, argv: Sequence[str]) ->
     except UserInputError as error:
         return str(error)
     return None
+
+
+def _check_world_files(config_dir: str, parsed: Sequence[Any]) -> None:
+    """The world files a run would load, checked before Hydra reads them (an alias bomb hangs its loader)."""
+    from pathlib import Path
+
+    from tb3rl.worlds import check_world_file
+
+    roots = [Path(config_dir)]
+    names: list[str] = []
+    for override in parsed:
+        key = override.get_key_element()
+        values = list(override.sweep_string_iterator()) if override.is_sweep_override() else [override.value()]
+        if key == "hydra.searchpath":
+            for entries in values:
+                for entry in entries if isinstance(entries, list) else [entries]:
+                    if str(entry).startswith("file://"):
+                        roots.append(Path(str(entry)[len("file://") :]))
+        elif key in ("world", "+world"):
+            names += [str(v) for v in values]
+    for root in roots:
+        for name in names:
+            path = root / "world" / f"{name}.yaml"
+            if path.is_file():
+                check_world_file(path)
 
 
 def check_config(cfg: Any, config_name: str) -> None:

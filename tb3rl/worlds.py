@@ -345,6 +345,16 @@ def load_world(name_or_path: str | Path) -> World:
     return parse_world(_safe_yaml(text, path), source=str(path))
 
 
+def check_world_file(path: Path) -> None:
+    """Size, encoding and aliases of a world file, before Hydra's loader (which expands aliases) reads it."""
+    if path.stat().st_size > MAX_WORLD_FILE_BYTES:
+        raise WorldError(f"world file '{path}' is larger than {MAX_WORLD_FILE_BYTES} bytes")
+    try:
+        _safe_yaml(path.read_text(encoding="utf-8"), path)
+    except UnicodeDecodeError as error:
+        raise WorldError(f"world file '{path}' is not UTF-8 text ({error.reason} at byte {error.start})") from None
+
+
 def _safe_yaml(text: str, path: Path) -> Any:
     """``yaml.safe_load`` without anchors and aliases: a world needs none, and a nest of aliases (an
     "alias bomb") expands into gigabytes in whatever walks it afterwards."""

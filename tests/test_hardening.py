@@ -149,3 +149,13 @@ def test_a_refused_resume_leaves_the_saved_config_as_it_was(tmp_path: Path) -> N
     refused = run_launcher([*args, "network=mlp3x256", "resume=true"], cwd=tmp_path)
     assert refused.returncode != 0 and "another configuration" in refused.stderr.splitlines()[-1]
     assert {p.name: p.read_text() for p in (tmp_path / ".hydra").glob("*.yaml")} == before
+
+
+def test_an_alias_bomb_in_a_searched_world_file_is_refused_before_hydra_reads_it(tmp_path: Path) -> None:
+    (tmp_path / "world").mkdir()
+    lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x, x]"]
+    lines += [f"a{i}: &a{i} [*a{i - 1}, *a{i - 1}, *a{i - 1}, *a{i - 1}, *a{i - 1}]" for i in range(1, 30)]
+    (tmp_path / "world" / "bomb.yaml").write_text("\n".join(lines) + "\n")
+    result = run_launcher([f"hydra.searchpath=[file://{tmp_path}]", "world=bomb"], cwd=tmp_path, timeout=60)
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines()[-1].endswith("uses YAML aliases (*name), which world files may not")
