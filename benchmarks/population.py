@@ -17,41 +17,15 @@ import resource
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
 
 def measure_sb3(frames: int, warmup: int) -> dict[str, float]:
-    import gymnasium as gym
-    from stable_baselines3 import DQN
+    from train_throughput import sb3_steps_per_second  # beside this script (its folder is on sys.path)
 
-    import tb3rl
-
-    env = gym.make(tb3rl.GYM_ID, world="first")
-    model = DQN(
-        "MlpPolicy",
-        env,
-        learning_rate=2.5e-4,
-        buffer_size=1_000_000,
-        learning_starts=64,
-        batch_size=64,
-        gamma=0.99,
-        train_freq=1,
-        gradient_steps=1,
-        target_update_interval=2000,
-        exploration_fraction=0.01,
-        exploration_final_eps=0.05,
-        policy_kwargs={"net_arch": [256, 256]},
-        device="cpu",
-        seed=0,
-        verbose=0,
-    )
-    model.learn(total_timesteps=warmup)
-    start = time.perf_counter()
-    model.learn(total_timesteps=frames, reset_num_timesteps=False)
-    return {"agent_steps_per_second": frames / (time.perf_counter() - start)}
+    return {"agent_steps_per_second": sb3_steps_per_second(frames, warmup)[0]}
 
 
 def measure_population(members: int, frames: int, warmup: int, dropout: bool) -> dict[str, float]:

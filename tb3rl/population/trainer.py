@@ -45,6 +45,7 @@ from tb3rl.training.train import (
     check_budget,
     env_config_from,
     headline,
+    log_episodes,
     log_eval,
     refuse_stray_results,
     scaled_budget,
@@ -298,19 +299,8 @@ class Population:
         done = data["next", "done"].squeeze(-1)  # [P, E]
         ended = done.any(1) & torch.tensor([m.active for m in self.members], device=done.device)
         for p in ended.nonzero().squeeze(-1).tolist():
-            member, finished = self.members[p], data["next"][p][done[p]]
-            for reward, length, success in zip(
-                finished["episode_reward"].squeeze(-1).tolist(),
-                finished["step_count"].squeeze(-1).tolist(),
-                finished["success"].squeeze(-1).tolist(),
-                strict=True,
-            ):
-                member.counters["episodes"] += 1
-                episode = member.counters["episodes"]
-                member.recent_success.append(float(success))
-                member.logger.log_scalar("train/episode_reward", reward, step=episode)
-                member.logger.log_scalar("train/episode_length", length, step=episode)
-                member.logger.log_scalar("train/success", float(success), step=episode)
+            member = self.members[p]
+            log_episodes(data["next"][p][done[p]], member.counters, member.recent_success, member.logger)
         return ended
 
     def learn(self) -> None:

@@ -186,19 +186,7 @@ class _Run:
         ended = after["done"].squeeze(-1)
         if not ended.any():
             return 0
-        finished = after[ended]
-        for reward, length, success in zip(
-            finished["episode_reward"].squeeze(-1).tolist(),
-            finished["step_count"].squeeze(-1).tolist(),
-            finished["success"].squeeze(-1).tolist(),
-            strict=True,
-        ):
-            self.counters["episodes"] += 1
-            episode = self.counters["episodes"]
-            self.recent_success.append(float(success))
-            self.logger.log_scalar("train/episode_reward", reward, step=episode)
-            self.logger.log_scalar("train/episode_length", length, step=episode)
-            self.logger.log_scalar("train/success", float(success), step=episode)
+        log_episodes(after[ended], self.counters, self.recent_success, self.logger)
         return int(ended.sum())
 
     def learn(self, new_frames: int) -> None:
@@ -427,6 +415,22 @@ def write_run_folder(run_dir: Path, run: FinishedRun, summary: dict[str, Any], t
     save_evaluation(run_dir, results, trajectories, run.world, label, cfg.eval.save_trajectories)  # results last
     print(one_line_summary(results, run_dir))
     return {"run_dir": str(run_dir), **headline(summary)}
+
+
+def log_episodes(finished: TensorDictBase, counters: dict[str, int], recent_success: deque, logger: CSVLogger) -> None:
+    """Count and log finished episodes (their ``next`` entries, with RewardSum and StepCounter)."""
+    for reward, length, success in zip(
+        finished["episode_reward"].squeeze(-1).tolist(),
+        finished["step_count"].squeeze(-1).tolist(),
+        finished["success"].squeeze(-1).tolist(),
+        strict=True,
+    ):
+        counters["episodes"] += 1
+        episode = counters["episodes"]
+        recent_success.append(float(success))
+        logger.log_scalar("train/episode_reward", reward, step=episode)
+        logger.log_scalar("train/episode_length", length, step=episode)
+        logger.log_scalar("train/success", float(success), step=episode)
 
 
 def _next_multiple(value: int, every: int | None) -> int | None:
