@@ -198,6 +198,12 @@ def test_jobs_a_population_cannot_train_run_on_their_own(tmp_path: Path) -> None
 
 
 def test_a_bad_value_in_a_population_sweep_is_one_line(tmp_path: Path) -> None:
-    result = run_launcher([*SWEEP, "train.num_envs=0", f"hydra.sweep.dir={tmp_path}/sweep"], cwd=tmp_path)
-    assert result.returncode != 0
-    assert result.stderr.strip().splitlines()[-1] == "error: train.num_envs: expected >= 1, got 0"
+    composed = run_launcher([*SWEEP, "train.num_envs=0", f"hydra.sweep.dir={tmp_path}/a"], cwd=tmp_path)
+    assert composed.returncode == 2  # the first value of every sweep is checked before any job starts
+    message = "error: train.num_envs: 0 is out of range; expected a number in [1, inf)"
+    assert composed.stderr.strip().splitlines()[-1] == message
+    # a later value of a sweep fails in its own population, in one line, after the others finish
+    args = [a for a in SWEEP if not a.startswith("seed=")] + ["seed=1", "train.num_envs=1,0"]
+    swept = run_launcher([*args, f"hydra.sweep.dir={tmp_path}/b"], cwd=tmp_path)
+    assert swept.returncode == 1 and swept.stderr.strip().splitlines()[-1] == message
+    assert len(list((tmp_path / "b").glob("*/results.json"))) == 1
