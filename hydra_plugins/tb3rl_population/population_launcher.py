@@ -86,8 +86,9 @@ class PopulationLauncher(Launcher):
             with open_dict(sweep_config):
                 sweep_config.hydra.job.id = idx
                 sweep_config.hydra.job.num = idx
-            if unsupported_reason(sweep_config) is not None:
-                log.info(f"\t#{idx} trains on its own: {unsupported_reason(sweep_config)}")
+            reason = unsupported_reason(sweep_config)
+            if reason is not None:
+                log.info(f"\t#{idx} trains on its own: {reason}")
                 returns.append(self._run_alone(sweep_config))
                 alone.append(offset)
                 continue

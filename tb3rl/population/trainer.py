@@ -47,6 +47,7 @@ from tb3rl.training.train import (
     headline,
     log_episodes,
     log_eval,
+    next_multiple,
     refuse_stray_results,
     scaled_budget,
     write_run_folder,
@@ -264,9 +265,9 @@ class Population:
     def _start_logging(self, member: Member) -> None:
         member.logger = CSVLogger(exp_name="csv", log_dir=str(member.run_dir))
         train = self.cfg.train
-        member.next_eval = _next_multiple(member.counters["episodes"], train.eval_every_episodes)
-        member.next_checkpoint = _next_multiple(member.counters["episodes"], train.checkpoint_every_episodes)
-        member.next_log = _next_multiple(member.counters["frames"], train.log_every_frames)
+        member.next_eval = next_multiple(member.counters["episodes"], train.eval_every_episodes)
+        member.next_checkpoint = next_multiple(member.counters["episodes"], train.checkpoint_every_episodes)
+        member.next_log = next_multiple(member.counters["frames"], train.log_every_frames)
 
     # ------------------------------------------------------------------ the loop
 
@@ -349,7 +350,7 @@ class Population:
         logged = False
         for member in active:
             if member.counters["frames"] >= member.next_log:
-                member.next_log = _next_multiple(member.counters["frames"], train.log_every_frames)
+                member.next_log = next_multiple(member.counters["frames"], train.log_every_frames)
                 self._log(member)
                 logged = True
         if logged:
@@ -359,7 +360,7 @@ class Population:
             summaries = self.evaluate(due, [m.counters["episodes"] for m in due])
             for member, (summary, _) in zip(due, summaries, strict=True):
                 episodes = member.counters["episodes"]
-                member.next_eval = _next_multiple(episodes, train.eval_every_episodes)
+                member.next_eval = next_multiple(episodes, train.eval_every_episodes)
                 log_eval(member.logger, summary, episodes)
                 member.periodic_eval.append({"episode": episodes, **headline(summary)})
                 member.eval_seconds.append(
@@ -374,7 +375,7 @@ class Population:
                     member.reached_target = True
         if any(m.next_checkpoint is not None and m.counters["episodes"] >= m.next_checkpoint for m in active):
             for member in active:
-                member.next_checkpoint = _next_multiple(member.counters["episodes"], train.checkpoint_every_episodes)
+                member.next_checkpoint = next_multiple(member.counters["episodes"], train.checkpoint_every_episodes)
             self.save(active)
 
     def _log(self, member: Member) -> None:
@@ -524,12 +525,6 @@ class Population:
         )
         for generator, block in zip(task.generators, blocks, strict=True):
             generator.set_state(block["generator"])
-
-
-def _next_multiple(value: int, every: int | None) -> int | None:
-    if not every:
-        return None
-    return (value // every + 1) * every
 
 
 def _progress(member: Member) -> tuple[int, int]:

@@ -287,9 +287,9 @@ def _train_in(cfg: DictConfig, run_dir: Path, world: World, env_config: EnvConfi
     collector = factories.make_collector(run.env, run.policy, frames_per_batch, run.device)
     if state is not None:  # after the collector, whose set-up may draw from the global stream
         torch.set_rng_state(state["rng"]["torch"])
-    next_checkpoint = _next_multiple(run.counters["episodes"], train_cfg.checkpoint_every_episodes)
-    next_eval = _next_multiple(run.counters["episodes"], train_cfg.eval_every_episodes)
-    next_log = _next_multiple(run.counters["frames"], train_cfg.log_every_frames)
+    next_checkpoint = next_multiple(run.counters["episodes"], train_cfg.checkpoint_every_episodes)
+    next_eval = next_multiple(run.counters["episodes"], train_cfg.eval_every_episodes)
+    next_log = next_multiple(run.counters["frames"], train_cfg.log_every_frames)
     budget_episodes, budget_frames = scaled_budget(cfg)
     by_episode = budget_episodes is not None
     progress = tqdm(
@@ -315,7 +315,7 @@ def _train_in(cfg: DictConfig, run_dir: Path, world: World, env_config: EnvConfi
             progress.update(episodes_ended if by_episode else data.numel())
             frames = run.counters["frames"]
             if frames >= next_log:
-                next_log = _next_multiple(frames, train_cfg.log_every_frames)
+                next_log = next_multiple(frames, train_cfg.log_every_frames)
                 now = time.perf_counter()
                 elapsed = max(now - window_start, 1e-9)
                 rate = (frames - window_frames) / elapsed
@@ -335,7 +335,7 @@ def _train_in(cfg: DictConfig, run_dir: Path, world: World, env_config: EnvConfi
                 )
             episodes = run.counters["episodes"]
             if next_eval is not None and episodes >= next_eval:
-                next_eval = _next_multiple(episodes, train_cfg.eval_every_episodes)
+                next_eval = next_multiple(episodes, train_cfg.eval_every_episodes)
                 summary, _ = run.evaluate(seed_offset=episodes)
                 log_eval(run.logger, summary, episodes)
                 run.periodic_eval.append({"episode": episodes, **headline(summary)})
@@ -350,7 +350,7 @@ def _train_in(cfg: DictConfig, run_dir: Path, world: World, env_config: EnvConfi
                 if target is not None and summary["success_rate"] >= target:
                     break
             if next_checkpoint is not None and episodes >= next_checkpoint:
-                next_checkpoint = _next_multiple(episodes, train_cfg.checkpoint_every_episodes)
+                next_checkpoint = next_multiple(episodes, train_cfg.checkpoint_every_episodes)
                 save_checkpoint(checkpoint_path, run.state_dict())
     finally:
         progress.close()
@@ -433,7 +433,7 @@ def log_episodes(finished: TensorDictBase, counters: dict[str, int], recent_succ
         logger.log_scalar("train/success", float(success), step=episode)
 
 
-def _next_multiple(value: int, every: int | None) -> int | None:
+def next_multiple(value: int, every: int | None) -> int | None:
     if not every:
         return None
     return (value // every + 1) * every
