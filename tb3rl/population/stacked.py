@@ -184,10 +184,12 @@ class StackedLearner:
                 torch._foreach_copy_(self.target, self.params)
 
     def copy_targets(self, members: Tensor) -> None:
-        """The authors' copy at an episode end, for the members ([P] bool) whose episode ended."""
+        """The authors' copy at an episode end, for the members (indices) whose episode ended."""
+        if members.numel() == 0:
+            return
         with torch.no_grad():
             for target, online in zip(self.target, self.params, strict=True):
-                target.copy_(torch.where(_per_member(target, members), online, target))
+                target.index_copy_(0, members, online.index_select(0, members))
 
     def step_epsilon(self, count: int) -> None:
         """The exploration schedule after ``count`` learning steps (tb3rl.training.exploration and

@@ -101,7 +101,7 @@ def unsupported_reason(cfg: DictConfig) -> str | None:
 # ---------------------------------------------------------------------------------------- members
 
 
-@dataclass
+@dataclass(eq=False)  # compared by identity: members.index() must not compare whole configs
 class Member:
     """One run of the population: its config, folder, counters and what it logged."""
 
@@ -232,6 +232,7 @@ class Population:
         self.network = self._stacked_network(nav.observation_spec["observation"].shape[-1])
         self.dropout = self.network.dropout > 0
         double = torch.tensor([bool(m.cfg.algo.loss.double_dqn) for m in members], device=self.device)
+        self.double = double.tolist()
         self.learner = StackedLearner(
             self.network, double, self.algo, OmegaConf.to_object(cfg.optim), OmegaConf.to_object(cfg.exploration)
         )
@@ -296,10 +297,11 @@ class Population:
         return [m for m in self.members if m.active]
 
     def record_episodes(self, data: TensorDictBase) -> torch.Tensor:
-        """Log each active member's finished episodes; [P] bool: whose episode ended this step."""
+        """Log each active member's finished episodes; the indices of the members whose episode ended."""
         done = data["next", "done"].squeeze(-1)  # [P, E]
         ended = done.any(1) & torch.tensor([m.active for m in self.members], device=done.device)
-        for p in ended.nonzero().squeeze(-1).tolist():
+        ended = ended.nonzero().squeeze(-1)
+        for p in ended.tolist():
             member = self.members[p]
             log_episodes(data["next"][p][done[p]], member.counters, member.recent_success, member.logger)
         return ended
@@ -325,20 +327,21 @@ class Population:
         self.learner.step_epsilon(count)
 
     def _dropout_masks(self, count: int, rows: int) -> torch.Tensor | None:
-        """[forwards, P, count, rows, H] keep-masks: two forwards a DQN update, three a DDQN one
-        (each member draws only its own, so its stream does not depend on its mates' algorithms)."""
+        """[forwards, P, count, rows, H] keep-masks: two forwards a DQN update, three a DDQN one.
+
+        Each member draws only its own masks, in one call (so its stream does not depend on its mates'
+        algorithms), into its row of one buffer; a DQN member's third block beside DDQN mates keeps every unit (it is not used).
+        """
         if not self.dropout:
             return None
-        hidden, p = self.network.last_hidden, self.network.dropout
+        hidden = self.network.last_hidden
         forwards = 3 if self.learner.any_double else 2
-        masks = []
-        for stream, double in zip(self.agent_streams, self.learner.double_dqn.tolist(), strict=True):
-            own = 3 if double else 2
-            drawn = torch.rand((own, count, rows, hidden), generator=stream, device=stream.device) >= p
-            if own < forwards:
-                drawn = torch.cat((drawn, drawn.new_ones((forwards - own, count, rows, hidden))))
-            masks.append(drawn)
-        return torch.stack(masks, 1).to(self.device)
+        block = count * rows * hidden
+        draws = torch.ones((self.size, forwards * block), device=self.device)
+        for row, stream, double in zip(draws, self.agent_streams, self.double, strict=True):
+            row[: (3 if double else 2) * block].uniform_(generator=stream)
+        keep = draws.view(self.size, forwards, count, rows, hidden) >= self.network.dropout
+        return keep.transpose(0, 1)
 
     # ------------------------------------------------------------------ periodic work
 
