@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import functools
+import math
 from collections.abc import Sequence
 
 import numpy as np
 import torch
-from tensordict import TensorDict, TensorDictBase
+from tensordict import NestedKey, TensorDict, TensorDictBase
 from torch import Tensor
 from torchrl.data import LazyTensorStorage
 
@@ -28,6 +30,8 @@ class StackedReplay:
 
     TorchRL's samplers draw one index stream for the whole storage (and from the global generator);
     members need one each, from their own generator, so that a member's batches do not depend on its mates.
+    A row is stored as one flat tensor of the transition's fields side by side (actions and flags are
+    small integers, exact in floating point): one gather a batch instead of one per field.
     """
 
     def __init__(self, capacity: int, members: int, device: torch.device) -> None:
@@ -36,12 +40,15 @@ class StackedReplay:
         self.size = 0  # rows written, at most capacity (the same for every member: they write in lockstep)
         self.cursor = 0
         self._member_index = torch.arange(members, device=device)[:, None]
+        self.fields: list[tuple[NestedKey, torch.dtype, tuple[int, ...]]] = []  # set by the first rows
+        self.dtype = torch.float32
 
     def extend(self, rows: TensorDictBase) -> None:
         """``rows``: [T, P] transitions, row t of every member."""
         count = rows.shape[0]
         index = (self.cursor + torch.arange(count)) % self.capacity
-        self.storage.set(index.to(self.storage.device) if self.storage.initialized else index, rows)
+        flat = self._flatten(rows)
+        self.storage.set(index.to(self.storage.device) if self.storage.initialized else index, flat)
         self.cursor = (self.cursor + count) % self.capacity
         self.size = min(self.size + count, self.capacity)
 
@@ -50,12 +57,31 @@ class StackedReplay:
         index = torch.stack([torch.randint(self.size, (rows,), generator=g, device=g.device) for g in streams]).to(
             self._member_index.device
         )
-        return self.storage.get((index, self._member_index))
+        return self._unflatten(self.storage.get((index, self._member_index)))
+
+    def _flatten(self, rows: TensorDictBase) -> Tensor:
+        if not self.fields:
+            keys = rows.keys(include_nested=True, leaves_only=True)
+            self.fields = [(key, rows[key].dtype, tuple(rows[key].shape[rows.batch_dims :])) for key in keys]
+            floats = [dtype for _, dtype, _ in self.fields if dtype.is_floating_point]
+            self.dtype = functools.reduce(torch.promote_types, floats, torch.float32)
+        batch = rows.batch_size
+        return torch.cat([rows[key].reshape(*batch, -1).to(self.dtype) for key, _, _ in self.fields], -1)
+
+    def _unflatten(self, flat: Tensor) -> TensorDict:
+        batch, columns, offset = flat.shape[:-1], {}, 0
+        for key, dtype, shape in self.fields:
+            width = math.prod(shape)
+            columns[key] = flat[..., offset : offset + width].to(dtype).view(*batch, *shape)
+            offset += width
+        return TensorDict(columns, batch_size=batch)
 
     # ------------------------------------------------------------------ a member's share, for its checkpoint
 
     def member_state(self, member: int) -> dict:
-        rows = self.storage.get((torch.arange(self.size), member)).cpu().to_dict() if self.size else None
+        rows = (
+            self._unflatten(self.storage.get((torch.arange(self.size), member))).cpu().to_dict() if self.size else None
+        )
         return {"rows": rows, "cursor": self.cursor, "size": self.size}
 
     def load_members(self, states: Sequence[dict]) -> None:
@@ -63,7 +89,7 @@ class StackedReplay:
         size = states[0]["size"]
         if size:
             rows = [TensorDict(s["rows"], batch_size=[size]) for s in states]
-            self.storage.set(torch.arange(size), torch.stack(rows, 1).to(self.storage.device))
+            self.storage.set(torch.arange(size), self._flatten(torch.stack(rows, 1).to(self.storage.device)))
         self.size, self.cursor = size, states[0]["cursor"]
 
 
