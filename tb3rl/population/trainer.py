@@ -38,6 +38,7 @@ from tb3rl.training.checkpoint import (
     truncate_csv_files,
 )
 from tb3rl.training.evaluate import play_trials, summarise_protocol, test_protocol_goals
+from tb3rl.training.periodic import next_multiple
 from tb3rl.training.run_folder import exclusive, read_results, saved_hydra_files
 from tb3rl.training.train import (
     CHECKPOINT_NAME,
@@ -47,7 +48,6 @@ from tb3rl.training.train import (
     headline,
     log_episodes,
     log_eval,
-    next_multiple,
     refuse_stray_results,
     scaled_budget,
     write_run_folder,
@@ -330,7 +330,8 @@ class Population:
         """[forwards, P, count, rows, H] keep-masks: two forwards a DQN update, three a DDQN one.
 
         Each member draws only its own masks, in one call (so its stream does not depend on its mates'
-        algorithms), into its row of one buffer; a DQN member's third block beside DDQN mates keeps every unit (it is not used).
+        algorithms), into its row of one buffer; a DQN member's third block beside DDQN mates keeps
+        every unit (its result is not used).
         """
         if not self.dropout:
             return None

@@ -36,6 +36,7 @@ from tb3rl.training.checkpoint import (
     truncate_csv_files,
 )
 from tb3rl.training.evaluate import one_line_summary, run_test_protocol, save_evaluation
+from tb3rl.training.periodic import Every, run_due
 from tb3rl.training.plots import plot_learning_curve
 from tb3rl.training.run_folder import RESULTS_NAME, RunFolderError, exclusive, read_results, saved_hydra_files
 from tb3rl.worlds import World, world_from_config
@@ -128,6 +129,10 @@ class _Run:
         self.periodic_eval: list[dict[str, Any]] = []
         self.last_loss = float("nan")
         self.hydra_files = saved_hydra_files(run_dir)  # as this run's first session wrote them
+        self.eval_seconds: list[dict[str, float]] = []  # wall-clock of periodic evals, kept out of results.json
+        self.started = time.perf_counter()
+        self.window = (self.started, 0, 0)  # (time, frames, updates) at the last log
+        self.progress: tqdm | None = None
 
     # ------------------------------------------------------------------ checkpoints
 
@@ -143,7 +148,7 @@ class _Run:
             # only the filled part of the (lazily allocated, possibly 1M-row) storage
             # as a plain dict of tensors: checkpoints load with weights_only=True, which refuses TensorDicts
             "buffer": self.buffer.storage.get(torch.arange(filled)).cpu().to_dict() if filled else None,
-            "buffer_writer": self.buffer._writer.state_dict(),
+            "buffer_writer": self.buffer.writer.state_dict(),
             "counters": dict(self.counters),
             "update_credit": self.update_credit,
             "recent_success": list(self.recent_success),
@@ -163,7 +168,7 @@ class _Run:
         if state["buffer"] is not None:
             rows = TensorDict(state["buffer"], batch_size=[len(state["buffer"]["action"])])
             self.buffer.extend(rows.to(self.device))
-        self.buffer._writer.load_state_dict(state["buffer_writer"])
+        self.buffer.writer.load_state_dict(state["buffer_writer"])
         self.counters = dict(state["counters"])
         self.update_credit = state["update_credit"]
         self.recent_success.extend(state["recent_success"])
@@ -173,7 +178,15 @@ class _Run:
         if self.csv_dir.exists():
             truncate_csv_files(self.csv_dir, state["csv_rows"])
 
-    # ------------------------------------------------------------------ the loop
+    def resume(self, state: dict[str, Any], path: Path) -> None:
+        try:
+            self.load_state_dict(state)
+        except (KeyError, RuntimeError, ValueError, TypeError, IndexError) as error:
+            reason = str(error).splitlines()[0] if str(error) else type(error).__name__
+            raise CheckpointError(f"checkpoint '{path}' does not fit this run ({reason})") from None
+        print(f"resumed from {path} at episode {self.counters['episodes']}")
+
+    # ------------------------------------------------------------------ collecting and learning
 
     def budget_left(self) -> bool:
         episodes, frames = scaled_budget(self.cfg)
@@ -237,6 +250,78 @@ class _Run:
             device=self.device,
         )
 
+    # ------------------------------------------------------------------ periodic work
+
+    def log(self) -> None:
+        """Rates over the frames since the last log, epsilon and the last loss."""
+        frames, updates, now = self.counters["frames"], self.counters["updates"], time.perf_counter()
+        elapsed = max(now - self.window[0], 1e-9)
+        rate, update_rate = (frames - self.window[1]) / elapsed, (updates - self.window[2]) / elapsed
+        self.window = (now, frames, updates)
+        epsilon = float(self.exploration.eps)
+        self.logger.log_scalar("train/epsilon", epsilon, step=frames)
+        self.logger.log_scalar("train/steps_per_second", rate, step=frames)
+        self.logger.log_scalar("train/updates_per_second", update_rate, step=frames)
+        self.logger.log_scalar("loss/td", float(self.last_loss), step=frames)
+        success = sum(self.recent_success) / max(len(self.recent_success), 1)
+        self.progress.set_postfix(
+            frames=frames, success=f"{success:.2f}", eps=f"{epsilon:.3f}", sps=f"{rate:.0f}", refresh=False
+        )
+
+    def evaluate_along(self) -> bool:
+        """The test protocol during training (its own seed offset: training is unchanged); True once it
+        reaches ``train.stop_at_success_rate``."""
+        episodes = self.counters["episodes"]
+        summary, _ = self.evaluate(seed_offset=episodes)
+        log_eval(self.logger, summary, episodes)
+        self.periodic_eval.append({"episode": episodes, **headline(summary)})
+        seconds = time.perf_counter() - self.started
+        self.eval_seconds.append({"episode": episodes, "seconds": seconds, "success_rate": summary["success_rate"]})
+        target = self.cfg.train.stop_at_success_rate
+        return target is not None and summary["success_rate"] >= target
+
+    def checkpoint(self) -> None:
+        save_checkpoint(self.run_dir / CHECKPOINT_NAME, self.state_dict())
+
+    # ------------------------------------------------------------------ the loop
+
+    def collect_and_learn(self, collector: Any) -> None:
+        """Collect, store, learn and do the periodic work until the budget (or the target) is reached."""
+        train_cfg = self.cfg.train
+        schedule = [
+            Every("frames", train_cfg.log_every_frames, self.log),
+            Every("episodes", train_cfg.eval_every_episodes, self.evaluate_along),
+            Every("episodes", train_cfg.checkpoint_every_episodes, self.checkpoint),
+        ]
+        for row in schedule:
+            row.start(self.counters)
+        by_episode = scaled_budget(self.cfg)[0] is not None
+        self.started = time.perf_counter()
+        self.window = (self.started, self.counters["frames"], self.counters["updates"])
+        batches = iter(collector)
+        while self.budget_left():
+            data = next(batches)
+            episodes_ended = self.record_episodes(data)
+            if episodes_ended and self.cfg.algo.target_update.copy_on_episode_end:
+                factories.copy_target(self.loss)
+            self.buffer.extend(data.reshape(-1).select(*factories.TRANSITION_KEYS))
+            self.counters["frames"] += data.numel()
+            self.learn(data.numel())
+            self.progress.update(episodes_ended if by_episode else data.numel())
+            if run_due(schedule, self.counters):
+                break
+
+    def progress_bar(self) -> tqdm:
+        episodes, frames = scaled_budget(self.cfg)
+        by_episode = episodes is not None
+        return tqdm(
+            total=episodes if by_episode else frames,
+            initial=self.counters["episodes"] if by_episode else self.counters["frames"],
+            unit="ep" if by_episode else "frame",
+            disable=not self.cfg.train.progress,
+            dynamic_ncols=True,
+        )
+
 
 def train(cfg: DictConfig) -> dict[str, Any]:
     """Train, evaluate by the paper's protocol, write the run folder; returns the eval summary."""
@@ -249,116 +334,31 @@ def train(cfg: DictConfig) -> dict[str, Any]:
 
 
 def _train_in(cfg: DictConfig, run_dir: Path, world: World, env_config: EnvConfig) -> dict[str, Any]:
+    """The story: resume or start, collect and learn, checkpoint, evaluate, write the run folder."""
     checkpoint_path = run_dir / CHECKPOINT_NAME
     refuse_stray_results(run_dir, checkpoint_path)
-
-    # ---- resume: check the checkpoint before building anything, so a finished job costs nothing
-    state = None
-    if checkpoint_path.exists():
-        if not cfg.resume:
-            raise CheckpointError(
-                f"run folder '{run_dir}' already holds a checkpoint; pass resume=true to continue it "
-                "or choose another folder"
-            )
-        state = load_checkpoint(
-            checkpoint_path, map_location=factories.resolve_device(cfg.device), required=RESUME_KEYS
-        )
-        check_compatible(
-            state["config"], OmegaConf.to_container(cfg, resolve=True), checkpoint_path, state.get("hydra_files")
-        )
-        finished = read_results(run_dir)
-        if finished is not None:
-            print(f"{run_dir} already finished; not training again (delete results.json to re-evaluate)")
-            return {"run_dir": str(run_dir), **headline(finished["eval"])}
-    elif cfg.resume:
-        print(f"resume=true but '{checkpoint_path}' does not exist yet: starting from scratch")
+    state = _checkpoint_to_resume(cfg, run_dir, checkpoint_path)
+    finished = read_results(run_dir) if state is not None else None
+    if finished is not None:
+        print(f"{run_dir} already finished; not training again (delete results.json to re-evaluate)")
+        return {"run_dir": str(run_dir), **headline(finished["eval"])}
     run = _Run(cfg, run_dir, world, env_config)
     if state is not None:
-        try:
-            run.load_state_dict(state)
-        except (KeyError, RuntimeError, ValueError, TypeError, IndexError) as error:
-            reason = str(error).splitlines()[0] if str(error) else type(error).__name__
-            raise CheckpointError(f"checkpoint '{checkpoint_path}' does not fit this run ({reason})") from None
-        print(f"resumed from {checkpoint_path} at episode {run.counters['episodes']}")
-
-    # ---- collect and learn
-    train_cfg = cfg.train
-    frames_per_batch = train_cfg.frames_per_batch or train_cfg.num_envs
+        run.resume(state, checkpoint_path)
+    frames_per_batch = cfg.train.frames_per_batch or cfg.train.num_envs
     collector = factories.make_collector(run.env, run.policy, frames_per_batch, run.device)
     if state is not None:  # after the collector, whose set-up may draw from the global stream
         torch.set_rng_state(state["rng"]["torch"])
-    next_checkpoint = next_multiple(run.counters["episodes"], train_cfg.checkpoint_every_episodes)
-    next_eval = next_multiple(run.counters["episodes"], train_cfg.eval_every_episodes)
-    next_log = next_multiple(run.counters["frames"], train_cfg.log_every_frames)
-    budget_episodes, budget_frames = scaled_budget(cfg)
-    by_episode = budget_episodes is not None
-    progress = tqdm(
-        total=budget_episodes if by_episode else budget_frames,
-        initial=run.counters["episodes"] if by_episode else run.counters["frames"],
-        unit="ep" if by_episode else "frame",
-        disable=not train_cfg.progress,
-        dynamic_ncols=True,
-    )
-    started, frames_at_start = time.perf_counter(), run.counters["frames"]
-    window_start, window_frames, window_updates = started, run.counters["frames"], run.counters["updates"]
-    eval_seconds: list[dict[str, float]] = []  # wall-clock of periodic evals, kept out of results.json
-    batches = iter(collector)
+    frames_at_start = run.counters["frames"]
+    run.progress = run.progress_bar()
     try:
-        while run.budget_left():
-            data = next(batches)
-            episodes_ended = run.record_episodes(data)
-            if episodes_ended and cfg.algo.target_update.copy_on_episode_end:
-                factories.copy_target(run.loss)
-            run.buffer.extend(data.reshape(-1).select(*factories.TRANSITION_KEYS))
-            run.counters["frames"] += data.numel()
-            run.learn(data.numel())
-            progress.update(episodes_ended if by_episode else data.numel())
-            frames = run.counters["frames"]
-            if frames >= next_log:
-                next_log = next_multiple(frames, train_cfg.log_every_frames)
-                now = time.perf_counter()
-                elapsed = max(now - window_start, 1e-9)
-                rate = (frames - window_frames) / elapsed
-                update_rate = (run.counters["updates"] - window_updates) / elapsed
-                window_start, window_frames, window_updates = now, frames, run.counters["updates"]
-                success = sum(run.recent_success) / max(len(run.recent_success), 1)
-                run.logger.log_scalar("train/epsilon", float(run.exploration.eps), step=frames)
-                run.logger.log_scalar("train/steps_per_second", rate, step=frames)
-                run.logger.log_scalar("train/updates_per_second", update_rate, step=frames)
-                run.logger.log_scalar("loss/td", float(run.last_loss), step=frames)
-                progress.set_postfix(
-                    frames=frames,
-                    success=f"{success:.2f}",
-                    eps=f"{float(run.exploration.eps):.3f}",
-                    sps=f"{rate:.0f}",
-                    refresh=False,
-                )
-            episodes = run.counters["episodes"]
-            if next_eval is not None and episodes >= next_eval:
-                next_eval = next_multiple(episodes, train_cfg.eval_every_episodes)
-                summary, _ = run.evaluate(seed_offset=episodes)
-                log_eval(run.logger, summary, episodes)
-                run.periodic_eval.append({"episode": episodes, **headline(summary)})
-                eval_seconds.append(
-                    {
-                        "episode": episodes,
-                        "seconds": time.perf_counter() - started,
-                        "success_rate": summary["success_rate"],
-                    }
-                )
-                target = train_cfg.stop_at_success_rate
-                if target is not None and summary["success_rate"] >= target:
-                    break
-            if next_checkpoint is not None and episodes >= next_checkpoint:
-                next_checkpoint = next_multiple(episodes, train_cfg.checkpoint_every_episodes)
-                save_checkpoint(checkpoint_path, run.state_dict())
+        run.collect_and_learn(collector)
     finally:
-        progress.close()
+        run.progress.close()
         collector.shutdown()
-    train_seconds = time.perf_counter() - started
-    save_checkpoint(checkpoint_path, run.state_dict())
+    train_seconds = time.perf_counter() - run.started
+    run.checkpoint()
 
-    # ---- evaluate by the paper's protocol and save
     summary, trajectories = run.evaluate()
     if not run.periodic_eval or run.periodic_eval[-1]["episode"] != run.counters["episodes"]:
         log_eval(run.logger, summary, run.counters["episodes"])  # one eval row per episode step
@@ -366,10 +366,28 @@ def _train_in(cfg: DictConfig, run_dir: Path, world: World, env_config: EnvConfi
         "train_seconds_this_session": train_seconds,
         "frames_this_session": run.counters["frames"] - frames_at_start,
         "device": str(run.device),
-        "periodic_eval": eval_seconds,
+        "periodic_eval": run.eval_seconds,
     }
-    finished = FinishedRun(cfg, world, run.counters, list(run.recent_success), run.periodic_eval, timing)
-    return write_run_folder(run_dir, finished, summary, trajectories)
+    done = FinishedRun(cfg, world, run.counters, list(run.recent_success), run.periodic_eval, timing)
+    return write_run_folder(run_dir, done, summary, trajectories)
+
+
+def _checkpoint_to_resume(cfg: DictConfig, run_dir: Path, checkpoint_path: Path) -> dict[str, Any] | None:
+    """The checkpoint this run continues (checked before anything is built, so a finished job costs nothing)."""
+    if not checkpoint_path.exists():
+        if cfg.resume:
+            print(f"resume=true but '{checkpoint_path}' does not exist yet: starting from scratch")
+        return None
+    if not cfg.resume:
+        raise CheckpointError(
+            f"run folder '{run_dir}' already holds a checkpoint; pass resume=true to continue it "
+            "or choose another folder"
+        )
+    state = load_checkpoint(checkpoint_path, map_location=factories.resolve_device(cfg.device), required=RESUME_KEYS)
+    check_compatible(
+        state["config"], OmegaConf.to_container(cfg, resolve=True), checkpoint_path, state.get("hydra_files")
+    )
+    return state
 
 
 def refuse_stray_results(run_dir: Path, checkpoint_path: Path) -> None:
@@ -431,12 +449,6 @@ def log_episodes(finished: TensorDictBase, counters: dict[str, int], recent_succ
         logger.log_scalar("train/episode_reward", reward, step=episode)
         logger.log_scalar("train/episode_length", length, step=episode)
         logger.log_scalar("train/success", float(success), step=episode)
-
-
-def next_multiple(value: int, every: int | None) -> int | None:
-    if not every:
-        return None
-    return (value // every + 1) * every
 
 
 def headline(summary: dict[str, Any]) -> dict[str, Any]:
