@@ -102,6 +102,9 @@ class TrainConfig:
     progress: bool = True  # tqdm progress bar
     compile: bool = False  # torch.compile the loss (about 2x faster updates after ~10 s of compiling)
     torch_threads: int | None = bounded(1, 1, 1024)  # intra-op threads; 1 is fastest for batch-64 updates
+    # population: tb3rl.population's stacked trainer, a single run being a population of one (jobs it
+    # cannot train fall back to single); single: the TorchRL DQNLoss trainer (how docs/results/full was made)
+    trainer: str = "population"
 
 
 @dataclass
@@ -142,6 +145,9 @@ class EvaluateConfig:
     out_dir: str | None = None  # None uses Hydra's output directory
 
 
+TRAINERS = ("population", "single")
+
+
 def check_run_config(cfg: Any) -> None:
     """Every numeric key within its schema range, and the few limits that join two keys: one line each."""
     check_ranges(cfg, RunConfig)
@@ -150,6 +156,8 @@ def check_run_config(cfg: Any) -> None:
             f"replay_buffer.capacity: {cfg.replay_buffer.capacity} is below replay_buffer.batch_size "
             f"{cfg.replay_buffer.batch_size}; expected at least one batch of rows"
         )
+    if cfg.train.trainer not in TRAINERS:
+        raise ConfigError(f"train.trainer: unknown '{cfg.train.trainer}' (expected one of {list(TRAINERS)})")
     if cfg.exploration.eps_end > cfg.exploration.eps_init:
         raise ConfigError(
             f"exploration.eps_end: {cfg.exploration.eps_end} is above exploration.eps_init {cfg.exploration.eps_init}"

@@ -19,6 +19,7 @@ from tb3rl.population import train_population
 from tb3rl.population.stacked import StackedLearner, StackedQNetwork
 from tb3rl.report import write_report
 from tb3rl.training import factories
+from tb3rl.training.checkpoint import FORMAT, POPULATION_FORMAT
 
 from .helpers import TINY_RUN, compose_run
 from .test_pipeline import ROOT, run_launcher
@@ -207,3 +208,27 @@ def test_a_bad_value_in_a_population_sweep_is_one_line(tmp_path: Path) -> None:
     swept = run_launcher([*args, f"hydra.sweep.dir={tmp_path}/b"], cwd=tmp_path)
     assert swept.returncode == 1 and swept.stderr.strip().splitlines()[-1] == message
     assert len(list((tmp_path / "b").glob("*/results.json"))) == 1
+
+
+def test_a_single_run_is_a_population_of_one(tmp_path: Path) -> None:
+    """launch/run.py alone gives the numbers the same seed gets inside a sweep's population."""
+    single = run_launcher([*POPULATION_RUN, "algo=dqn", "seed=3", f"hydra.run.dir={tmp_path}/single"], cwd=tmp_path)
+    assert single.returncode == 0, single.stderr[-2000:]
+    beside = _population(tmp_path / "pop", [2, 3])
+    _same_run(tmp_path / "single", beside / "dqn_3")
+    assert torch.load(tmp_path / "single" / "checkpoint.pt", weights_only=True)["format"] == POPULATION_FORMAT
+
+
+def test_train_trainer_selects_the_torchrl_trainer_and_a_bad_name_is_one_line(tmp_path: Path) -> None:
+    single = run_launcher([*TINY_RUN, "train.trainer=single", f"run_dir={tmp_path}/a"], cwd=tmp_path)
+    assert single.returncode == 0, single.stderr[-2000:]
+    assert torch.load(tmp_path / "a" / "checkpoint.pt", weights_only=True)["format"] == FORMAT
+    (tmp_path / "a" / "results.json").unlink()  # killed after its last checkpoint, resumed on the other trainer
+    other = run_launcher([*TINY_RUN, "resume=true", f"run_dir={tmp_path}/a"], cwd=tmp_path)
+    assert other.returncode == 1
+    hint = "(a single-trainer run's: continue it with train.trainer=single)"
+    assert other.stderr.strip().splitlines()[-1].endswith(hint), other.stderr[-2000:]
+    bad = run_launcher([*TINY_RUN, "train.trainer=pop", f"run_dir={tmp_path}/b"], cwd=tmp_path)
+    assert bad.returncode == 2
+    expected = "error: train.trainer: unknown 'pop' (expected one of ['population', 'single'])"
+    assert bad.stderr.strip().splitlines()[-1] == expected

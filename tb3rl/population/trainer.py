@@ -22,6 +22,7 @@ from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.record.loggers.csv import CSVLogger
+from tqdm import tqdm
 
 from tb3rl.envs.nav_env import NavEnv
 from tb3rl.errors import ConfigError
@@ -89,6 +90,8 @@ def population_key(cfg: DictConfig) -> str:
 
 def unsupported_reason(cfg: DictConfig) -> str | None:
     """Why a job cannot train in a population (it then runs on its own), or None."""
+    if cfg.train.trainer == "single":
+        return "train.trainer=single"
     if cfg.env.sim != "torch":
         return f"env.sim={cfg.env.sim}: populations step the torch backend"
     if cfg.replay_buffer.prioritized:
@@ -276,6 +279,7 @@ class Population:
         started = time.perf_counter()
         frames_at_start = self.members[0].counters["frames"]
         batches = iter(self.collector)
+        progress = self._progress_bar()
         try:
             while any(m.active for m in self.members):
                 data = next(batches).reshape(self.size, self.num_envs)
@@ -289,9 +293,30 @@ class Population:
                 self.periodic_work(started)
                 finishing = [m for m in self.active_members() if m.reached_target or not m.budget_left()]
                 if finishing:
+                    if len(finishing) == len(self.active_members()):
+                        progress.close()  # before the last results line
                     self.finish(finishing, started, frames_at_start)
+                progress.update(self._progress_count(progress) - progress.n)
         finally:
+            progress.close()
             self.collector.shutdown()
+
+    def _progress_bar(self) -> tqdm:
+        """``train.progress``: the slowest member's episodes (or frames) against the budget."""
+        episodes, frames = self.members[0].budget
+        self._progress_key = "episodes" if episodes is not None else "frames"
+        bar = tqdm(
+            total=episodes if episodes is not None else frames,
+            unit="ep" if episodes is not None else "frame",
+            disable=not self.train_cfg.progress,
+            dynamic_ncols=True,
+        )
+        bar.update(self._progress_count(bar))
+        return bar
+
+    def _progress_count(self, bar: tqdm) -> int:
+        active = self.active_members()
+        return min(m.counters[self._progress_key] for m in active) if active else bar.total
 
     def active_members(self) -> list[Member]:
         return [m for m in self.members if m.active]

@@ -70,11 +70,11 @@ def load_checkpoint(
         raise CheckpointError(
             f"checkpoint '{path}' is a {found or 'foreign'} file, expected {' or '.join(formats)}"
             + (
-                " (a population member's: continue it with the population launcher)"
+                " (a population member's: continue it with train.trainer=population)"
                 if found == POPULATION_FORMAT
                 else ""
             )
-            + (" (a single run's: continue it with hydra/launcher=basic)" if found == FORMAT else "")
+            + (" (a single-trainer run's: continue it with train.trainer=single)" if found == FORMAT else "")
         )
     missing = [key for key in required if key not in state]
     if missing:

@@ -1,0 +1,25 @@
+"""``train_job(cfg)``: one job of ``launch/run.py``, on the trainer its config selects.
+
+``train.trainer=population`` (the default): a single run is a population of one, so a run alone
+and the same seed inside a sweep's population give the same numbers; jobs the population trainer
+cannot train (``tb3rl.population.trainer.unsupported_reason``) and ``train.trainer=single`` use
+the TorchRL ``DQNLoss`` trainer of ``tb3rl.training.train``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from omegaconf import DictConfig, open_dict
+
+from tb3rl.population.trainer import train_population, unsupported_reason
+from tb3rl.training.train import resolve_run_dir, train
+
+
+def train_job(cfg: DictConfig) -> dict[str, Any]:
+    """Train, evaluate by the paper's protocol, write the run folder; the headline results."""
+    if unsupported_reason(cfg) is not None:
+        return train(cfg)
+    with open_dict(cfg):
+        cfg.run_dir = str(resolve_run_dir(cfg))
+    return train_population([cfg])[0]
