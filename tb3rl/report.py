@@ -19,6 +19,7 @@ import numpy as np
 import yaml
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from scipy import stats
 
 from tb3rl.envs.render import draw_world
 from tb3rl.errors import UserInputError
@@ -38,40 +39,6 @@ PAPER_TABLE = {
 PAPER_TABLE.update({("third_lab4m", algo): PAPER_TABLE[("third", algo)] for algo in ("dqn", "ddqn")})
 WORLD_ORDER = ("first", "second", "third", "third_lab4m")
 ALGO_COLOURS = {"dqn": "tab:blue", "ddqn": "tab:orange"}
-
-# two-sided 95 % Student-t quantiles t(0.975, df) for df = 1..30 (standard tables); normal beyond
-_T975 = (
-    12.706,
-    4.303,
-    3.182,
-    2.776,
-    2.571,
-    2.447,
-    2.365,
-    2.306,
-    2.262,
-    2.228,
-    2.201,
-    2.179,
-    2.160,
-    2.145,
-    2.131,
-    2.120,
-    2.110,
-    2.101,
-    2.093,
-    2.086,
-    2.080,
-    2.074,
-    2.069,
-    2.064,
-    2.060,
-    2.056,
-    2.052,
-    2.048,
-    2.045,
-    2.042,
-)
 
 
 @dataclass
@@ -142,23 +109,19 @@ def _readable_results(path: Path) -> dict[str, Any] | None:
 
 
 def mean_ci(values: list[float]) -> tuple[float, float | None]:
-    """Mean and the half-width of its 95 % t confidence interval (None for a single value)."""
+    """Mean and the half-width of its 95 % Student-t confidence interval (None for a single value)."""
     n = len(values)
     mean = float(np.mean(values))
     if n < 2:
         return mean, None
-    t = _T975[n - 2] if n - 1 <= len(_T975) else 1.96
-    return mean, t * float(np.std(values, ddof=1)) / math.sqrt(n)
+    return mean, float(stats.t.ppf(0.975, n - 1)) * float(np.std(values, ddof=1)) / math.sqrt(n)
 
 
 def sign_test_p(wins: int, losses: int) -> float:
-    """Two-sided exact sign test (ties dropped)."""
-    n = wins + losses
-    if n == 0:
+    """Two-sided exact sign test (ties dropped): a binomial test of the wins at one half."""
+    if wins + losses == 0:
         return 1.0
-    k = min(wins, losses)
-    tail = sum(math.comb(n, i) for i in range(k + 1)) / 2**n
-    return min(1.0, 2 * tail)
+    return float(stats.binomtest(wins, wins + losses, 0.5).pvalue)
 
 
 def _fmt(mean: float | None, half: float | None, digits: int = 2) -> str:
@@ -319,6 +282,129 @@ def compare_algorithms(rows: list[dict[str, Any]], runs: list[Run]) -> list[str]
     return statements
 
 
+RUNS_CSV_FIELDS = ("world", "algo", "seed", "episodes", "sr", "et_all")
+# every arrangement of up to 10 + 10 seeds (184,756): an exact p-value, ties (SR 100 %) included,
+# where the default normal approximation is poor for a handful of seeds
+EXACT_PERMUTATIONS = stats.PermutationMethod(n_resamples=200_000)
+
+
+def write_runs_csv(runs: list[Run], out_dir: Path) -> Path:
+    """runs.csv: one row per run (SR in %, ET over all trials), what a later report compares with."""
+    path = out_dir / "runs.csv"
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(RUNS_CSV_FIELDS)
+        for run in sorted(runs, key=lambda r: (_world_rank(r.key[0]), r.key[1], r.results["seed"])):
+            ev = run.results["eval"]
+            world, algo = run.key
+            row = (world, algo, run.results["seed"], run.results["counters"]["episodes"])
+            writer.writerow([*row, 100 * ev["success_rate"], ev["time_mean_all"]])
+    return path
+
+
+def cell_values(rows: list[dict[str, Any]]) -> dict[tuple[str, str], dict[str, list[float]]]:
+    """(world, algo) -> per-seed SR and ET of a summarised run set."""
+    return {(r["world"], r["algo"]): {"sr": r["per_seed_sr"], "et": r["per_seed_et_all"]} for r in rows}
+
+
+def read_runs_csv(path: Path) -> dict[tuple[str, str], dict[str, list[float]]]:
+    """A published run set's runs.csv (see write_runs_csv) as cell_values gives it."""
+    cells: dict[tuple[str, str], dict[str, list[float]]] = defaultdict(lambda: {"sr": [], "et": []})
+    try:
+        with path.open(newline="") as handle:
+            for row in csv.DictReader(handle):
+                cell = cells[(row["world"], row["algo"])]
+                cell["sr"].append(float(row["sr"]))
+                cell["et"].append(float(row["et_all"]))
+    except (OSError, KeyError, ValueError, UnicodeDecodeError) as error:
+        expected = f"expected a runs.csv with columns {list(RUNS_CSV_FIELDS)}"
+        raise UserInputError(f"baseline '{path}': {expected} ({error})") from None
+    return dict(cells)
+
+
+def compare_run_sets(
+    mine: dict[tuple[str, str], dict[str, list[float]]], theirs: dict[tuple[str, str], dict[str, list[float]]]
+) -> list[dict[str, Any]]:
+    """Per (world, algorithm) cell in both sets: this set's per-seed SR against the baseline's, with a
+    two-sided Mann-Whitney U test by permutation (seeds are the unit: a run's trials are not independent draws)."""
+    cells = []
+    for (world, algo), values in sorted(mine.items(), key=lambda kv: (_world_rank(kv[0][0]), kv[0][1])):
+        other = theirs.get((world, algo))
+        if other is None:
+            continue
+        same = sorted(values["sr"]) == sorted(other["sr"]) and len(set(values["sr"])) == 1
+        test = None if same else stats.mannwhitneyu(values["sr"], other["sr"], method=EXACT_PERMUTATIONS)
+        cells.append(
+            {
+                "world": world,
+                "algo": algo,
+                "sr": mean_ci(values["sr"]),
+                "baseline_sr": mean_ci(other["sr"]),
+                "et_all": mean_ci(values["et"]),
+                "baseline_et_all": mean_ci(other["et"]),
+                "seeds": len(values["sr"]),
+                "baseline_seeds": len(other["sr"]),
+                "mann_whitney_p": 1.0 if test is None else float(test.pvalue),
+            }
+        )
+    return cells
+
+
+def _baseline_cells(paths: list[Path]) -> dict[tuple[str, str], dict[str, list[float]]]:
+    """Run folders, or a published runs.csv (a run set whose folders are not kept)."""
+    if len(paths) == 1 and paths[0].suffix == ".csv":
+        return read_runs_csv(paths[0])
+    return cell_values(summarise(find_runs(paths)))
+
+
+def write_comparison(cells: list[dict[str, Any]], out_dir: Path, baseline_name: str = "baseline") -> Path:
+    """comparison.md and comparison.csv: this run set's cells beside the baseline's."""
+    lines = [
+        f"| world | algo | SR (%) here | SR (%) {baseline_name} | ET all (s) here | ET all (s) {baseline_name} "
+        "| Mann-Whitney p (SR) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    with open(out_dir / "comparison.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(
+            [
+                "world",
+                "algo",
+                "seeds",
+                "sr_mean",
+                "sr_ci95",
+                "baseline_seeds",
+                "baseline_sr_mean",
+                "baseline_sr_ci95",
+                "et_all_mean",
+                "baseline_et_all_mean",
+                "mann_whitney_p",
+            ]
+        )
+        for c in cells:
+            lines.append(
+                f"| {c['world']} | {c['algo']} | {_fmt(*c['sr'], 1)} ({_seeds(c['seeds'])}) "
+                f"| {_fmt(*c['baseline_sr'], 1)} ({_seeds(c['baseline_seeds'])}) | {_fmt(*c['et_all'])} "
+                f"| {_fmt(*c['baseline_et_all'])} | {c['mann_whitney_p']:.3f} |"
+            )
+            writer.writerow(
+                [
+                    c["world"],
+                    c["algo"],
+                    c["seeds"],
+                    *c["sr"],
+                    c["baseline_seeds"],
+                    *c["baseline_sr"],
+                    c["et_all"][0],
+                    c["baseline_et_all"][0],
+                    c["mann_whitney_p"],
+                ]
+            )
+    path = out_dir / "comparison.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
 def _seeds(count: int) -> str:
     return f"{count} seed{'s' if count != 1 else ''}"
 
@@ -437,12 +523,20 @@ def plot_trajectories_grid(runs: list[Run], out_path: Path) -> Path:
     return out_path
 
 
-def write_report(paths: list[Path], out_dir: Path) -> dict[str, Any]:
+def write_report(paths: list[Path], out_dir: Path, baseline: list[Path] | None = None) -> dict[str, Any]:
+    """Table 1, runs.csv, the DDQN-DQN statements and the figures; with ``baseline`` (other run folders
+    or a published runs.csv) also each cell against the baseline's (``comparison.md``)."""
     runs = find_runs(paths)
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = summarise(runs)
     markdown, table_csv = write_tables(rows, out_dir)
     statements = compare_algorithms(rows, runs)
+    runs_csv = write_runs_csv(runs, out_dir)
+    comparison = ""
+    if baseline:
+        comparison_path = write_comparison(compare_run_sets(cell_values(rows), _baseline_cells(baseline)), out_dir)
+        name = ", ".join(str(p) for p in baseline)
+        comparison = f"\n## Against the baseline ({name})\n\n" + comparison_path.read_text()
     figure4 = plot_learning_curves(runs, out_dir / "figure4_learning_curves.png")
     figure5 = plot_trajectories_grid(runs, out_dir / "figure5_trajectories.png")
     along = plot_success_along_training(runs, out_dir / "success_along_training.png")
@@ -453,12 +547,15 @@ def write_report(paths: list[Path], out_dir: Path) -> dict[str, Any]:
         + markdown.read_text()
         + "\n## DDQN versus DQN\n\n"
         + ("\n".join(statements) if statements else "No world has both algorithms with matching seeds.")
-        + "\n\n## Figures\n\n![Figure 4](figure4_learning_curves.png)\n\n![Figure 5](figure5_trajectories.png)\n"
+        + "\n"
+        + comparison
+        + "\n## Figures\n\n![Figure 4](figure4_learning_curves.png)\n\n![Figure 5](figure5_trajectories.png)\n"
         + ("\n![Test-protocol success rate along training](success_along_training.png)\n" if along is not None else "")
     )
     return {
         "runs": len(runs),
         "rows": rows,
         "statements": statements,
-        "files": [report, markdown, table_csv, figure4, figure5, *([along] if along is not None else [])],
+        "files": [report, markdown, table_csv, runs_csv, figure4, figure5, *([along] if along is not None else [])],
+        "comparison": comparison,
     }

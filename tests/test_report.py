@@ -77,7 +77,7 @@ def test_report_launcher(sweep: Path, tmp_path: Path) -> None:
 
 def test_statistics_helpers() -> None:
     mean, half = mean_ci([1.0, 2.0, 3.0])
-    assert mean == 2.0 and half == pytest.approx(4.303 * 1.0 / np.sqrt(3))
+    assert mean == 2.0 and half == pytest.approx(4.303 / np.sqrt(3), rel=1e-4)  # t(0.975, 2) = 4.303 in tables
     assert mean_ci([5.0]) == (5.0, None)
     assert sign_test_p(5, 0) == pytest.approx(2 / 32)
     assert sign_test_p(0, 0) == 1.0
@@ -118,3 +118,26 @@ def test_broken_copied_and_evaluation_folders_are_skipped_by_name(sweep: Path, t
     assert "dqn_1_copy" in messages and "broken" in messages and "evaluation" in messages
     assert "episode_reward.csv is unreadable" in messages
     assert report["runs"] == 4
+
+
+def test_report_compares_each_cell_with_a_baseline(sweep: Path, tmp_path: Path) -> None:
+    write_report([sweep], tmp_path / "a")
+    runs_csv = tmp_path / "a" / "runs.csv"
+    runs = list(csv.DictReader(runs_csv.open()))
+    assert sorted((r["algo"], r["seed"]) for r in runs) == [("ddqn", "1"), ("ddqn", "2"), ("dqn", "1"), ("dqn", "2")]
+    for baseline in ([runs_csv], [sweep]):  # a published runs.csv or the run folders: itself, p = 1
+        report = write_report([sweep], tmp_path / "b", baseline)
+        cells = list(csv.DictReader((tmp_path / "b" / "comparison.csv").open()))
+        assert [(c["world"], c["algo"]) for c in cells] == [("second", "ddqn"), ("second", "dqn")]
+        assert all(float(c["mann_whitney_p"]) == pytest.approx(1.0) for c in cells)
+        assert "## Against the baseline" in (tmp_path / "b" / "report.md").read_text() and report["comparison"]
+    mine = [float(r["sr"]) for r in runs if r["algo"] == "dqn"]
+    assert max(mine) < 100  # a tiny run does not solve the world: a baseline of three perfect seeds is above both
+    better = tmp_path / "better.csv"
+    better.write_text("world,algo,seed,episodes,sr,et_all\n" + "".join(f"second,dqn,{s},9,100,10\n" for s in (1, 2, 3)))
+    write_report([sweep], tmp_path / "c", [better])
+    (cell,) = list(csv.DictReader((tmp_path / "c" / "comparison.csv").open()))
+    assert cell["algo"] == "dqn" and float(cell["mann_whitney_p"]) == pytest.approx(0.2)  # exact: 2 of C(5, 2) orders
+    (tmp_path / "bad.csv").write_text("name,value\nx,1\n")
+    with pytest.raises(UserInputError, match=r"baseline .*bad\.csv.*runs\.csv"):
+        write_report([sweep], tmp_path / "d", [tmp_path / "bad.csv"])
