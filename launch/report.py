@@ -1,6 +1,6 @@
 """Table 1 and Figures 4-5 from run folders.
 
-    python launch/report.py <sweep folder> [...] [--out DIR] [--baseline <other run folders> ...]
+python launch/report.py <sweep folder> [...] [--out DIR] [--baseline <other run folders> ...]
 """
 
 from __future__ import annotations
