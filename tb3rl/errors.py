@@ -10,3 +10,8 @@ class UserInputError(ValueError):
 
 class ConfigError(UserInputError):
     """A configuration value is out of range or names something that does not exist."""
+
+
+class UnknownSettingError(ConfigError, TypeError):
+    """A keyword that is not a setting: also the standard ``TypeError`` for an unexpected keyword
+    argument, which wrappers that probe optional keywords (TorchRL's ``GymEnv``) catch and retry without."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import gymnasium as gym
@@ -97,6 +98,73 @@ def test_gymnasium_reset_options_place_robot_and_goal() -> None:
 def test_gymnasium_rejects_unknown_setting() -> None:
     with pytest.raises(ConfigError, match="unknown environment setting 'lidar_nosie_std'"):
         gym.make(tb3rl.GYM_ID, lidar_nosie_std=0.0)
+    # and as the standard TypeError for an unexpected keyword, which wrappers probing options catch
+    with pytest.raises(TypeError, match="unexpected keyword argument 'frameskip'"):
+        gym.make(tb3rl.GYM_ID, frameskip=4)
+
+
+def test_registration_carries_the_time_limit() -> None:
+    assert gym.spec(tb3rl.GYM_ID).max_episode_steps == tb3rl.EnvConfig().max_steps == 500
+
+
+def test_torchrl_gymenv_wraps_the_id_alone_and_in_parallel_workers() -> None:
+    from torchrl.envs import GymEnv, ParallelEnv
+
+    env = GymEnv(tb3rl.GYM_ID, world="second")
+    check_env_specs(env)
+    assert env.rollout(4)["next", "observation"].shape == (4, 26)
+    # workers import the package first through Gymnasium's "module:id" form
+    parallel = ParallelEnv(2, functools.partial(GymEnv, f"tb3rl:{tb3rl.GYM_ID}", world="second"))
+    try:
+        assert parallel.rollout(3, break_when_any_done=False)["next", "observation"].shape == (2, 3, 26)
+    finally:
+        parallel.close()
+
+
+def _vector_env(num_envs: int, **kwargs: object) -> gym.vector.VectorEnv:
+    return gym.make_vec(tb3rl.GYM_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
+
+
+def test_vector_entry_point_steps_the_batched_task_with_same_step_autoreset() -> None:
+    env = _vector_env(6, world="second", lidar_noise_std=0.0)
+    assert isinstance(env.unwrapped, gym.vector.VectorEnv) and env.metadata["autoreset_mode"].value == "SameStep"
+    observation, info = env.reset(seed=3)
+    assert observation.shape == (6, 26) and env.observation_space.contains(observation) and info["_is_success"].all()
+    start = observation.copy()
+    ended = 0
+    for _ in range(150):
+        observation, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        assert env.observation_space.contains(observation) and reward.shape == (6,) and reward.dtype == np.float32
+        done = terminated | truncated
+        assert (info.get("_final_obs", np.zeros(6, dtype=bool)) == done).all()
+        for i in np.flatnonzero(done):  # a new episode from the start pose: the same first lidar scan
+            ended += 1
+            assert info["final_obs"][i].shape == (26,) and info["final_info"]["_collision"][i]
+            assert np.allclose(observation[i, :24], start[i, :24])
+            assert not np.allclose(info["final_obs"][i], observation[i])
+    assert ended > 0
+
+
+def test_vector_env_is_deterministic_and_takes_the_time_limit() -> None:
+    def run(seed: int) -> list[np.ndarray]:
+        env = _vector_env(4, world="first")
+        env.action_space.seed(seed)
+        out = [env.reset(seed=seed)[0]]
+        out += [env.step(env.action_space.sample())[0] for _ in range(40)]
+        return out
+
+    assert all(np.array_equal(a, b) for a, b in zip(run(5), run(5), strict=True))
+    assert not all(np.array_equal(a, b) for a, b in zip(run(5), run(6), strict=True))
+    env = _vector_env(3, max_episode_steps=7)
+    assert env.unwrapped.config.max_steps == 7
+    env.reset(seed=0)
+    for _ in range(7):  # turning on the spot: no goal, no wall, the idle limit ends it
+        *_, terminated, truncated, _ = env.step(np.zeros(3, dtype=np.int64))
+    assert truncated.all() and not terminated.any()
+    with pytest.raises(ValueError, match="max_episode_steps=7 and max_steps=9 differ"):
+        _vector_env(3, max_episode_steps=7, max_steps=9)
+    with pytest.raises(ValueError, match="not in the action space"):
+        env.step(np.full(3, 5))
 
 
 def rollout_actions(seed: int, backend: str = "torch", steps: int = 200) -> torch.Tensor:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 from tb3rl import robot
-from tb3rl.errors import ConfigError
+from tb3rl.errors import ConfigError, UnknownSettingError
 from tb3rl.ranges import bounded, check_ranges
 
 
@@ -47,7 +47,10 @@ class EnvConfig:
         names = {f.name for f in fields(cls)}
         for key in overrides:
             if key not in names:
-                raise ConfigError(f"unknown environment setting '{key}' (expected one of {sorted(names)})")
+                raise UnknownSettingError(
+                    f"unknown environment setting '{key}': unexpected keyword argument '{key}' "
+                    f"(expected one of {sorted(names)})"
+                )
         return cls(**overrides)  # type: ignore[arg-type]
 
     def validate(self) -> None:

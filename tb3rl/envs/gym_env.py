@@ -16,7 +16,7 @@ from tb3rl.envs.task import NavTask
 from tb3rl.worlds import World, world_from_config
 
 
-def _observation_space(config: EnvConfig, num_beams: int, world: World) -> gym.spaces.Box:
+def observation_space(config: EnvConfig, num_beams: int, world: World) -> gym.spaces.Box:
     """Ranges lie between the substitutes and the sensor limits; heading in [-pi, pi]; distance
     at most the arena diagonal (rounded up)."""
     values = [config.lidar_range_min, config.lidar_range_max]
@@ -25,6 +25,19 @@ def _observation_space(config: EnvConfig, num_beams: int, world: World) -> gym.s
     low = np.array([min(values)] * num_beams + [-math.pi, 0.0], dtype=np.float32)
     high = np.array([max(values)] * num_beams + [math.pi, math.ceil(diagonal)], dtype=np.float32)
     return gym.spaces.Box(low, high, dtype=np.float32)
+
+
+INFO_KEYS = ("is_success", "collision", "sim_time", "pose")  # is_success: the name SB3's callbacks read
+
+
+def step_info(result: Any) -> dict[str, np.ndarray]:
+    """A step's info for every robot of a task (a StepResult), as arrays."""
+    return {
+        "is_success": result.success.cpu().numpy(),
+        "collision": result.collision.cpu().numpy(),
+        "sim_time": result.sim_time.cpu().numpy(),
+        "pose": result.pose.cpu().numpy(),
+    }
 
 
 class TurtleBot3NavEnv(gym.Env):
@@ -40,7 +53,7 @@ class TurtleBot3NavEnv(gym.Env):
         self.world = world_from_config(world)
         self.task = NavTask(self.world, self.config, num_envs=1)
         self.render_mode = render_mode
-        self.observation_space = _observation_space(self.config, self.task.num_beams, self.world)
+        self.observation_space = observation_space(self.config, self.task.num_beams, self.world)
         self.action_space = gym.spaces.Discrete(self.task.num_actions)
         self._seeded = False
         self._ended = True  # no episode until reset
@@ -94,11 +107,12 @@ class TurtleBot3NavEnv(gym.Env):
 
     @staticmethod
     def _info(result: Any) -> dict[str, Any]:
+        values = step_info(result)
         return {
-            "is_success": bool(result.success[0]),
-            "collision": bool(result.collision[0]),
-            "sim_time": float(result.sim_time[0]),
-            "pose": result.pose[0].numpy().copy(),
+            "is_success": bool(values["is_success"][0]),
+            "collision": bool(values["collision"][0]),
+            "sim_time": float(values["sim_time"][0]),
+            "pose": values["pose"][0].copy(),
         }
 
     def render(self) -> np.ndarray | None:
