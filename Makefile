@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: setup run test test-all lint bench
+.PHONY: setup run test test-all lint bench wheel-check
 
 setup: $(VENV)/.installed
 
@@ -22,6 +22,13 @@ test: setup
 
 test-all: setup
 	$(PY) -m pytest -q -m ''
+
+bench: setup  # the population benchmark against Stable-Baselines3 (benchmarks/README.md has the rest)
+	$(PY) -m pip install --quiet -e '.[bench]'
+	$(PY) benchmarks/population.py
+
+wheel-check:  # build the wheel, install it in a clean venv, train/evaluate/report elsewhere
+	.ci/wheel-check
 
 lint: setup
 	$(VENV)/bin/ruff check .

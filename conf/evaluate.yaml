@@ -8,3 +8,5 @@ defaults:
 hydra:
   run:
     dir: outputs/evaluations/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
+  job:
+    name: evaluate  # the log file's name, whichever program started it

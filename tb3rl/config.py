@@ -7,7 +7,6 @@ Call :func:`register_configs` once before composing (the launchers and tests do)
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
@@ -16,8 +15,9 @@ from omegaconf import MISSING
 from tb3rl.envs.config import EnvConfig
 from tb3rl.errors import ConfigError
 from tb3rl.ranges import bounded, check_ranges
+from tb3rl.resources import conf_dir
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+CONF_DIR = conf_dir()
 """The Hydra config tree; the package is installed in editable mode, so it sits beside it."""
 
 
@@ -145,6 +145,15 @@ class EvaluateConfig:
     out_dir: str | None = None  # None uses Hydra's output directory
 
 
+@dataclass
+class ExportConfig:
+    """``launch/export.py`` / ``tb3rl-export``: a checkpoint's greedy policy as TorchScript or ONNX."""
+
+    checkpoint: str = MISSING  # path to a run's checkpoint.pt
+    format: str = "torchscript"  # torchscript | onnx (the export extra)
+    out_dir: str | None = None  # None uses Hydra's output directory
+
+
 TRAINERS = ("population", "single")
 
 
@@ -178,3 +187,4 @@ def register_configs() -> None:
     store = ConfigStore.instance()
     store.store(name="run_schema", node=RunConfig)
     store.store(name="evaluate_schema", node=EvaluateConfig)
+    store.store(name="export_schema", node=ExportConfig)

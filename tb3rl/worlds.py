@@ -18,12 +18,13 @@ import yaml
 
 from tb3rl import robot
 from tb3rl.errors import UserInputError
+from tb3rl.resources import conf_dir
 
 # what a world may ask for: the simulator's cost grows with obstacles, its buffers with the arena
 MAX_WORLD_FILE_BYTES = 1 << 20
 MAX_OBSTACLES = 1000
 MAX_ARENA_SIDE = 1000.0  # m
-WORLD_DIR = Path(__file__).resolve().parent.parent / "conf" / "world"  # == tb3rl.config.CONF_DIR / "world"
+WORLD_DIR = conf_dir() / "world"  # == tb3rl.config.CONF_DIR / "world"
 """The built-in worlds are the Hydra ``world`` group, so Hydra and Gymnasium read the same files."""
 
 

@@ -189,8 +189,18 @@ def one_line_summary(results: dict[str, Any], where: Path) -> str:
     )
 
 
-def evaluate_checkpoint(cfg: Any, out_dir: Path) -> dict[str, Any]:
-    """Rebuild the agent a checkpoint holds and run the test protocol in ``cfg.world``."""
+@dataclass
+class LoadedAgent:
+    """What a checkpoint (either trainer's) holds for using the agent: the greedy actor and its settings."""
+
+    actor: Any  # a TorchRL QValueActor
+    trained: Any  # the training run's config (OmegaConf)
+    env_config: EnvConfig
+    counters: dict[str, int]
+
+
+def load_actor(checkpoint: Path, device: torch.device) -> LoadedAgent:
+    """Load a checkpoint (weights only) and rebuild its actor in the network layout it was trained with."""
     from omegaconf import OmegaConf
 
     from tb3rl.training import factories
@@ -198,22 +208,32 @@ def evaluate_checkpoint(cfg: Any, out_dir: Path) -> dict[str, Any]:
     from tb3rl.training.train import env_config_from  # train imports this module at its top
     from tb3rl.worlds import world_from_config
 
-    if (out_dir / "checkpoint.pt").exists() or (out_dir / RESULTS_NAME).exists():
-        raise RunFolderError(f"out_dir '{out_dir}' already holds a run's results or checkpoint; choose another folder")
-    device = factories.resolve_device(cfg.device)
     state = load_checkpoint(
-        Path(cfg.checkpoint), device, required=("config", "actor", "counters"), formats=(FORMAT, POPULATION_FORMAT)
+        checkpoint, device, required=("config", "actor", "counters"), formats=(FORMAT, POPULATION_FORMAT)
     )
     trained = OmegaConf.create(state["config"])
-    world = world_from_config(cfg.world if cfg.world is not None else trained.world)
     env_config = env_config_from(trained)
-    env = NavEnv(world, env_config, num_envs=1, device=device)
+    env = NavEnv(world_from_config(trained.world), env_config, num_envs=1, device=device)
     actor = factories.make_actor(trained.network, env, device)
     try:
         actor.load_state_dict(state["actor"])
     except (RuntimeError, KeyError, TypeError) as error:
         reason = str(error).splitlines()[0] if str(error) else type(error).__name__
-        raise CheckpointError(f"checkpoint '{cfg.checkpoint}' does not fit its own network config ({reason})") from None
+        raise CheckpointError(f"checkpoint '{checkpoint}' does not fit its own network config ({reason})") from None
+    return LoadedAgent(actor, trained, env_config, state["counters"])
+
+
+def evaluate_checkpoint(cfg: Any, out_dir: Path) -> dict[str, Any]:
+    """Rebuild the agent a checkpoint holds and run the test protocol in ``cfg.world``."""
+    from tb3rl.training import factories
+    from tb3rl.worlds import world_from_config
+
+    if (out_dir / "checkpoint.pt").exists() or (out_dir / RESULTS_NAME).exists():
+        raise RunFolderError(f"out_dir '{out_dir}' already holds a run's results or checkpoint; choose another folder")
+    device = factories.resolve_device(cfg.device)
+    agent = load_actor(Path(cfg.checkpoint), device)
+    actor, trained, env_config = agent.actor, agent.trained, agent.env_config
+    world = world_from_config(cfg.world if cfg.world is not None else trained.world)
     summary, trajectories = run_test_protocol(
         actor,
         world,
@@ -229,7 +249,7 @@ def evaluate_checkpoint(cfg: Any, out_dir: Path) -> dict[str, Any]:
         "seed": cfg.seed,
         "checkpoint": str(cfg.checkpoint),
         "trained_in": trained.world.name,
-        "counters": state["counters"],
+        "counters": agent.counters,
         "eval": summary,
     }
     save_evaluation(

@@ -1,0 +1,11 @@
+# launch/export.py / tb3rl-export: a checkpoint's greedy policy for a robot or another runtime.
+# Schema: tb3rl/config.py (ExportConfig).  format=torchscript | onnx (pip install 'tb3rl[export]')
+defaults:
+  - export_schema
+  - _self_
+
+hydra:
+  run:
+    dir: outputs/exports/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
+  job:
+    name: export  # the log file's name, whichever program started it

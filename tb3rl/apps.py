@@ -1,0 +1,87 @@
+"""The command-line programs: ``tb3rl-train``, ``tb3rl-evaluate``, ``tb3rl-export``, ``tb3rl-report`` (console scripts
+of an installed wheel) and ``launch/*.py`` in a checkout, which call these.
+
+Hydra reads the configs from :func:`tb3rl.resources.conf_dir`, so an installed package needs no
+checkout; run folders go under the current directory's ``outputs/`` as before.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from tb3rl.cli import launch, one_line_errors
+from tb3rl.errors import UserInputError
+from tb3rl.resources import conf_dir
+
+
+@one_line_errors
+def _train_task(cfg: DictConfig) -> float:
+    """Returns the test success rate, so Hydra sweepers can optimise it."""
+    from tb3rl.training.job import train_job
+
+    return train_job(cfg)["success_rate"]
+
+
+@one_line_errors
+def _evaluate_task(cfg: DictConfig) -> float:
+    from tb3rl.training.evaluate import evaluate_checkpoint
+
+    out_dir = Path(cfg.out_dir) if cfg.out_dir else Path(HydraConfig.get().runtime.output_dir)
+    return evaluate_checkpoint(cfg, out_dir)["eval"]["success_rate"]
+
+
+@one_line_errors
+def _export_task(cfg: DictConfig) -> None:
+    from tb3rl.export import export_policy
+
+    out_dir = Path(cfg.out_dir) if cfg.out_dir else Path(HydraConfig.get().runtime.output_dir)
+    written = export_policy(Path(cfg.checkpoint), out_dir, cfg.format)
+    print(f"{cfg.format} policy -> {written['policy']} (metadata {written['metadata'].name})")
+
+
+def train() -> None:
+    """``tb3rl-train algo=ddqn world=third seed=1..5 multirun``: train and evaluate (conf/config.yaml)."""
+    main = hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="config")(_train_task)
+    launch(main, "config")
+
+
+def evaluate() -> None:
+    """``tb3rl-evaluate checkpoint=<run>/checkpoint.pt world=third`` (conf/evaluate.yaml)."""
+    main = hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="evaluate")(_evaluate_task)
+    launch(main, "evaluate")
+
+
+def export() -> None:
+    """``tb3rl-export checkpoint=<run>/checkpoint.pt format=onnx`` (conf/export.yaml)."""
+    main = hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="export")(_export_task)
+    launch(main, "export")
+
+
+def report() -> None:
+    """``tb3rl-report <sweep folder> [...] [--out DIR] [--baseline <run folders or runs.csv> ...]``."""
+    from tb3rl.report import write_report
+
+    parser = argparse.ArgumentParser(description="Table 1 and Figures 4-5 from run folders.")
+    parser.add_argument("folders", nargs="+", type=Path, help="sweep folders or run folders (searched recursively)")
+    parser.add_argument("--out", type=Path, default=None, help="output folder (default: <first folder>/report)")
+    parser.add_argument(
+        "--baseline", type=Path, nargs="+", default=None, help="other run folders or a runs.csv: compare each cell"
+    )
+    args = parser.parse_args()
+    out = args.out or args.folders[0] / "report"
+    try:
+        result = write_report(args.folders, out, args.baseline)
+    except UserInputError as error:
+        print(f"error: {error}", file=sys.stderr)
+        raise SystemExit(2) from None
+    print(f"{result['runs']} runs -> {out}")
+    print((out / "table1.md").read_text())
+    print("\n".join(result["statements"]))
+    if result["comparison"]:
+        print(result["comparison"])

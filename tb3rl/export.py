@@ -1,0 +1,105 @@
+"""A trained greedy policy for a robot or another runtime: TorchScript or ONNX, weights only.
+
+The file maps a batch of observations [B, 26] (24 lidar ranges, heading to the goal, distance to
+it) to Q-values [B, 5] and the greedy action [B]; ``policy.json`` beside it says how to build the
+observation and what each action does (it is the task's contract, so a robot driver need not read
+this code). Dropout is off: the policy a test protocol runs with epsilon 0.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import nn
+
+from tb3rl import robot
+from tb3rl.errors import ConfigError
+
+FORMATS = {"torchscript": "policy.pt", "onnx": "policy.onnx"}
+
+
+class GreedyPolicy(nn.Module):
+    """Q-network -> (Q-values, argmax action)."""
+
+    def __init__(self, q_network: nn.Module) -> None:
+        super().__init__()
+        self.q_network = q_network
+
+    def forward(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        q_values = self.q_network(observation)
+        return q_values, q_values.argmax(-1)
+
+
+def metadata(trained: Any, env_config: Any, checkpoint: Path, num_inputs: int) -> dict[str, Any]:
+    """What a runtime needs besides the weights: the observation layout, thresholds and actions."""
+    beams = num_inputs - 2
+    return {
+        "source_checkpoint": str(checkpoint),
+        "source_sha256": hashlib.sha256(checkpoint.read_bytes()).hexdigest(),
+        "algo": trained.algo.name,
+        "seed": trained.seed,
+        "trained_in": trained.world.name,
+        "inputs": {"observation": [None, num_inputs]},
+        "outputs": {"q_values": [None, len(env_config.angular_velocities)], "action": [None]},
+        "observation": {
+            "ranges": {"index": [0, beams], "beam_angles_rad": robot.beam_angles(beams), "unit": "m"},
+            "heading": {"index": beams, "unit": "rad", "range": [-3.141592653589793, 3.141592653589793]},
+            "distance": {"index": beams + 1, "unit": "m", "decimals": env_config.distance_decimals},
+            "lidar_range": [env_config.lidar_range_min, env_config.lidar_range_max],
+            "beyond_range_value": env_config.lidar_beyond_range_value,
+            "below_range_value": env_config.lidar_below_range_value,
+        },
+        "actions": {
+            "linear_velocity_m_s": env_config.linear_velocity,
+            "angular_velocities_rad_s": list(env_config.angular_velocities),
+            "control_dt_s": env_config.control_dt,
+        },
+        "thresholds": {"goal_radius_m": env_config.goal_radius, "collision_distance_m": env_config.collision_distance},
+    }
+
+
+def export_policy(checkpoint: Path, out_dir: Path, format: str) -> dict[str, Path]:
+    """Write ``policy.pt`` or ``policy.onnx`` and ``policy.json`` into ``out_dir``; their paths."""
+    from tb3rl.training.evaluate import load_actor
+
+    if format not in FORMATS:
+        raise ConfigError(f"format: unknown '{format}' (expected one of {sorted(FORMATS)})")
+    agent = load_actor(checkpoint, torch.device("cpu"))
+    q_network = agent.actor.module[0].module
+    policy = GreedyPolicy(q_network).eval().requires_grad_(False)  # inference only, in any runtime
+    num_inputs = next(m for m in q_network.modules() if isinstance(m, nn.Linear)).in_features
+    example = torch.zeros(2, num_inputs)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / FORMATS[format]
+    tmp = path.with_name(path.name + ".tmp")
+    with torch.no_grad():
+        if format == "torchscript":
+            torch.jit.trace(policy, example).save(str(tmp))
+        else:
+            _export_onnx(policy, example, tmp)
+    tmp.replace(path)  # a whole file or none
+    info = out_dir / "policy.json"
+    info.write_text(json.dumps(metadata(agent.trained, agent.env_config, checkpoint, num_inputs), indent=1))
+    return {"policy": path, "metadata": info}
+
+
+def _export_onnx(policy: nn.Module, example: torch.Tensor, path: Path) -> None:
+    try:
+        import onnxscript  # noqa: F401  (torch's ONNX exporter needs it)
+    except ImportError:
+        raise ConfigError("format=onnx needs the export extra: pip install 'tb3rl[export]'") from None
+    torch.onnx.export(
+        policy,
+        (example,),
+        str(path),
+        input_names=["observation"],
+        output_names=["q_values", "action"],
+        dynamic_shapes={"observation": {0: torch.export.Dim("batch")}},
+        dynamo=True,
+        external_data=False,
+        verbose=False,
+    )

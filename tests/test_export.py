@@ -1,0 +1,67 @@
+"""Export: the TorchScript and ONNX policies give the checkpoint's own Q-values and greedy actions."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+
+from tb3rl.export import export_policy
+from tb3rl.population import train_population
+from tb3rl.training.evaluate import load_actor
+
+from .helpers import TINY_RUN, compose_run
+from .test_pipeline import run_launcher
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    run_dir = tmp_path_factory.mktemp("run")
+    train_population([compose_run([*TINY_RUN, "world=second", "seed=4"], run_dir=run_dir)])
+    return run_dir / "checkpoint.pt"
+
+
+def _reference(checkpoint: Path, observation: torch.Tensor) -> torch.Tensor:
+    """The checkpoint's actor (TorchRL QValueActor, dropout off) on the same observations."""
+    actor = load_actor(checkpoint, torch.device("cpu")).actor.eval()
+    with torch.no_grad():
+        return actor(TensorDict({"observation": observation}, batch_size=[len(observation)]))["action_value"]
+
+
+@pytest.mark.parametrize("format", ["torchscript", "onnx"])
+def test_exported_policy_matches_the_checkpoint(checkpoint: Path, tmp_path: Path, format: str) -> None:
+    written = export_policy(checkpoint, tmp_path, format)
+    observation = torch.rand(64, 26, generator=torch.Generator().manual_seed(0)) * 2.5
+    expected = _reference(checkpoint, observation)
+    if format == "torchscript":
+        q_values, action = torch.jit.load(str(written["policy"]))(observation)
+        q_values, action = q_values.numpy(), action.numpy()
+    else:
+        import onnxruntime
+
+        session = onnxruntime.InferenceSession(str(written["policy"]))
+        q_values, action = session.run(None, {"observation": observation.numpy()})
+    assert np.allclose(q_values, expected.numpy(), atol=1e-5)
+    assert np.array_equal(action, expected.argmax(-1).numpy())
+    meta = json.loads(written["metadata"].read_text())
+    assert meta["inputs"]["observation"] == [None, 26] and meta["outputs"]["q_values"] == [None, 5]
+    assert meta["thresholds"] == {"goal_radius_m": 0.25, "collision_distance_m": 0.12}
+    assert len(meta["actions"]["angular_velocities_rad_s"]) == 5 and meta["trained_in"] == "second"
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_export_launcher_and_a_bad_format(checkpoint: Path, tmp_path: Path) -> None:
+    result = run_launcher([f"checkpoint={checkpoint}", f"out_dir={tmp_path}/a"], cwd=tmp_path, script="export.py")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert (tmp_path / "a" / "policy.pt").stat().st_size > 0 and (tmp_path / "a" / "policy.json").exists()
+    bad = run_launcher(
+        [f"checkpoint={checkpoint}", "format=tflite", f"out_dir={tmp_path}/b"], cwd=tmp_path, script="export.py"
+    )
+    assert bad.returncode == 1
+    expected = "error: format: unknown 'tflite' (expected one of ['onnx', 'torchscript'])"
+    assert bad.stderr.strip().splitlines()[-1] == expected
+    assert not (tmp_path / "b").exists() or not any((tmp_path / "b").glob("policy.*"))
