@@ -58,6 +58,10 @@ def composition_error(config_dir: str, config_name: str, argv: Sequence[str]) ->
     from hydra import compose, initialize_config_dir
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
+    from tb3rl.config import register_configs
+
+    register_configs()  # the schemas the configs list first (idempotent)
+
     # task overrides, plus the search path, which decides where groups such as world/ are found
     candidates = [
         a
@@ -76,6 +80,8 @@ def composition_error(config_dir: str, config_name: str, argv: Sequence[str]) ->
         for override in parsed:
             text = override.input_line or ""
             if override.is_sweep_override():
+                if not _enumerable(override):
+                    continue  # interval(...) is a sweeper's search space (Optuna): Hydra checks it itself
                 first = next(iter(override.sweep_string_iterator()))
                 text = f"{override.get_key_element()}={first}"
             overrides.append(text)
@@ -90,6 +96,11 @@ def composition_error(config_dir: str, config_name: str, argv: Sequence[str]) ->
     return None
 
 
+def _enumerable(override: Any) -> bool:
+    """A plain value, a choice or a range sweep; not an interval, which only a sweeper can sample."""
+    return not override.is_sweep_override() or override.is_choice_sweep() or override.is_range_sweep()
+
+
 def _check_world_files(config_dir: str, parsed: Sequence[Any]) -> None:
     """The world files a run would load, checked before Hydra reads them (an alias bomb hangs its loader)."""
     from pathlib import Path
@@ -100,6 +111,8 @@ def _check_world_files(config_dir: str, parsed: Sequence[Any]) -> None:
     names: list[str] = []
     for override in parsed:
         key = override.get_key_element()
+        if not _enumerable(override):
+            continue
         values = list(override.sweep_string_iterator()) if override.is_sweep_override() else [override.value()]
         if key == "hydra.searchpath":
             for entries in values:

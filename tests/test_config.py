@@ -113,6 +113,15 @@ def test_composition_error_is_one_line_naming_the_key() -> None:
     assert composition_error(str(CONF_DIR), "config", ["algo=ddqn", "seed=range(1,6)", "--multirun"]) is None
 
 
+def test_a_sweepers_search_space_is_left_to_the_sweeper() -> None:
+    """interval(...) cannot be enumerated: the pre-check skips it (Optuna samples it; Hydra checks the
+    key when it composes each trial) and still checks everything else on the command line."""
+    interval = ["--multirun", "hydra/sweeper=optuna", "optim.lr=interval(1e-4,1e-3)"]
+    assert composition_error(str(CONF_DIR), "config", [*interval, "train.episodes=3"]) is None
+    message = composition_error(str(CONF_DIR), "config", [*interval, "train.episodes=0"])
+    assert message == "train.episodes: 0 is out of range; expected a number in [1, inf)"
+
+
 def test_rewrite_argv_ranges_and_multirun() -> None:
     assert rewrite_argv(["algo=ddqn", "world=third", "seed=1..5", "multirun"]) == [
         "--multirun",
