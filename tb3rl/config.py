@@ -96,6 +96,9 @@ class TrainConfig:
     learning_starts: int = bounded(64, 0)  # transitions in the buffer before the first update (authors)
     updates_per_frame: float = bounded(1.0, 0.0, 1024.0, low_open=True)  # gradient steps per transition (authors: 1)
     checkpoint_every_episodes: int = bounded(100, 0)  # 0: only at the end
+    # false: checkpoints without the replay buffer (a few MB instead of hundreds, to share or evaluate);
+    # a resume then starts from an empty buffer, which is not an exact continuation
+    checkpoint_buffer: bool = True
     eval_every_episodes: int | None = bounded(None, 1)  # also run the test protocol every K episodes
     stop_at_success_rate: float | None = bounded(None, 0.0, 1.0)  # stop once a periodic eval reaches this SR
     log_every_frames: int = bounded(1000, 1)

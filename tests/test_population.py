@@ -232,3 +232,23 @@ def test_train_trainer_selects_the_torchrl_trainer_and_a_bad_name_is_one_line(tm
     assert bad.returncode == 2
     expected = "error: train.trainer: unknown 'pop' (expected one of ['population', 'single'])"
     assert bad.stderr.strip().splitlines()[-1] == expected
+
+
+@pytest.mark.parametrize("trainer", ["population", "single"])
+def test_checkpoints_without_the_buffer_are_light_and_still_resume(tmp_path: Path, trainer: str, capsys) -> None:
+    from tb3rl.training.job import train_job
+
+    sizes = {}
+    for keep in (True, False):
+        run_dir = tmp_path / str(keep)
+        args = [*TINY_RUN, f"train.trainer={trainer}", f"train.checkpoint_buffer={str(keep).lower()}"]
+        train_job(compose_run(args, run_dir=run_dir))
+        sizes[keep] = (run_dir / "checkpoint.pt").stat().st_size
+        state = torch.load(run_dir / "checkpoint.pt", weights_only=True)
+        assert (state["buffer"] is None) == (not keep)
+    assert sizes[True] - sizes[False] > 300 * 2 * 26 * 4  # at least the 300 rows' two observations, float32
+    (tmp_path / "False" / "results.json").unlink()  # killed after its last checkpoint
+    args = [*TINY_RUN, f"train.trainer={trainer}", "train.checkpoint_buffer=false", "train.frames=400", "resume=true"]
+    train_job(compose_run(args, run_dir=tmp_path / "False"))
+    assert "holds no replay buffer" in capsys.readouterr().out
+    assert json.loads((tmp_path / "False" / "results.json").read_text())["counters"]["frames"] >= 400

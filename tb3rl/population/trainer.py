@@ -43,6 +43,7 @@ from tb3rl.training.periodic import next_multiple
 from tb3rl.training.run_folder import exclusive, read_results, saved_hydra_files
 from tb3rl.training.train import (
     CHECKPOINT_NAME,
+    NO_BUFFER_NOTE,
     FinishedRun,
     check_budget,
     env_config_from,
@@ -490,7 +491,7 @@ class Population:
             "periodic_eval": member.periodic_eval,
             "generator": self.agent_streams[p].get_state(),
             "task": self._task_block(p),
-            "buffer": self.replay.member_state(p),
+            "buffer": self.replay.member_state(p) if self.train_cfg.checkpoint_buffer else None,
             "csv_rows": csv_row_counts(member.csv_dir) if member.csv_dir.exists() else {},
             "hydra_files": member.hydra_files,
         }
@@ -543,7 +544,10 @@ class Population:
         self.update_credit = states[0]["update_credit"]
         for stream, state in zip(self.agent_streams, states, strict=True):
             stream.set_state(state["generator"])
-        self.replay.load_members([s["buffer"] for s in states])
+        if any(s["buffer"] is None for s in states):
+            print(NO_BUFFER_NOTE)
+        else:
+            self.replay.load_members([s["buffer"] for s in states])
         task, blocks = self.nav_env.task, [s["task"] for s in states]
         sim = {k: torch.cat([b["sim"][k] for b in blocks], -1) for k in blocks[0]["sim"]}
         task.sim.load_state_dict(sim)

@@ -42,6 +42,10 @@ from tb3rl.training.run_folder import RESULTS_NAME, RunFolderError, exclusive, r
 from tb3rl.worlds import World, world_from_config
 
 CHECKPOINT_NAME = "checkpoint.pt"
+NO_BUFFER_NOTE = (
+    "the checkpoint holds no replay buffer (train.checkpoint_buffer=false): resuming with an empty one, "
+    "which is not an exact continuation"
+)
 # what _Run.state_dict writes and load_state_dict reads
 RESUME_KEYS = (
     "config",
@@ -137,7 +141,7 @@ class _Run:
     # ------------------------------------------------------------------ checkpoints
 
     def state_dict(self) -> dict[str, Any]:
-        filled = len(self.buffer)
+        filled, keep = len(self.buffer), self.cfg.train.checkpoint_buffer
         return {
             "config": OmegaConf.to_container(self.cfg, resolve=True),
             "actor": self.actor.state_dict(),
@@ -147,8 +151,8 @@ class _Run:
             "exploration": self.exploration.state_dict(),
             # only the filled part of the (lazily allocated, possibly 1M-row) storage
             # as a plain dict of tensors: checkpoints load with weights_only=True, which refuses TensorDicts
-            "buffer": self.buffer.storage.get(torch.arange(filled)).cpu().to_dict() if filled else None,
-            "buffer_writer": self.buffer.writer.state_dict(),
+            "buffer": self.buffer.storage.get(torch.arange(filled)).cpu().to_dict() if filled and keep else None,
+            "buffer_writer": self.buffer.writer.state_dict() if keep else None,
             "counters": dict(self.counters),
             "update_credit": self.update_credit,
             "recent_success": list(self.recent_success),
@@ -168,7 +172,10 @@ class _Run:
         if state["buffer"] is not None:
             rows = TensorDict(state["buffer"], batch_size=[len(state["buffer"]["action"])])
             self.buffer.extend(rows.to(self.device))
-        self.buffer.writer.load_state_dict(state["buffer_writer"])
+        if state["buffer_writer"] is not None:
+            self.buffer.writer.load_state_dict(state["buffer_writer"])
+        else:
+            print(NO_BUFFER_NOTE)
         self.counters = dict(state["counters"])
         self.update_credit = state["update_credit"]
         self.recent_success.extend(state["recent_success"])
