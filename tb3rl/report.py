@@ -21,6 +21,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from scipy import stats
 
+from tb3rl import statistics
 from tb3rl.envs.render import draw_world
 from tb3rl.errors import UserInputError
 from tb3rl.training.plots import default_window, moving_average, read_scalar_csv
@@ -405,6 +406,111 @@ def write_comparison(cells: list[dict[str, Any]], out_dir: Path, baseline_name: 
     return path
 
 
+def _along(run: Run) -> float | None:
+    """A run's mean test-protocol SR over its periodic evaluations (%), None without any."""
+    periodic = run.results.get("periodic_eval")
+    return 100 * float(np.mean([e["success_rate"] for e in periodic])) if periodic else None
+
+
+def aggregate_statistics(runs: list[Run]) -> list[dict[str, Any]]:
+    """Per world and over all worlds: each algorithm's IQM of final SR, and the probability that
+    DDQN improves on DQN, for final and along-training scores, with stratified bootstrap intervals."""
+    scores: dict[str, dict[tuple[str, str], list[float]]] = {"final": defaultdict(list), "along": defaultdict(list)}
+    for run in runs:
+        scores["final"][run.key].append(100 * run.results["eval"]["success_rate"])
+        along = _along(run)
+        if along is not None:
+            scores["along"][run.key].append(along)
+    worlds = sorted({key[0] for key in scores["final"]}, key=_world_rank)
+    rows = []
+    for label, group in [(w, [w]) for w in worlds] + ([("all worlds", worlds)] if len(worlds) > 1 else []):
+        for kind in ("final", "along"):
+            cell = scores[kind]
+            row: dict[str, Any] = {"worlds": label, "score": kind}
+            for algo in ("dqn", "ddqn"):
+                strata = [cell[(w, algo)] for w in group if cell.get((w, algo))]
+                row[f"iqm_{algo}"] = statistics.iqm_interval(strata) if len(strata) == len(group) else None
+            both = [w for w in group if cell.get((w, "dqn")) and cell.get((w, "ddqn"))]
+            row["p_ddqn_better"] = (
+                statistics.improvement_interval([cell[(w, "ddqn")] for w in both], [cell[(w, "dqn")] for w in both])
+                if both and len(both) == len(group)
+                else None
+            )
+            if row["p_ddqn_better"] is not None or any(row[f"iqm_{a}"] for a in ("dqn", "ddqn")):
+                rows.append(row)
+    return rows
+
+
+def _verdict(interval: tuple[float, float, float] | None) -> str:
+    if interval is None:
+        return "-"
+    _, low, high = interval
+    if low > 0.5:
+        return "DDQN better"
+    if high < 0.5:
+        return "DQN better"
+    return "cannot tell (the interval holds 0.5)"
+
+
+def _interval_text(interval: tuple[float, float, float] | None, digits: int = 1) -> str:
+    if interval is None:
+        return "-"
+    point, low, high = interval
+    return f"{point:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+
+
+def write_aggregate(rows: list[dict[str, Any]], out_dir: Path) -> Path:
+    """aggregate.md and aggregate.csv: IQM and probability of improvement with 95 % intervals."""
+    lines = [
+        "| worlds | score | IQM SR DQN (%) | IQM SR DDQN (%) | P(DDQN > DQN) | what it says |",
+        "|---|---|---|---|---|---|",
+    ]
+    with open(out_dir / "aggregate.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["worlds", "score", "algo_or_pair", "statistic", "point", "ci95_low", "ci95_high"])
+        for row in rows:
+            score = "final network" if row["score"] == "final" else "mean along training"
+            lines.append(
+                f"| {row['worlds']} | {score} | {_interval_text(row['iqm_dqn'])} | {_interval_text(row['iqm_ddqn'])} "
+                f"| {_interval_text(row['p_ddqn_better'], 2)} | {_verdict(row['p_ddqn_better'])} |"
+            )
+            for name, statistic in (("dqn", "iqm_sr"), ("ddqn", "iqm_sr"), ("ddqn>dqn", "p_improvement")):
+                value = row["p_ddqn_better"] if statistic == "p_improvement" else row[f"iqm_{name}"]
+                if value is not None:
+                    writer.writerow([row["worlds"], row["score"], name, statistic, *value])
+    path = out_dir / "aggregate.md"
+    path.write_text(
+        "Interquartile mean (IQM) of the runs' success rates and the probability that a DDQN run beats a "
+        "DQN run (ties count half; averaged over worlds for 'all worlds'), each with a 95 % stratified "
+        f"bootstrap interval ({statistics.BOOTSTRAP_RESAMPLES} resamples of each world's runs; Agarwal et "
+        "al., NeurIPS 2021). 'Mean along training' scores a run by its mean over the periodic test-protocol "
+        "evaluations instead of its final network.\n\n" + "\n".join(lines) + "\n"
+    )
+    return path
+
+
+def plot_performance_profiles(runs: list[Run], out_path: Path) -> Path:
+    """Per world: the fraction of runs (final networks) whose SR is at least each threshold."""
+    thresholds = np.linspace(0, 100, 201)
+    fig, panels = _panels_per_world(runs)
+    for ax, world in panels:
+        for algo in sorted({r.results["algo"] for r in runs if r.results["world"] == world}):
+            scores = [100 * r.results["eval"]["success_rate"] for r in runs if r.key == (world, algo)]
+            profile = statistics.performance_profile(scores, thresholds)
+            ax.step(
+                thresholds, profile, where="post", color=ALGO_COLOURS.get(algo), label=f"{algo} ({_seeds(len(scores))})"
+            )
+        ax.set_title(f"{world} world")
+        ax.set_xlabel("success rate threshold (%)")
+        ax.set_ylabel("fraction of runs at or above it")
+        ax.set_ylim(-0.02, 1.02)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_path)
+    return out_path
+
+
 def _seeds(count: int) -> str:
     return f"{count} seed{'s' if count != 1 else ''}"
 
@@ -532,6 +638,8 @@ def write_report(paths: list[Path], out_dir: Path, baseline: list[Path] | None =
     markdown, table_csv = write_tables(rows, out_dir)
     statements = compare_algorithms(rows, runs)
     runs_csv = write_runs_csv(runs, out_dir)
+    aggregate = write_aggregate(aggregate_statistics(runs), out_dir)
+    profiles = plot_performance_profiles(runs, out_dir / "performance_profiles.png")
     comparison = ""
     if baseline:
         comparison_path = write_comparison(compare_run_sets(cell_values(rows), _baseline_cells(baseline)), out_dir)
@@ -547,7 +655,9 @@ def write_report(paths: list[Path], out_dir: Path, baseline: list[Path] | None =
         + markdown.read_text()
         + "\n## DDQN versus DQN\n\n"
         + ("\n".join(statements) if statements else "No world has both algorithms with matching seeds.")
-        + "\n"
+        + "\n\n## Aggregate statistics\n\n"
+        + aggregate.read_text()
+        + "\n![Performance profiles](performance_profiles.png)\n"
         + comparison
         + "\n## Figures\n\n![Figure 4](figure4_learning_curves.png)\n\n![Figure 5](figure5_trajectories.png)\n"
         + ("\n![Test-protocol success rate along training](success_along_training.png)\n" if along is not None else "")
@@ -556,6 +666,7 @@ def write_report(paths: list[Path], out_dir: Path, baseline: list[Path] | None =
         "runs": len(runs),
         "rows": rows,
         "statements": statements,
-        "files": [report, markdown, table_csv, runs_csv, figure4, figure5, *([along] if along is not None else [])],
+        "files": [report, markdown, table_csv, runs_csv, aggregate, profiles, figure4, figure5]
+        + ([along] if along is not None else []),
         "comparison": comparison,
     }

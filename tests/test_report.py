@@ -55,6 +55,11 @@ def test_report_files_and_numbers_match_results(sweep: Path, tmp_path: Path) -> 
         assert float(row["paper_sr"]) == 100.0
     assert len(report["statements"]) == 1 and "second" in report["statements"][0]
     assert "sign test" in (tmp_path / "report.md").read_text()
+    assert "## Aggregate statistics" in (tmp_path / "report.md").read_text()
+    aggregate = list(csv.DictReader((tmp_path / "aggregate.csv").open()))
+    found = {(r["algo_or_pair"], r["statistic"]) for r in aggregate}
+    assert found >= {("dqn", "iqm_sr"), ("ddqn", "iqm_sr"), ("ddqn>dqn", "p_improvement")}
+    assert (tmp_path / "performance_profiles.png").stat().st_size > 0
 
 
 def test_report_launcher(sweep: Path, tmp_path: Path) -> None:

@@ -1,0 +1,66 @@
+"""Aggregate statistics over runs, as Agarwal et al. recommend ("Deep RL at the Edge of the
+Statistical Precipice", NeurIPS 2021): interquartile mean and the probability of improvement with
+stratified bootstrap intervals (scipy's bootstrap resamples each world's runs on their own), and
+performance profiles. Scores are per-run success rates in %.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from scipy import stats
+
+# percentile intervals: BCa is undefined when every run of a cell scores the same (often 100 %)
+BOOTSTRAP_RESAMPLES = 5000
+CONFIDENCE = 0.95
+
+
+def iqm(scores: Sequence[float]) -> float:
+    """Interquartile mean: the mean of the middle 50 % of the runs (scipy's 25 % trimmed mean)."""
+    return float(stats.trim_mean(np.asarray(scores, dtype=float), 0.25))
+
+
+def probability_of_improvement(x: Sequence[float], y: Sequence[float]) -> float:
+    """P(X > Y) + P(X = Y) / 2 for a run of X against a run of Y (the Mann-Whitney U over n * m)."""
+    a, b = np.asarray(x, dtype=float)[:, None], np.asarray(y, dtype=float)[None, :]
+    return float(np.mean((a > b) + 0.5 * (a == b)))
+
+
+def _interval(samples: Sequence[Sequence[float]], statistic, seed: int) -> tuple[float, float, float]:
+    point = float(statistic(*samples))
+    if all(len(set(s)) <= 1 for s in samples):  # nothing to resample: the interval is the point
+        return point, point, point
+    result = stats.bootstrap(
+        [np.asarray(s, dtype=float) for s in samples],
+        statistic,
+        n_resamples=BOOTSTRAP_RESAMPLES,
+        confidence_level=CONFIDENCE,
+        method="percentile",
+        vectorized=False,
+        rng=np.random.default_rng(seed),
+    )
+    return point, float(result.confidence_interval.low), float(result.confidence_interval.high)
+
+
+def iqm_interval(strata: Sequence[Sequence[float]], seed: int = 0) -> tuple[float, float, float]:
+    """IQM of all runs pooled, with a 95 % interval resampling each stratum (world) separately."""
+    return _interval(strata, lambda *s: iqm(np.concatenate(s)), seed)
+
+
+def improvement_interval(
+    xs: Sequence[Sequence[float]], ys: Sequence[Sequence[float]], seed: int = 0
+) -> tuple[float, float, float]:
+    """P(X > Y) averaged over strata (worlds), with a 95 % stratified bootstrap interval."""
+    count = len(xs)
+
+    def average(*samples: np.ndarray) -> float:
+        return float(np.mean([probability_of_improvement(samples[i], samples[count + i]) for i in range(count)]))
+
+    return _interval([*xs, *ys], average, seed)
+
+
+def performance_profile(scores: Sequence[float], thresholds: np.ndarray) -> np.ndarray:
+    """The fraction of runs scoring at least each threshold."""
+    values = np.asarray(scores, dtype=float)[:, None]
+    return np.mean(values >= np.asarray(thresholds)[None, :], axis=0)
