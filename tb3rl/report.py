@@ -500,15 +500,19 @@ def plot_performance_profiles(runs: list[Run], out_path: Path) -> Path:
             ax.step(
                 thresholds, profile, where="post", color=ALGO_COLOURS.get(algo), label=f"{algo} ({_seeds(len(scores))})"
             )
-        ax.set_title(f"{world} world")
-        ax.set_xlabel("success rate threshold (%)")
-        ax.set_ylabel("fraction of runs at or above it")
-        ax.set_ylim(-0.02, 1.02)
-        ax.grid(alpha=0.3)
+        _style_panel(ax, world, "success rate threshold (%)", "fraction of runs at or above it", (-0.02, 1.02))
         ax.legend(loc="lower left", fontsize=8)
     fig.tight_layout()
     fig.savefig(out_path)
     return out_path
+
+
+def _style_panel(ax: Any, world: str, xlabel: str, ylabel: str, ylim: tuple[float, float]) -> None:
+    ax.set_title(f"{world} world")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_ylim(*ylim)
+    ax.grid(alpha=0.3)
 
 
 def _seeds(count: int) -> str:
@@ -586,11 +590,7 @@ def plot_success_along_training(runs: list[Run], out_path: Path) -> Path | None:
                 mean = [float(np.mean(by_episode[e])) for e in episodes]
                 label = f"{algo} (mean of {_seeds(seeds)})"
                 ax.plot(episodes, mean, color=colour, linewidth=2, marker="o", label=label)
-        ax.set_title(f"{world} world")
-        ax.set_xlabel("training episode")
-        ax.set_ylabel("test-protocol success rate (%)")
-        ax.set_ylim(-2, 102)
-        ax.grid(alpha=0.3)
+        _style_panel(ax, world, "training episode", "test-protocol success rate (%)", (-2, 102))
         ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
     fig.savefig(out_path)

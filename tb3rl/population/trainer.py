@@ -32,9 +32,7 @@ from tb3rl.training import factories
 from tb3rl.training.checkpoint import (
     POPULATION_FORMAT,
     CheckpointError,
-    check_compatible,
     csv_row_counts,
-    load_checkpoint,
     save_checkpoint,
     truncate_csv_files,
 )
@@ -46,6 +44,7 @@ from tb3rl.training.train import (
     NO_BUFFER_NOTE,
     FinishedRun,
     check_budget,
+    checkpoint_to_resume,
     env_config_from,
     headline,
     log_episodes,
@@ -155,18 +154,9 @@ def open_member(cfg: DictConfig) -> Member:
     member.hydra_files = saved_hydra_files(member.run_dir)
     path = member.checkpoint_path
     refuse_stray_results(member.run_dir, path)
-    if not path.exists():
-        if cfg.resume:
-            print(f"resume=true but '{path}' does not exist yet: starting from scratch")
+    state = checkpoint_to_resume(cfg, member.run_dir, path, MEMBER_KEYS, (POPULATION_FORMAT,))
+    if state is None:
         return member
-    if not cfg.resume:
-        raise CheckpointError(
-            f"run folder '{member.run_dir}' already holds a checkpoint; pass resume=true to continue it "
-            "or choose another folder"
-        )
-    device = factories.resolve_device(cfg.device)
-    state = load_checkpoint(path, map_location=device, required=MEMBER_KEYS, formats=(POPULATION_FORMAT,))
-    check_compatible(state["config"], OmegaConf.to_container(cfg, resolve=True), path, state.get("hydra_files"))
     finished = read_results(member.run_dir)
     if finished is not None:
         print(f"{member.run_dir} already finished; not training again (delete results.json to re-evaluate)")

@@ -28,6 +28,7 @@ from tb3rl.envs.nav_env import NavEnv
 from tb3rl.errors import ConfigError
 from tb3rl.training import factories
 from tb3rl.training.checkpoint import (
+    FORMAT,
     CheckpointError,
     check_compatible,
     csv_row_counts,
@@ -344,7 +345,7 @@ def _train_in(cfg: DictConfig, run_dir: Path, world: World, env_config: EnvConfi
     """The story: resume or start, collect and learn, checkpoint, evaluate, write the run folder."""
     checkpoint_path = run_dir / CHECKPOINT_NAME
     refuse_stray_results(run_dir, checkpoint_path)
-    state = _checkpoint_to_resume(cfg, run_dir, checkpoint_path)
+    state = checkpoint_to_resume(cfg, run_dir, checkpoint_path)
     finished = read_results(run_dir) if state is not None else None
     if finished is not None:
         print(f"{run_dir} already finished; not training again (delete results.json to re-evaluate)")
@@ -379,8 +380,15 @@ def _train_in(cfg: DictConfig, run_dir: Path, world: World, env_config: EnvConfi
     return write_run_folder(run_dir, done, summary, trajectories)
 
 
-def _checkpoint_to_resume(cfg: DictConfig, run_dir: Path, checkpoint_path: Path) -> dict[str, Any] | None:
-    """The checkpoint this run continues (checked before anything is built, so a finished job costs nothing)."""
+def checkpoint_to_resume(
+    cfg: DictConfig,
+    run_dir: Path,
+    checkpoint_path: Path,
+    required: tuple[str, ...] = RESUME_KEYS,
+    formats: tuple[str, ...] = (FORMAT,),
+) -> dict[str, Any] | None:
+    """The checkpoint a run continues, checked against its config before anything is built (so a
+    finished job costs nothing); None for a fresh start. Both trainers use it."""
     if not checkpoint_path.exists():
         if cfg.resume:
             print(f"resume=true but '{checkpoint_path}' does not exist yet: starting from scratch")
@@ -390,7 +398,9 @@ def _checkpoint_to_resume(cfg: DictConfig, run_dir: Path, checkpoint_path: Path)
             f"run folder '{run_dir}' already holds a checkpoint; pass resume=true to continue it "
             "or choose another folder"
         )
-    state = load_checkpoint(checkpoint_path, map_location=factories.resolve_device(cfg.device), required=RESUME_KEYS)
+    state = load_checkpoint(
+        checkpoint_path, map_location=factories.resolve_device(cfg.device), required=required, formats=formats
+    )
     check_compatible(
         state["config"], OmegaConf.to_container(cfg, resolve=True), checkpoint_path, state.get("hydra_files")
     )
