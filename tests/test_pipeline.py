@@ -234,3 +234,21 @@ def test_update_batches_drawn_together_match_one_at_a_time(tmp_path: Path) -> No
     assert [len(rows) for rows in together] == [cfg.replay_buffer.batch_size] * 4
     assert all(torch.equal(a, b) for a, b in zip(together, one_at_a_time, strict=True))
     assert not torch.equal(together[0], together[1])
+
+
+def test_prioritised_replay_is_repeatable_and_resumes_exactly(tmp_path: Path) -> None:
+    """Its sampler draws from a generator seeded by the run and checkpointed with the priorities."""
+    prioritized = [*TINY_RUN, "replay_buffer.prioritized=true", "train.checkpoint_every_episodes=0"]
+    for name in ("a", "b"):
+        train(compose_run([*prioritized, "train.frames=600"], run_dir=tmp_path / name))
+    csv = Path("csv/scalars/train/episode_reward.csv")
+    assert (tmp_path / "a" / csv).read_text() == (tmp_path / "b" / csv).read_text()
+    # stopped at 300 frames and continued to 600: the run that never stopped
+    train(compose_run([*prioritized, "train.frames=300"], run_dir=tmp_path / "c"))
+    state = torch.load(tmp_path / "c" / "checkpoint.pt", weights_only=True)
+    assert state["priorities"]["sum"].shape == (300,) and state["priorities"]["sum"].std() > 0
+    (tmp_path / "c" / "results.json").unlink()
+    train(compose_run([*prioritized, "train.frames=600", "resume=true"], run_dir=tmp_path / "c"))
+    assert (tmp_path / "c" / csv).read_text() == (tmp_path / "a" / csv).read_text()
+    whole, resumed = (json.loads((tmp_path / n / "results.json").read_text()) for n in ("a", "c"))
+    assert whole == resumed

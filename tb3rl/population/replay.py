@@ -1,4 +1,4 @@
-"""One replay ring per member, in one TorchRL storage of [capacity, P] rows, and the members' streams."""
+"""One replay ring per member, in one TorchRL storage of [capacity, P] rows."""
 
 from __future__ import annotations
 
@@ -6,23 +6,10 @@ import functools
 import math
 from collections.abc import Sequence
 
-import numpy as np
 import torch
 from tensordict import NestedKey, TensorDict, TensorDictBase
 from torch import Tensor
 from torchrl.data import LazyTensorStorage
-
-# independent streams derived from one seed (numpy's SeedSequence): the environment keeps the
-# plain seed, as a single run's does; the agent and each evaluation get their own
-AGENT_STREAM, EVAL_STREAM = 1, 2
-
-
-def derived_seed(seed: int, stream: int) -> int:
-    return int(np.random.SeedSequence(entropy=int(seed) & 0xFFFFFFFF, spawn_key=(stream,)).generate_state(1)[0])
-
-
-def generators(seeds: Sequence[int], stream: int, device: torch.device) -> list[torch.Generator]:
-    return [torch.Generator(device=device).manual_seed(derived_seed(s, stream)) for s in seeds]
 
 
 class StackedReplay:

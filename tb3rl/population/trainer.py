@@ -26,8 +26,9 @@ from tqdm import tqdm
 
 from tb3rl.envs.nav_env import NavEnv
 from tb3rl.errors import ConfigError
-from tb3rl.population.replay import AGENT_STREAM, EVAL_STREAM, StackedReplay, generators, uniform
+from tb3rl.population.replay import StackedReplay, uniform
 from tb3rl.population.stacked import StackedLearner, StackedQNetwork
+from tb3rl.seeding import AGENT_STREAM, EVAL_STREAM, generators
 from tb3rl.training import factories
 from tb3rl.training.checkpoint import (
     POPULATION_FORMAT,

@@ -143,10 +143,12 @@ def make_optimizer(config: OptimConfig, loss: DQNLoss) -> torch.optim.Optimizer:
 
 
 def make_replay_buffer(
-    config: ReplayBufferConfig, device: torch.device
+    config: ReplayBufferConfig, device: torch.device, seed: int = 0
 ) -> TensorDictReplayBuffer | TensorDictPrioritizedReplayBuffer:
     """``replay_buffer.capacity`` rows (the authors' 1M by default); the batch size is given at
-    sampling, where the trainer may draw several update batches in one call."""
+    sampling, where the trainer may draw several update batches in one call. A prioritised buffer
+    samples from its own generator, seeded from the run's seed (without one, TorchRL's sampler
+    draws from numpy's global stream, which nothing seeds or checkpoints)."""
     storage = LazyTensorStorage(config.capacity, device=device)
     if config.prioritized:
         return TensorDictPrioritizedReplayBuffer(
@@ -154,6 +156,7 @@ def make_replay_buffer(
             beta=config.beta,
             storage=storage,
             priority_key="td_error",
+            generator=torch.Generator().manual_seed(seed),
         )
     return TensorDictReplayBuffer(storage=storage)
 

@@ -26,6 +26,7 @@ from tb3rl.config import check_run_config
 from tb3rl.envs.config import EnvConfig
 from tb3rl.envs.nav_env import NavEnv
 from tb3rl.errors import ConfigError
+from tb3rl.seeding import REPLAY_STREAM, derived_seed
 from tb3rl.training import factories
 from tb3rl.training.checkpoint import (
     FORMAT,
@@ -125,7 +126,8 @@ class _Run:
         self.loss_fn = torch.compile(self.loss) if cfg.train.compile else self.loss
         self.target_updater = factories.make_target_updater(cfg.algo, self.loss)
         self.optimizer = factories.make_optimizer(cfg.optim, self.loss)
-        self.buffer = factories.make_replay_buffer(cfg.replay_buffer, self.device)
+        replay_seed = derived_seed(cfg.seed, REPLAY_STREAM)
+        self.buffer = factories.make_replay_buffer(cfg.replay_buffer, self.device, replay_seed)
         self.logger = CSVLogger(exp_name="csv", log_dir=str(run_dir))
         self.csv_dir = run_dir / "csv" / "scalars"
         self.counters = {"frames": 0, "episodes": 0, "updates": 0}
@@ -159,6 +161,7 @@ class _Run:
             "recent_success": list(self.recent_success),
             "periodic_eval": self.periodic_eval,
             "rng": {"torch": torch.get_rng_state(), "task": self.nav_env.task.state_dict()},
+            "priorities": self._priorities(filled) if self.cfg.replay_buffer.prioritized and keep else None,
             "csv_rows": csv_row_counts(self.csv_dir) if self.csv_dir.exists() else {},
             "hydra_files": self.hydra_files,
         }
@@ -182,9 +185,33 @@ class _Run:
         self.recent_success.extend(state["recent_success"])
         self.periodic_eval = list(state["periodic_eval"])
         self.hydra_files = state.get("hydra_files") or self.hydra_files
+        if state.get("priorities") is not None:
+            self._load_priorities(state["priorities"])
         self.nav_env.restore_episodes(state["rng"]["task"])
         if self.csv_dir.exists():
             truncate_csv_files(self.csv_dir, state["csv_rows"])
+
+    def _priorities(self, filled: int) -> dict[str, Any]:
+        """The prioritised sampler's state as tensors: its generator, the filled rows' tree values
+        (priority ** alpha) and its running maximum (TorchRL's segment trees do not pickle as tensors)."""
+        sampler = self.buffer.sampler
+        rows = torch.arange(filled)
+        value, index = sampler._max_priority
+        return {
+            "generator": sampler._rng.get_state(),
+            "sum": sampler._sum_tree[rows] if filled else torch.zeros(0),
+            "min": sampler._min_tree[rows] if filled else torch.zeros(0),
+            "max": (torch.as_tensor(value), torch.as_tensor(index)),
+        }
+
+    def _load_priorities(self, state: dict[str, Any]) -> None:
+        sampler = self.buffer.sampler
+        sampler._rng.set_state(state["generator"])
+        rows = torch.arange(len(state["sum"]))
+        if len(rows):
+            sampler._sum_tree[rows] = state["sum"]
+            sampler._min_tree[rows] = state["min"]
+        sampler._max_priority = tuple(state["max"])
 
     def resume(self, state: dict[str, Any], path: Path) -> None:
         try:
