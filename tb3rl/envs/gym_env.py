@@ -27,11 +27,9 @@ def observation_space(config: EnvConfig, num_beams: int, world: World) -> gym.sp
     return gym.spaces.Box(low, high, dtype=np.float32)
 
 
-INFO_KEYS = ("is_success", "collision", "sim_time", "pose")  # is_success: the name SB3's callbacks read
-
-
 def step_info(result: Any) -> dict[str, np.ndarray]:
-    """A step's info for every robot of a task (a StepResult), as arrays."""
+    """A step's info for every robot of a task (a StepResult), as arrays (``is_success``: the name
+    Stable-Baselines3's callbacks read)."""
     return {
         "is_success": result.success.cpu().numpy(),
         "collision": result.collision.cpu().numpy(),

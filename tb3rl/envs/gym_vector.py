@@ -18,7 +18,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from tb3rl.envs.config import EnvConfig
-from tb3rl.envs.gym_env import INFO_KEYS, observation_space, step_info
+from tb3rl.envs.gym_env import observation_space, step_info
 from tb3rl.envs.task import NavTask
 from tb3rl.worlds import world_from_config
 
@@ -82,7 +82,8 @@ class TurtleBot3NavVectorEnv(gym.vector.VectorEnv):
         if actions.shape != (self.num_envs,) or not self.action_space.contains(actions.astype(np.int64)):
             raise ValueError(f"actions {actions!r} are not in the action space {self.action_space}")
         result = self.task.step(torch.as_tensor(actions, dtype=torch.int64, device=self.task.device))
-        info = self._info(step_info(result))
+        values = step_info(result)
+        info = self._info(values)
         ended = (result.terminated | result.truncated).cpu().numpy()
         observation = result.observation.cpu().numpy()
         terminated, truncated = result.terminated.cpu().numpy(), result.truncated.cpu().numpy()
@@ -92,8 +93,7 @@ class TurtleBot3NavVectorEnv(gym.vector.VectorEnv):
             for i in np.flatnonzero(ended):
                 final[i] = observation[i].copy()
             info["final_obs"], info["_final_obs"] = final, ended
-            info["final_info"] = {**{k: v for k, v in info.items() if not k.startswith(("final", "_final"))}}
-            info["final_info"].update({f"_{k}": ended for k in INFO_KEYS})
+            info["final_info"] = {**values, **{f"_{key}": ended for key in values}}  # the ended episodes' last step
             info["_final_info"] = ended
             observation = self.task.reset(mask=torch.as_tensor(ended, device=self.task.device)).observation
             observation = observation.cpu().numpy()
