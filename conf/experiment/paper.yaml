@@ -1,7 +1,7 @@
 # @package _global_
 # The paper's full protocol: 2 algorithms x 3 worlds x 5 seeds, 3000 / 5000 / 5000 training episodes
 # (each world file carries its paper budget), the authors' hyperparameters, the paper's test protocol.
-#   python launch/run.py +experiment=paper                       # all 30 jobs, one after another
+#   python launch/run.py +experiment=paper                       # all 30 jobs, 3 populations of 10, two at a time
 #   python launch/run.py +experiment=paper hydra.sweep.dir=D resume=true   # finish an interrupted sweep
 #   python launch/run.py +experiment=paper world=first seed=1,2 hydra.sweep.dir=D   # a subset, same folders
 defaults:
@@ -11,7 +11,7 @@ defaults:
 train:
   episodes: ${world.paper_episodes}
   progress: false
-  compile: true  # speed only: the same algorithm, about 2x faster updates
+  compile: true  # the single trainer's loss, compiled (speed only); the population trainer does not compile
   eval_every_episodes: 500  # the test protocol along the way (own RNG stream: training is unchanged)
 
 hydra:
