@@ -123,8 +123,11 @@ def test_periodic_evaluation_leaves_training_unchanged(tmp_path: Path) -> None:
     assert plain_eval == json.loads((evaluated / "results.json").read_text())["eval"]
 
 
+@pytest.mark.slow  # a minute; the default trainer's kill-and-resume test is in test_population.py
 def test_resume_after_sigkill_finishes_without_duplicate_rows_and_as_if_uninterrupted(tmp_path: Path) -> None:
+    """The single trainer (train.trainer=single) killed mid-run and resumed: the uninterrupted run."""
     overrides = [
+        "train.trainer=single",
         "train.episodes=40",
         "train.progress=false",
         "train.checkpoint_every_episodes=5",
