@@ -20,6 +20,11 @@ from tb3rl.errors import UserInputError
 from tb3rl.resources import conf_dir
 
 
+def _out_dir(cfg: DictConfig) -> Path:
+    """``out_dir``, or Hydra's output directory for this job."""
+    return Path(cfg.out_dir) if cfg.out_dir else Path(HydraConfig.get().runtime.output_dir)
+
+
 @one_line_errors
 def _train_task(cfg: DictConfig) -> float:
     """Returns the test success rate, so Hydra sweepers can optimise it."""
@@ -32,16 +37,14 @@ def _train_task(cfg: DictConfig) -> float:
 def _evaluate_task(cfg: DictConfig) -> float:
     from tb3rl.training.evaluate import evaluate_checkpoint
 
-    out_dir = Path(cfg.out_dir) if cfg.out_dir else Path(HydraConfig.get().runtime.output_dir)
-    return evaluate_checkpoint(cfg, out_dir)["eval"]["success_rate"]
+    return evaluate_checkpoint(cfg, _out_dir(cfg))["eval"]["success_rate"]
 
 
 @one_line_errors
 def _export_task(cfg: DictConfig) -> None:
     from tb3rl.export import export_policy
 
-    out_dir = Path(cfg.out_dir) if cfg.out_dir else Path(HydraConfig.get().runtime.output_dir)
-    written = export_policy(Path(cfg.checkpoint), out_dir, cfg.format)
+    written = export_policy(Path(cfg.checkpoint), _out_dir(cfg), cfg.format)
     print(f"{cfg.format} policy -> {written['policy']} (metadata {written['metadata'].name})")
 
 

@@ -165,6 +165,8 @@ def test_vector_env_is_deterministic_and_takes_the_time_limit() -> None:
         _vector_env(3, max_episode_steps=7, max_steps=9)
     with pytest.raises(ValueError, match="not in the action space"):
         env.step(np.full(3, 5))
+    with pytest.raises(ValueError, match="not in the action space"):
+        env.step(np.full(3, 2.7))
 
 
 def rollout_actions(seed: int, backend: str = "torch", steps: int = 200) -> torch.Tensor:

@@ -79,7 +79,12 @@ class TurtleBot3NavVectorEnv(gym.vector.VectorEnv):
         if not self._started:
             raise RuntimeError("step() before reset(): call reset() first")
         actions = np.asarray(actions)
-        if actions.shape != (self.num_envs,) or not self.action_space.contains(actions.astype(np.int64)):
+        integers = np.issubdtype(actions.dtype, np.integer)  # 2.7 is no action, not action 2
+        if (
+            actions.shape != (self.num_envs,)
+            or not integers
+            or not self.action_space.contains(actions.astype(np.int64))
+        ):
             raise ValueError(f"actions {actions!r} are not in the action space {self.action_space}")
         result = self.task.step(torch.as_tensor(actions, dtype=torch.int64, device=self.task.device))
         values = step_info(result)
