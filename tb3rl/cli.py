@@ -1,7 +1,8 @@
 """Command-line handling shared by the launchers, on top of Hydra.
 
-* ``seed=1..5`` is an inclusive integer range (Hydra's ``range(1,6)``) and a bare ``multirun``
-  word means ``--multirun``; everything else passes through to Hydra untouched.
+* ``seed=1..5`` is an inclusive integer range (Hydra's ``range(1,6)``), a bare ``multirun``
+  word means ``--multirun`` and ``world=<path>.yaml`` means ``world=file world.path=<absolute path>``
+  (Hydra finds group options by name only); everything else passes through to Hydra untouched.
 * Overrides are composed once before Hydra runs, so a typo or an unknown option is reported
   as one line naming it, with exit status 2, before any job starts.
 * A :class:`~tb3rl.errors.UserInputError` raised by a job becomes a one-line error too.
@@ -13,24 +14,29 @@ import functools
 import re
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any, TypeVar
 
 from tb3rl.errors import UserInputError
 
 _RANGE = re.compile(r"^(?P<key>[^=\s]+)=(?P<low>-?\d+)\.\.(?P<high>-?\d+)$")
+_WORLD_FILE = re.compile(r"^world=(?P<path>[^,]+\.ya?ml)$")
 _NOISE = ("full_key:", "reference_type", "object_type", "Config search path", "provider=", "Set the environment")
 
 F = TypeVar("F", bound=Callable[..., Any])
 
 
 def rewrite_argv(argv: Sequence[str]) -> list[str]:
-    """Apply the two shorthands; ``--multirun`` goes first, since argparse stops at a flag."""
+    """Apply the shorthands; ``--multirun`` goes first, since argparse stops at a flag."""
     rewritten = []
     multirun = False
     for arg in argv:
         match = _RANGE.match(arg)
+        world_file = _WORLD_FILE.match(arg)
         if arg == "multirun":
             multirun = True
+        elif world_file:
+            rewritten += ["world=file", f"world.path={Path(world_file['path']).expanduser().resolve()}"]
         elif match:
             low, high = int(match["low"]), int(match["high"])
             if high < low:
@@ -103,8 +109,6 @@ def _enumerable(override: Any) -> bool:
 
 def _check_world_files(config_dir: str, parsed: Sequence[Any]) -> None:
     """The world files a run would load, checked before Hydra reads them (an alias bomb hangs its loader)."""
-    from pathlib import Path
-
     from tb3rl.worlds import check_world_file
 
     roots = [Path(config_dir)]
@@ -129,14 +133,17 @@ def _check_world_files(config_dir: str, parsed: Sequence[Any]) -> None:
 
 
 def check_config(cfg: Any, config_name: str) -> None:
-    """The schema's value ranges, at compose time (before any job starts)."""
+    """The schema's value ranges and the world, at compose time (before any job starts)."""
     from tb3rl.config import EvaluateConfig, check_run_config
     from tb3rl.ranges import check_ranges
+    from tb3rl.worlds import world_from_config
 
     if config_name == "config":
         check_run_config(cfg)
     elif config_name == "evaluate":
         check_ranges(cfg, EvaluateConfig)
+    if cfg.get("world") is not None:
+        world_from_config(cfg.world)  # a world file's mistakes (and a missing file) before anything runs
 
 
 def one_line_errors(function: F) -> F:

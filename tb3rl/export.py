@@ -18,6 +18,7 @@ from torch import nn
 
 from tb3rl import robot
 from tb3rl.errors import ConfigError
+from tb3rl.worlds import world_from_config
 
 FORMATS = {"torchscript": "policy.pt", "onnx": "policy.onnx"}
 
@@ -42,7 +43,7 @@ def metadata(trained: Any, env_config: Any, checkpoint: Path, num_inputs: int) -
         "source_sha256": hashlib.sha256(checkpoint.read_bytes()).hexdigest(),
         "algo": trained.algo.name,
         "seed": trained.seed,
-        "trained_in": trained.world.name,
+        "trained_in": world_from_config(trained.world).name,
         "inputs": {"observation": [None, num_inputs]},
         "outputs": {"q_values": [None, len(env_config.angular_velocities)], "action": [None]},
         "observation": {

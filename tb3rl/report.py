@@ -25,7 +25,7 @@ from tb3rl import statistics
 from tb3rl.envs.render import draw_world
 from tb3rl.errors import UserInputError
 from tb3rl.training.plots import default_window, moving_average, read_scalar_csv
-from tb3rl.worlds import World, load_world, parse_world
+from tb3rl.worlds import World, load_world, world_from_config
 
 # The paper's Table 1 (ET in Gazebo seconds, mean +- std over 100 trials; SR in %), paper-facts section 3.
 PAPER_TABLE = {
@@ -58,7 +58,7 @@ class Run:
         if saved.is_file():
             node = yaml.safe_load(saved.read_text()).get("world")
             if isinstance(node, dict):
-                return parse_world(node, source=str(saved))
+                return world_from_config(node, source=str(saved))
         return load_world(self.results["world"])
 
 

@@ -367,8 +367,9 @@ def _safe_yaml(text: str, path: Path) -> Any:
         raise WorldError(f"world file '{path}' is not valid YAML: {str(error).splitlines()[0]}") from None
 
 
-def world_from_config(config: Mapping[str, Any] | str | Path | World) -> World:
-    """Accept whatever a caller holds: a World, a name, a path or a (Hydra) mapping."""
+def world_from_config(config: Mapping[str, Any] | str | Path | World, source: str | None = None) -> World:
+    """Accept whatever a caller holds: a World, a name, a path or a (Hydra) mapping; a mapping of
+    ``path`` alone is a world file (``conf/world/file.yaml``, selected by ``world=<path>.yaml``)."""
     if isinstance(config, World):
         return config
     if isinstance(config, str | Path):
@@ -377,4 +378,6 @@ def world_from_config(config: Mapping[str, Any] | str | Path | World) -> World:
 
     if isinstance(config, DictConfig):
         config = OmegaConf.to_container(config, resolve=True)
-    return parse_world(config)
+    if isinstance(config, Mapping) and set(config) == {"path"}:
+        return load_world(config["path"])
+    return parse_world(config) if source is None else parse_world(config, source=source)

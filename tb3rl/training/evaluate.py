@@ -248,7 +248,7 @@ def evaluate_checkpoint(cfg: Any, out_dir: Path) -> dict[str, Any]:
         "world": world.name,
         "seed": cfg.seed,
         "checkpoint": str(cfg.checkpoint),
-        "trained_in": trained.world.name,
+        "trained_in": world_from_config(trained.world).name,
         "counters": agent.counters,
         "eval": summary,
     }
