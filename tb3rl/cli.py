@@ -5,12 +5,14 @@
   (Hydra finds group options by name only); everything else passes through to Hydra untouched.
 * Overrides are composed once before Hydra runs, so a typo or an unknown option is reported
   as one line naming it, with exit status 2, before any job starts.
-* A :class:`~tb3rl.errors.UserInputError` raised by a job becomes a one-line error too.
+* A :class:`~tb3rl.errors.UserInputError` raised by a job becomes a one-line error too, also from
+  a job that Hydra's submitit launcher ran elsewhere (the job returns it, the launcher prints it).
 """
 
 from __future__ import annotations
 
 import functools
+import os
 import re
 import sys
 from collections.abc import Callable, Sequence
@@ -69,11 +71,15 @@ def composition_error(config_dir: str, config_name: str, argv: Sequence[str]) ->
     register_configs()  # the schemas the configs list first (idempotent)
 
     # task overrides, plus the search path, which decides where groups such as world/ are found
-    candidates = [
-        a
-        for a in argv
-        if "=" in a and not a.startswith("-") and (not a.startswith("hydra") or a.startswith("hydra.searchpath="))
-    ]
+    candidates = []
+    for arg in argv:
+        key = arg.lstrip("+~")
+        if (
+            "=" in arg
+            and not arg.startswith("-")
+            and (not key.startswith("hydra") or key.startswith("hydra.searchpath="))
+        ):
+            candidates.append(arg)
     try:
         parsed = OverridesParser.create().parse_overrides(candidates)
         _check_world_files(config_dir, parsed)
@@ -154,6 +160,8 @@ def one_line_errors(function: F) -> F:
         try:
             return function(*args, **kwargs)
         except UserInputError as error:
+            if "SUBMITIT_EXECUTOR" in os.environ:  # a submitit job: the error travels back to launch()
+                raise
             raise SystemExit(f"error: {error}") from None
 
     return wrapper  # type: ignore[return-value]
@@ -170,4 +178,12 @@ def launch(hydra_main: Callable[[], Any], config_name: str) -> None:
         print(f"error: {problem}", file=sys.stderr)
         raise SystemExit(2)
     sys.argv = [sys.argv[0], *argv]
-    hydra_main()
+    if not any(arg.startswith("hydra/launcher=submitit") for arg in argv):
+        hydra_main()
+        return
+    # Hydra prints a remote job's failure as a traceback; let the job's error through to print one line
+    os.environ.setdefault("HYDRA_FULL_ERROR", "1")
+    try:
+        hydra_main()
+    except UserInputError as error:
+        raise SystemExit(f"error: {error}") from None

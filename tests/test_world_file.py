@@ -14,7 +14,11 @@ from .test_pipeline import run_launcher
 
 def test_a_world_path_is_the_file_option_with_an_absolute_path(tmp_path: Path, monkeypatch) -> None:
     monkeypatch.chdir(tmp_path)
-    assert rewrite_argv(["world=mine.yaml", "seed=1"]) == ["world=file", f"world.path={tmp_path / 'mine.yaml'}", "seed=1"]
+    assert rewrite_argv(["world=mine.yaml", "seed=1"]) == [
+        "world=file",
+        f"world.path={tmp_path / 'mine.yaml'}",
+        "seed=1",
+    ]
     assert rewrite_argv(["world=first"]) == ["world=first"]
 
 

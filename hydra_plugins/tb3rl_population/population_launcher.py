@@ -5,15 +5,17 @@ Hydra finds launchers only in the ``hydra_plugins`` namespace, hence this packag
 string annotations of a dataclass cannot be resolved).
 Each job still gets its own folder, saved config and logs from Hydra's ``run_job``; the training of
 jobs whose configs differ only in seed and DQN/DDQN happens in one ``tb3rl.population`` process,
-``n_jobs`` of them side by side. Jobs a population cannot train (another simulator backend,
-prioritised replay) run one after another as with ``hydra/launcher=basic``.
+``n_jobs`` of them side by side, or one submitit job each (``hydra/launcher=population_slurm``,
+``population_submitit_local``: a cluster job per population, not per seed). Jobs a population cannot
+train (another simulator backend, prioritised replay) run one after another as with
+``hydra/launcher=basic``.
 """
 
 import logging
 import sys
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
@@ -33,9 +35,31 @@ class PopulationLauncherConf:
     _target_: str = "hydra_plugins.tb3rl_population.population_launcher.PopulationLauncher"
     n_jobs: int = 2  # population processes side by side: this project's machines have 2 cores
     max_members: int = 32  # at most this many jobs in one population (more: several populations)
+    # None: populations run here. Else each runs as a submitit job: ``cluster`` (slurm, local, ...),
+    # ``folder`` (its logs) and submitit's AutoExecutor parameters (timeout_min, cpus_per_task,
+    # mem_gb, slurm_partition, ...), as hydra-submitit-launcher names them
+    submitit: dict[str, Any] | None = None
+
+
+# hydra-submitit-launcher's defaults for the log folder and time limit; two cores, as n_jobs assumes
+SUBMITIT_DEFAULTS = {"folder": "${hydra.sweep.dir}/.submitit/%j", "timeout_min": 1440, "cpus_per_task": 2}
+
+
+@dataclass
+class PopulationSlurmConf(PopulationLauncherConf):
+    submitit: dict[str, Any] | None = field(
+        default_factory=lambda: {"cluster": "slurm", **SUBMITIT_DEFAULTS, "mem_gb": 16}
+    )
+
+
+@dataclass
+class PopulationSubmititLocalConf(PopulationLauncherConf):
+    submitit: dict[str, Any] | None = field(default_factory=lambda: {"cluster": "local", **SUBMITIT_DEFAULTS})
 
 
 ConfigStore.instance().store(group="hydra/launcher", name="population", node=PopulationLauncherConf)
+ConfigStore.instance().store(group="hydra/launcher", name="population_slurm", node=PopulationSlurmConf)
+ConfigStore.instance().store(group="hydra/launcher", name="population_submitit_local", node=PopulationSubmititLocalConf)
 
 
 def _job_config(cfg: DictConfig) -> DictConfig:
@@ -45,11 +69,16 @@ def _job_config(cfg: DictConfig) -> DictConfig:
     return cfg
 
 
-def _train_group(configs: list[DictConfig]) -> list[dict[str, Any]]:
-    """One population, in whatever process runs it (a DictConfig pickles with its schema)."""
+def _train_group(configs: list[DictConfig]) -> list[dict[str, Any]] | str:
+    """One population, in whatever process runs it (a DictConfig pickles with its schema): its
+    results, or a user's mistake as its one-line message (a string crosses any process boundary)."""
+    from tb3rl.errors import UserInputError
     from tb3rl.population import train_population
 
-    return train_population(configs)
+    try:
+        return train_population(configs)
+    except UserInputError as error:
+        return str(error)
 
 
 def _budget(cfg: DictConfig) -> float:
@@ -57,11 +86,26 @@ def _budget(cfg: DictConfig) -> float:
     return float((cfg.train.episodes or 0) * cfg.train.budget_scale or (cfg.train.frames or 0))
 
 
+def make_executor(parameters: dict[str, Any]) -> Any:
+    """submitit's AutoExecutor for ``hydra.launcher.submitit`` (submitit comes with the cluster extra)."""
+    try:
+        import submitit
+    except ImportError:
+        missing = "error: hydra.launcher.submitit: submitit is not installed (pip install 'tb3rl[cluster]')"
+        raise SystemExit(missing) from None
+    parameters = dict(parameters)
+    cluster, folder = parameters.pop("cluster", None), parameters.pop("folder")
+    executor = submitit.AutoExecutor(folder=folder, cluster=cluster)
+    executor.update_parameters(**parameters)
+    return executor
+
+
 class PopulationLauncher(Launcher):
-    def __init__(self, n_jobs: int = 2, max_members: int = 32) -> None:
+    def __init__(self, n_jobs: int = 2, max_members: int = 32, submitit: dict[str, Any] | None = None) -> None:
         if n_jobs < 1 or max_members < 1:
             raise ValueError(f"hydra.launcher: n_jobs and max_members must be >= 1, got {n_jobs}, {max_members}")
         self.n_jobs, self.max_members = n_jobs, max_members
+        self.submitit = dict(submitit) if submitit is not None else None
         self.config: DictConfig | None = None
         self.task_function: TaskFunction | None = None
         self.hydra_context: HydraContext | None = None
@@ -123,36 +167,36 @@ class PopulationLauncher(Launcher):
 
     def _train(self, chunks: list[list[int]], returns: list[JobReturn]) -> list[str]:
         """Train every population (side by side where there are several); the one-line errors."""
-        from tb3rl.errors import UserInputError
-
         texts = [[returns[i].return_value for i in chunk] for chunk in chunks]
         for chunk in chunks:
             seeds = [returns[i].return_value.seed for i in chunk]
             jobs = [returns[i].hydra_cfg.hydra.job.num for i in chunk]
             log.info(f"population of {len(chunk)} (seeds {seeds}): jobs {jobs}")
+        outcomes = self._run_populations(texts)
         errors: list[str] = []
-        if self.n_jobs == 1 or len(chunks) <= 1:
-            outcomes = []
-            for text in texts:
-                try:
-                    outcomes.append(_train_group(text))
-                except UserInputError as error:
-                    outcomes.append(error)
-        else:
-            with ProcessPoolExecutor(min(self.n_jobs, len(chunks)), mp_context=get_context("spawn")) as pool:
-                futures = [pool.submit(_train_group, text) for text in texts]
-                outcomes = []
-                for future in futures:
-                    try:
-                        outcomes.append(future.result())
-                    except UserInputError as error:
-                        outcomes.append(error)
         for chunk, outcome in zip(chunks, outcomes, strict=True):
-            if isinstance(outcome, Exception):
-                errors.append(str(outcome))
+            if isinstance(outcome, str):
+                errors.append(outcome)
                 for i in chunk:
-                    returns[i].status, returns[i].return_value = JobStatus.FAILED, outcome
+                    returns[i].status, returns[i].return_value = JobStatus.FAILED, RuntimeError(outcome)
                 continue
             for i, result in zip(chunk, outcome, strict=True):
                 returns[i].return_value = result["success_rate"]  # what run.py's task returns, for sweepers
         return errors
+
+    def _run_populations(self, texts: list[list[DictConfig]]) -> list[Any]:
+        """Each population's results or error message: here, side by side, or as submitit jobs."""
+        if self.submitit is not None:
+            return self._on_submitit(texts)
+        if self.n_jobs == 1 or len(texts) <= 1:
+            return [_train_group(text) for text in texts]
+        with ProcessPoolExecutor(min(self.n_jobs, len(texts)), mp_context=get_context("spawn")) as pool:
+            return list(pool.map(_train_group, texts))
+
+    def _on_submitit(self, texts: list[list[DictConfig]]) -> list[Any]:
+        """One submitit job per population (hydra-submitit-launcher installs submitit)."""
+        executor = make_executor(self.submitit)  # type: ignore[arg-type]
+        jobs = [executor.submit(_train_group, text) for text in texts]
+        for job, text in zip(jobs, texts, strict=True):
+            log.info(f"submitit job {job.job_id}: population of {len(text)}")
+        return [job.result() for job in jobs]
