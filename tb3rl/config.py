@@ -146,6 +146,7 @@ class EvaluateConfig:
     seed: int = bounded(0, 0, 2**63 - 1)
     device: str = "auto"
     out_dir: str | None = None  # None uses Hydra's output directory
+    video: int = bounded(0, 0, 100)  # this many test trials also as GIFs in <out_dir>/video/ (one goal after another)
 
 
 @dataclass

@@ -65,3 +65,23 @@ def test_export_launcher_and_a_bad_format(checkpoint: Path, tmp_path: Path) -> N
     expected = "error: format: unknown 'tflite' (expected one of ['onnx', 'torchscript'])"
     assert bad.stderr.strip().splitlines()[-1] == expected
     assert not (tmp_path / "b").exists() or not any((tmp_path / "b").glob("policy.*"))
+
+
+def test_evaluation_videos_animate_the_protocols_own_trials(checkpoint: Path, tmp_path: Path) -> None:
+    from PIL import Image
+
+    from tb3rl.training.evaluate import evaluate_checkpoint
+
+    plain, filmed = tmp_path / "plain", tmp_path / "filmed"
+    overrides = [f"checkpoint={checkpoint}", "eval.trials_per_goal=1", "eval.save_trajectories=true"]
+    evaluate_checkpoint(compose_run(overrides, config_name="evaluate"), plain)
+    results = evaluate_checkpoint(compose_run([*overrides, "video=2"], config_name="evaluate"), filmed)
+    assert (plain / "results.json").read_bytes() == (filmed / "results.json").read_bytes()  # filming changes nothing
+    trajectories = json.loads((filmed / "trajectories.json").read_text())
+    gifs = sorted((filmed / "video").iterdir())
+    outcomes = [t["outcome"] for t in results["eval"]["trial_outcomes"]]
+    assert [g.name for g in gifs] == [f"trial_00{i}_goal{i + 1}_{outcomes[i]}.gif" for i in range(2)]
+    for trial, gif in enumerate(gifs):
+        with Image.open(gif) as image:
+            assert image.n_frames == len(trajectories[trial])  # a frame per pose, start to end
+    assert not (plain / "video").exists()

@@ -98,3 +98,24 @@ def plot_trajectories(
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, bbox_inches="tight")
     return path
+
+
+def save_trial_gif(
+    world: World,
+    poses: Sequence[Sequence[float]],
+    observations: Sequence[Sequence[float]],
+    goal: Sequence[float],
+    path: str | Path,
+    frame_seconds: float,
+) -> Path:
+    """One episode as an animated GIF (Pillow): the robot, its lidar beams (the observation's first
+    readings; the last two are heading and distance) and the goal, a frame per control step."""
+    from PIL import Image
+
+    frames = [
+        Image.fromarray(render_frame(world, list(map(float, pose)), goal, list(map(float, observation[:-2]))))
+        for pose, observation in zip(poses, observations, strict=True)
+    ]
+    path = Path(path)
+    frames[0].save(path, save_all=True, append_images=frames[1:], duration=round(1000 * frame_seconds), loop=0)
+    return path

@@ -80,7 +80,22 @@ def run_test_protocol(
     device: torch.device | str = "cpu",
 ) -> tuple[dict[str, Any], list[list[list[float]]]]:
     """Run the protocol; returns (summary with per-trial outcomes, per-trial x/y trajectories)."""
-    device = torch.device(device)
+    played = play_protocol(actor, world, env_config, trials_per_goal, epsilon, seed, torch.device(device))
+    return summarise_protocol(played, world, trials_per_goal, epsilon)
+
+
+@torch.no_grad()
+def play_protocol(
+    actor: TensorDictModuleBase,
+    world: World,
+    env_config: EnvConfig,
+    trials_per_goal: int,
+    epsilon: float,
+    seed: int,
+    device: torch.device,
+    record: bool = False,
+) -> PlayedTrials:
+    """The protocol's trials, played (``record``: with every pose and observation)."""
     goals = test_protocol_goals(world, trials_per_goal)
     env = NavEnv(world, env_config, num_envs=goals.shape[0], device=device, seed=seed, fixed_goals=goals)
     explore = EGreedyModule(env.action_spec_unbatched.to(device), eps_init=epsilon, eps_end=epsilon, device=device)
@@ -90,10 +105,9 @@ def run_test_protocol(
     try:
         with torch.random.fork_rng(devices=fork_devices), set_exploration_type(ExplorationType.RANDOM):
             torch.manual_seed(seed)
-            played = play_trials(env, lambda td: explore(actor(td)), env_config.max_steps)
+            return play_trials(env, lambda td: explore(actor(td)), env_config.max_steps, record)
     finally:
         actor.train(was_training)
-    return summarise_protocol(played, world, trials_per_goal, epsilon)
 
 
 def test_protocol_goals(world: World, trials_per_goal: int) -> torch.Tensor:
@@ -107,6 +121,8 @@ class PlayedTrials:
     end_time: list[float]  # simulated seconds
     end_step: list[int]
     path: torch.Tensor  # [trials, T + 1, 2] x/y
+    poses: torch.Tensor | None = None  # [trials, T + 1, 3] x/y/yaw, when recorded (for videos)
+    observations: torch.Tensor | None = None  # [trials, T + 1, 26], when recorded
 
     def rows(self, start: int, stop: int) -> PlayedTrials:
         """Trials ``start:stop`` (one member's share of a population's batch)."""
@@ -115,19 +131,25 @@ class PlayedTrials:
 
 
 @torch.no_grad()
-def play_trials(env: NavEnv, policy: Callable[[TensorDictBase], TensorDictBase], max_steps: int) -> PlayedTrials:
-    """Every environment of ``env`` is one trial from the start pose, played until all have ended."""
+def play_trials(
+    env: NavEnv, policy: Callable[[TensorDictBase], TensorDictBase], max_steps: int, record: bool = False
+) -> PlayedTrials:
+    """Every environment of ``env`` is one trial from the start pose, played until all have ended;
+    ``record`` also keeps every pose and observation (what a video draws)."""
     num_trials = env.batch_size[0]
     active = torch.ones(num_trials, dtype=torch.bool, device=env.device)
     outcome = ["timeout"] * num_trials
     end_time = [0.0] * num_trials
     end_step = [max_steps] * num_trials
     td = env.reset()
-    positions = [td["pose"][:, :2].cpu()]
+    poses = [td["pose"].cpu()]
+    observations = [td["observation"].cpu()] if record else []
     for step in range(1, max_steps + 1):
         td = env.step(policy(td))
         after = td["next"]
-        positions.append(after["pose"][:, :2].cpu())
+        poses.append(after["pose"].cpu())
+        if record:
+            observations.append(after["observation"].cpu())
         ended = active & after["done"].squeeze(-1)
         for i in ended.nonzero().squeeze(-1).tolist():
             if bool(after["success"][i]):
@@ -140,7 +162,9 @@ def play_trials(env: NavEnv, policy: Callable[[TensorDictBase], TensorDictBase],
         if not active.any():
             break
         td = step_mdp(td)
-    return PlayedTrials(outcome, end_time, end_step, torch.stack(positions, 1))
+    path = torch.stack(poses, 1)
+    recorded = (path, torch.stack(observations, 1)) if record else (None, None)
+    return PlayedTrials(outcome, end_time, end_step, path[..., :2], *recorded)
 
 
 def summarise_protocol(
@@ -234,15 +258,13 @@ def evaluate_checkpoint(cfg: Any, out_dir: Path) -> dict[str, Any]:
     agent = load_actor(Path(cfg.checkpoint), device)
     actor, trained, env_config = agent.actor, agent.trained, agent.env_config
     world = world_from_config(cfg.world if cfg.world is not None else trained.world)
-    summary, trajectories = run_test_protocol(
-        actor,
-        world,
-        env_config,
-        trials_per_goal=cfg.eval.trials_per_goal,
-        epsilon=cfg.eval.epsilon,
-        seed=cfg.seed,
-        device=device,
+    ev = cfg.eval
+    played = play_protocol(
+        actor, world, env_config, ev.trials_per_goal, ev.epsilon, cfg.seed, device, record=cfg.video > 0
     )
+    summary, trajectories = summarise_protocol(played, world, ev.trials_per_goal, ev.epsilon)
+    if cfg.video > 0:
+        save_videos(played, world, ev.trials_per_goal, cfg.video, out_dir / "video", env_config.control_dt)
     results = {
         "algo": trained.algo.name,
         "world": world.name,
@@ -257,3 +279,25 @@ def evaluate_checkpoint(cfg: Any, out_dir: Path) -> dict[str, Any]:
     )
     print(one_line_summary(results, out_dir))
     return results
+
+
+def save_videos(
+    played: PlayedTrials, world: World, trials_per_goal: int, count: int, folder: Path, frame_seconds: float
+) -> list[Path]:
+    """Animate ``count`` recorded trials as GIFs, one goal after another (each goal's first trial,
+    then its second, ...), in simulated real time."""
+    from tb3rl.envs.render import save_trial_gif
+
+    goals = len(world.test_goals)
+    order = [goal * trials_per_goal + k for k in range(trials_per_goal) for goal in range(goals)][:count]
+    assert played.poses is not None and played.observations is not None, "play the trials with record=True"
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for trial in order:
+        steps = played.end_step[trial] + 1
+        goal = world.test_goals[trial // trials_per_goal]
+        path = folder / f"trial_{trial:03d}_goal{trial // trials_per_goal + 1}_{played.outcome[trial]}.gif"
+        poses, observations = played.poses[trial, :steps], played.observations[trial, :steps]
+        save_trial_gif(world, poses, observations, goal, path, frame_seconds)
+        written.append(path)
+    return written
