@@ -7,6 +7,7 @@ defaults:
   - network: paper
   - exploration: multiplicative
   - thresholds: paper
+  - logger: csv
   # sweeps train the jobs that differ only in seed (and DQN/DDQN) as one population process
   # (hydra_plugins/tb3rl_population); hydra/launcher=basic runs one job after another instead
   - override hydra/launcher: population

@@ -6,6 +6,7 @@ Call :func:`register_configs` once before composing (the launchers and tests do)
 
 from __future__ import annotations
 
+import importlib.util
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -120,6 +121,14 @@ class EvalConfig:
 
 
 @dataclass
+class LoggerConfig:
+    """The ``logger`` group (conf/logger/): CSV files always, plus TensorBoard, MLflow or W&B."""
+
+    backend: str = MISSING  # csv | tensorboard | mlflow | wandb (tb3rl/training/loggers.py)
+    options: dict[str, Any] = field(default_factory=dict)  # that TorchRL logger's keyword arguments
+
+
+@dataclass
 class RunConfig:
     algo: AlgoConfig = field(default_factory=AlgoConfig)
     world: Any = MISSING  # validated by tb3rl.worlds.parse_world, which names the bad entry
@@ -130,6 +139,7 @@ class RunConfig:
     env: EnvConfig = field(default_factory=EnvConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
+    logger: LoggerConfig = field(default_factory=LoggerConfig)
     seed: int = bounded(0, 0, 2**63 - 1)
     device: str = "auto"  # auto | cpu | cuda | cuda:N
     resume: bool = False  # continue from <run dir>/checkpoint.pt
@@ -159,10 +169,22 @@ class ExportConfig:
 
 
 TRAINERS = ("population", "single")
+LOGGER_BACKENDS = {"csv": None, "tensorboard": "tensorboard", "mlflow": "mlflow", "wandb": "wandb"}  # -> package
+
+
+def check_logger(cfg: Any) -> None:
+    """A known backend whose package is installed: one line at start, not an ImportError mid-run."""
+    if cfg.backend not in LOGGER_BACKENDS:
+        raise ConfigError(f"logger.backend: unknown '{cfg.backend}' (expected one of {list(LOGGER_BACKENDS)})")
+    package = LOGGER_BACKENDS[cfg.backend]
+    if package is not None and importlib.util.find_spec(package) is None:
+        raise ConfigError(f"logger={cfg.backend}: the '{package}' package is not installed (pip install {package})")
 
 
 def check_run_config(cfg: Any) -> None:
-    """Every numeric key within its schema range, and the few limits that join two keys: one line each."""
+    """Every numeric key within its schema range, the few limits that join two keys and the logger's
+    package: one line each."""
+
     check_ranges(cfg, RunConfig)
     if cfg.replay_buffer.capacity < cfg.replay_buffer.batch_size:
         raise ConfigError(
@@ -171,6 +193,7 @@ def check_run_config(cfg: Any) -> None:
         )
     if cfg.train.trainer not in TRAINERS:
         raise ConfigError(f"train.trainer: unknown '{cfg.train.trainer}' (expected one of {list(TRAINERS)})")
+    check_logger(cfg.logger)
     if cfg.exploration.eps_end > cfg.exploration.eps_init:
         raise ConfigError(
             f"exploration.eps_end: {cfg.exploration.eps_end} is above exploration.eps_init {cfg.exploration.eps_init}"

@@ -28,6 +28,9 @@ WORLD_DIR = conf_dir() / "world"  # == tb3rl.config.CONF_DIR / "world"
 """The built-in worlds are the Hydra ``world`` group, so Hydra and Gymnasium read the same files."""
 
 
+FILE_OPTION = "file"  # conf/world/file.yaml: not a world, the group option of a world read from a path
+
+
 class WorldError(UserInputError):
     """A world file is malformed or geometrically impossible."""
 
@@ -332,8 +335,8 @@ def load_world(name_or_path: str | Path) -> World:
     path = Path(name_or_path)
     if path.suffix not in {".yaml", ".yml"}:
         path = WORLD_DIR / f"{name_or_path}.yaml"
-        if not path.is_file():
-            known = sorted(p.stem for p in WORLD_DIR.glob("*.yaml"))
+        if not path.is_file() or name_or_path == FILE_OPTION:
+            known = sorted(p.stem for p in WORLD_DIR.glob("*.yaml") if p.stem != FILE_OPTION)
             raise WorldError(f"unknown world '{name_or_path}' (expected one of {known} or a path to a .yaml file)")
     if not path.is_file():
         raise WorldError(f"world file '{path}' does not exist")

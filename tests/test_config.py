@@ -19,7 +19,7 @@ from .helpers import compose_run
 
 GROUPS = {
     group: sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
-    for group in ("algo", "world", "network", "exploration", "thresholds")
+    for group in ("algo", "world", "network", "exploration", "thresholds", "logger")
 }
 
 
@@ -40,15 +40,19 @@ def build_everything(cfg) -> None:
 
 def test_groups_hold_the_expected_options() -> None:
     assert GROUPS["algo"] == ["ddqn", "ddqn_huber", "ddqn_soft", "dqn"]
-    assert GROUPS["world"] == ["first", "second", "third", "third_lab4m"]
+    assert GROUPS["world"] == ["file", "first", "second", "third", "third_lab4m"]
     assert GROUPS["network"] == ["mlp3x256", "paper"]
     assert GROUPS["exploration"] == ["linear", "multiplicative"]
     assert GROUPS["thresholds"] == ["authors_code", "paper"]
+    assert GROUPS["logger"] == ["csv", "mlflow", "tensorboard", "wandb"]
 
 
 @pytest.mark.parametrize(("group", "option"), [(g, o) for g, options in GROUPS.items() for o in options])
 def test_every_option_composes_and_instantiates(group: str, option: str) -> None:
-    build_everything(compose_run([f"{group}={option}", "replay_buffer.capacity=100"]))
+    needs = {"world=file": [f"world.path={CONF_DIR / 'world' / 'second.yaml'}"]}  # the file it reads
+    build_everything(
+        compose_run([f"{group}={option}", *needs.get(f"{group}={option}", []), "replay_buffer.capacity=100"])
+    )
 
 
 def test_defaults_are_the_authors_hyperparameters() -> None:

@@ -35,7 +35,12 @@ def test_builtin_worlds_load(name: str) -> None:
 
 
 def test_builtin_worlds_match_the_group_folder() -> None:
-    assert sorted(p.stem for p in WORLD_DIR.glob("*.yaml")) == ["first", "second", "third", "third_lab4m"]
+    worlds = ["first", "second", "third", "third_lab4m"]
+    assert sorted(p.stem for p in WORLD_DIR.glob("*.yaml")) == ["file", *worlds]  # file.yaml: world=<path>.yaml
+    with pytest.raises(
+        WorldError, match=r"unknown world 'file' \(expected one of \['first', 'second', 'third', 'third_lab4m'\]"
+    ):
+        load_world("file")
 
 
 def test_world_from_any_path(tmp_path: Path) -> None:

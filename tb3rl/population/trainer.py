@@ -21,7 +21,6 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
-from torchrl.record.loggers.csv import CSVLogger
 from tqdm import tqdm
 
 from tb3rl.envs.nav_env import NavEnv
@@ -38,6 +37,7 @@ from tb3rl.training.checkpoint import (
     truncate_csv_files,
 )
 from tb3rl.training.evaluate import play_trials, summarise_protocol, test_protocol_goals
+from tb3rl.training.loggers import RunLogger
 from tb3rl.training.periodic import next_multiple
 from tb3rl.training.run_folder import exclusive, read_results, saved_hydra_files
 from tb3rl.training.train import (
@@ -119,7 +119,7 @@ class Member:
     result: dict[str, Any] | None = None  # set once finished
     active: bool = True
     reached_target: bool = False  # a periodic evaluation reached train.stop_at_success_rate
-    logger: CSVLogger | None = None
+    logger: RunLogger | None = None
     next_eval: int | None = None
     next_checkpoint: int | None = None
     next_log: int | None = None
@@ -259,7 +259,7 @@ class Population:
         return StackedQNetwork(networks, activation, self.cfg.network.dropout).to(self.device)
 
     def _start_logging(self, member: Member) -> None:
-        member.logger = CSVLogger(exp_name="csv", log_dir=str(member.run_dir))
+        member.logger = RunLogger(member.run_dir, self.cfg.logger)
         train = self.cfg.train
         member.next_eval = next_multiple(member.counters["episodes"], train.eval_every_episodes)
         member.next_checkpoint = next_multiple(member.counters["episodes"], train.checkpoint_every_episodes)

@@ -19,7 +19,6 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictSequential
-from torchrl.record.loggers.csv import CSVLogger
 from tqdm import tqdm
 
 from tb3rl.config import check_run_config
@@ -38,6 +37,7 @@ from tb3rl.training.checkpoint import (
     truncate_csv_files,
 )
 from tb3rl.training.evaluate import one_line_summary, run_test_protocol, save_evaluation
+from tb3rl.training.loggers import RunLogger
 from tb3rl.training.periodic import Every, run_due
 from tb3rl.training.plots import plot_learning_curve
 from tb3rl.training.run_folder import RESULTS_NAME, RunFolderError, exclusive, read_results, saved_hydra_files
@@ -128,7 +128,7 @@ class _Run:
         self.optimizer = factories.make_optimizer(cfg.optim, self.loss)
         replay_seed = derived_seed(cfg.seed, REPLAY_STREAM)
         self.buffer = factories.make_replay_buffer(cfg.replay_buffer, self.device, replay_seed)
-        self.logger = CSVLogger(exp_name="csv", log_dir=str(run_dir))
+        self.logger = RunLogger(run_dir, cfg.logger)
         self.csv_dir = run_dir / "csv" / "scalars"
         self.counters = {"frames": 0, "episodes": 0, "updates": 0}
         self.update_credit = 0.0
@@ -479,7 +479,7 @@ def write_run_folder(run_dir: Path, run: FinishedRun, summary: dict[str, Any], t
     return {"run_dir": str(run_dir), **headline(summary)}
 
 
-def log_episodes(finished: TensorDictBase, counters: dict[str, int], recent_success: deque, logger: CSVLogger) -> None:
+def log_episodes(finished: TensorDictBase, counters: dict[str, int], recent_success: deque, logger: RunLogger) -> None:
     """Count and log finished episodes (their ``next`` entries, with RewardSum and StepCounter)."""
     for reward, length, success in zip(
         finished["episode_reward"].squeeze(-1).tolist(),
@@ -500,7 +500,7 @@ def headline(summary: dict[str, Any]) -> dict[str, Any]:
     return {k: summary[k] for k in keys}
 
 
-def log_eval(logger: CSVLogger, summary: dict[str, Any], episode: int) -> None:
+def log_eval(logger: RunLogger, summary: dict[str, Any], episode: int) -> None:
     for key, value in headline(summary).items():
         if value is not None:
             logger.log_scalar(f"eval/{key}", value, step=episode)

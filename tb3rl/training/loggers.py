@@ -1,0 +1,27 @@
+"""The run's logger: its CSV files, always (the report and ``resume`` read them), and where the
+``logger`` group chooses, one more TorchRL logger given the same scalars under the same names."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from torchrl.record.loggers import Logger, get_logger
+from torchrl.record.loggers.csv import CSVLogger
+
+from tb3rl.config import check_logger
+
+
+class RunLogger:
+    """CSV plus the chosen logger (TorchRL has no logger that writes to several)."""
+
+    def __init__(self, run_dir: Path, cfg: Any) -> None:
+        check_logger(cfg)
+        self.loggers: list[Logger] = [CSVLogger(exp_name="csv", log_dir=str(run_dir))]
+        if cfg.backend != "csv":
+            options = {f"{cfg.backend}_kwargs": dict(cfg.options)} if cfg.options else {}
+            self.loggers.append(get_logger(cfg.backend, str(run_dir / cfg.backend), run_dir.name, **options))
+
+    def log_scalar(self, name: str, value: float, step: int) -> None:
+        for logger in self.loggers:
+            logger.log_scalar(name, value, step=step)
