@@ -156,7 +156,8 @@ class EvaluateConfig:
     seed: int = bounded(0, 0, 2**63 - 1)
     device: str = "auto"
     out_dir: str | None = None  # None uses Hydra's output directory
-    video: int = bounded(0, 0, 100)  # this many test trials also as GIFs in <out_dir>/video/ (one goal after another)
+    video: bool = False  # also animate test trials as GIFs in <out_dir>/video/ (Pillow)
+    video_trials: int = bounded(4, 1, 100)  # how many: each goal's first trial, then each goal's second, ...
 
 
 @dataclass

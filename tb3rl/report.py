@@ -51,15 +51,23 @@ class Run:
     def key(self) -> tuple[str, str]:
         return self.results["world"], self.results["algo"]
 
+    def saved_config(self) -> dict[str, Any]:
+        """The run's saved ``.hydra/config.yaml`` ({} for a copied run without it)."""
+        saved = self.path / ".hydra" / "config.yaml"
+        return (yaml.safe_load(saved.read_text()) or {}) if saved.is_file() else {}
+
     def world(self) -> World:
         """The world this run was trained in, from its saved config (a built-in's file may have
         changed since: the published third-world runs predate its current layout)."""
-        saved = self.path / ".hydra" / "config.yaml"
-        if saved.is_file():
-            node = yaml.safe_load(saved.read_text()).get("world")
-            if isinstance(node, dict):
-                return world_from_config(node, source=str(saved))
+        node = self.saved_config().get("world")
+        if isinstance(node, dict):
+            return world_from_config(node, source=str(self.path / ".hydra" / "config.yaml"))
         return load_world(self.results["world"])
+
+    def goal_radius(self) -> float | None:
+        """The goal threshold it was trained and tested with (drawn to scale), if saved."""
+        radius = (self.saved_config().get("env") or {}).get("goal_radius")
+        return float(radius) if isinstance(radius, int | float) else None
 
 
 def find_runs(paths: list[Path]) -> list[Run]:
@@ -613,7 +621,7 @@ def plot_trajectories_grid(runs: list[Run], out_path: Path) -> Path:
                 ax.axis("off")
                 continue
             run = candidates[0]
-            draw_world(ax, run.world())
+            draw_world(ax, run.world(), goal_radius=run.goal_radius())
             trajectories_path = run.path / "trajectories.json"
             trials = run.results["eval"]["trial_outcomes"]
             if trajectories_path.exists():

@@ -75,7 +75,9 @@ def test_evaluation_videos_animate_the_protocols_own_trials(checkpoint: Path, tm
     plain, filmed = tmp_path / "plain", tmp_path / "filmed"
     overrides = [f"checkpoint={checkpoint}", "eval.trials_per_goal=1", "eval.save_trajectories=true"]
     evaluate_checkpoint(compose_run(overrides, config_name="evaluate"), plain)
-    results = evaluate_checkpoint(compose_run([*overrides, "video=2"], config_name="evaluate"), filmed)
+    results = evaluate_checkpoint(
+        compose_run([*overrides, "video=true", "video_trials=2"], config_name="evaluate"), filmed
+    )
     assert (plain / "results.json").read_bytes() == (filmed / "results.json").read_bytes()  # filming changes nothing
     trajectories = json.loads((filmed / "trajectories.json").read_text())
     gifs = sorted((filmed / "video").iterdir())

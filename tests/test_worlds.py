@@ -149,3 +149,13 @@ def test_world_files_are_bounded(tmp_path: Path) -> None:
     big.write_text(yaml.safe_dump(BASE) + "#" * (1 << 20))
     with pytest.raises(WorldError, match="larger than"):
         load_world(big)
+
+
+@pytest.mark.parametrize("name", ["first", "second", "third", "third_lab4m"])
+def test_pictures_hold_every_wall_whole(name: str) -> None:
+    from tb3rl.envs.render import frame_limits
+
+    world = load_world(name)
+    (x0, x1), (y0, y1) = frame_limits(world)
+    points = [p for obstacle in world.obstacles for p in obstacle.vertices()]
+    assert all(x0 < x < x1 and y0 < y < y1 for x, y in points)  # strictly inside: no wall on the frame's edge

@@ -118,4 +118,5 @@ class TurtleBot3NavEnv(gym.Env):
             return None
         last = self.task.last
         ranges = last.observation[0, : self.task.num_beams].tolist()
-        return render_frame(self.world, last.pose[0].tolist(), last.goal[0].tolist(), ranges)
+        pose, goal = last.pose[0].tolist(), last.goal[0].tolist()
+        return render_frame(self.world, pose, goal, ranges, goal_radius=self.config.goal_radius)

@@ -19,8 +19,21 @@ from tb3rl.worlds import Circle, Segment, World
 OBSTACLE_COLOUR = "#555555"
 
 
-def draw_world(ax: Axes, world: World, goals: Sequence[tuple[float, float]] | None = None) -> None:
-    """Obstacles to scale, the start pose and (by default) the world's test goals."""
+def frame_limits(world: World, margin: float = 0.04) -> tuple[tuple[float, float], tuple[float, float]]:
+    """x and y limits holding the arena and every obstacle whole (walls may lie on or past the
+    arena's bounds), plus a margin of the span on each side."""
+    points = [p for obstacle in world.obstacles for p in obstacle.vertices()]
+    xs = [*world.arena.x, *(x for x, _ in points)]
+    ys = [*world.arena.y, *(y for _, y in points)]
+    pad = margin * max(max(xs) - min(xs), max(ys) - min(ys))
+    return (min(xs) - pad, max(xs) + pad), (min(ys) - pad, max(ys) + pad)
+
+
+def draw_world(
+    ax: Axes, world: World, goals: Sequence[tuple[float, float]] | None = None, goal_radius: float | None = None
+) -> None:
+    """Obstacles to scale, the start pose and (by default) the world's test goals; with
+    ``goal_radius``, the circle within which a goal counts as reached, to scale."""
     for obstacle in world.obstacles:
         if isinstance(obstacle, Circle):
             ax.add_patch(CirclePatch(obstacle.center, obstacle.radius, color=OBSTACLE_COLOUR))
@@ -33,11 +46,14 @@ def draw_world(ax: Axes, world: World, goals: Sequence[tuple[float, float]] | No
     ax.plot(start.x, start.y, marker="o", color="tab:blue", markersize=6, zorder=5)
     ax.arrow(start.x, start.y, 0.2 * math.cos(start.yaw), 0.2 * math.sin(start.yaw), width=0.02, color="tab:blue")
     for i, (gx, gy) in enumerate(world.test_goals if goals is None else goals):
-        ax.add_patch(CirclePatch((gx, gy), 0.06, color="tab:red", zorder=5))
+        ax.add_patch(CirclePatch((gx, gy), 0.05, color="tab:red", zorder=5))
+        if goal_radius is not None:
+            ax.add_patch(CirclePatch((gx, gy), goal_radius, fill=False, linestyle="--", color="tab:red", zorder=5))
         if goals is None:
             ax.annotate(f"G{i + 1}", (gx, gy), textcoords="offset points", xytext=(6, 6), color="tab:red")
-    ax.set_xlim(*world.arena.x)
-    ax.set_ylim(*world.arena.y)
+    x_limits, y_limits = frame_limits(world)
+    ax.set_xlim(*x_limits)
+    ax.set_ylim(*y_limits)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -49,12 +65,13 @@ def render_frame(
     goal: Sequence[float],
     ranges: Sequence[float] | None = None,
     size_px: int = 400,
+    goal_radius: float | None = None,
 ) -> np.ndarray:
-    """An RGB array [H, W, 3] of the arena, obstacles, robot, lidar beams and goal."""
+    """An RGB array [H, W, 3] of the arena, obstacles, robot, lidar beams and goal (its radius to scale)."""
     fig = Figure(figsize=(size_px / 100, size_px / 100), dpi=100)
     canvas = FigureCanvasAgg(fig)
-    ax = fig.add_axes((0.14, 0.1, 0.84, 0.86))
-    draw_world(ax, world, goals=[tuple(goal)])
+    ax = fig.add_subplot()
+    draw_world(ax, world, goals=[tuple(goal)], goal_radius=goal_radius)
     x, y, yaw = (float(v) for v in pose)
     if ranges is not None:
         ox = x + robot.LIDAR_MOUNT_OFFSET * math.cos(yaw)
@@ -64,6 +81,7 @@ def render_frame(
             ax.plot([ox, ox + r * math.cos(a)], [oy, oy + r * math.sin(a)], color="tab:orange", linewidth=0.6)
     ax.add_patch(CirclePatch((x, y), robot.BODY_RADIUS, color="tab:green", zorder=6))
     ax.plot([x, x + 0.15 * math.cos(yaw)], [y, y + 0.15 * math.sin(yaw)], color="black", zorder=7)
+    fig.tight_layout(pad=0.4)  # the axis labels inside the frame
     canvas.draw()
     return np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
@@ -74,13 +92,14 @@ def plot_trajectories(
     path: str | Path,
     outcomes: Sequence[str] | None = None,
     title: str = "",
+    goal_radius: float | None = None,
 ) -> Path:
     """Save the trajectories ([T, >=2] arrays of x, y) drawn over the world; colour by outcome."""
     colours = {"success": "tab:green", "collision": "tab:red", "timeout": "tab:orange"}
     fig = Figure(figsize=(5, 5), dpi=120)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    draw_world(ax, world)
+    draw_world(ax, world, goal_radius=goal_radius)
     for i, trajectory in enumerate(trajectories):
         outcome = outcomes[i] if outcomes is not None else "success"
         ax.plot(
@@ -107,13 +126,16 @@ def save_trial_gif(
     goal: Sequence[float],
     path: str | Path,
     frame_seconds: float,
+    goal_radius: float | None = None,
 ) -> Path:
     """One episode as an animated GIF (Pillow): the robot, its lidar beams (the observation's first
     readings; the last two are heading and distance) and the goal, a frame per control step."""
     from PIL import Image
 
     frames = [
-        Image.fromarray(render_frame(world, list(map(float, pose)), goal, list(map(float, observation[:-2]))))
+        Image.fromarray(
+            render_frame(world, list(map(float, pose)), goal, list(map(float, observation[:-2])), 400, goal_radius)
+        )
         for pose, observation in zip(poses, observations, strict=True)
     ]
     path = Path(path)

@@ -39,11 +39,12 @@ from tb3rl.training.checkpoint import (
 from tb3rl.training.evaluate import play_trials, summarise_protocol, test_protocol_goals
 from tb3rl.training.loggers import RunLogger
 from tb3rl.training.periodic import next_multiple
-from tb3rl.training.run_folder import exclusive, read_results, saved_hydra_files
+from tb3rl.training.run_folder import exclusive, note, read_results, saved_hydra_files
 from tb3rl.training.train import (
     CHECKPOINT_NAME,
     NO_BUFFER_NOTE,
     FinishedRun,
+    budget_text,
     check_budget,
     checkpoint_to_resume,
     env_config_from,
@@ -260,6 +261,11 @@ class Population:
 
     def _start_logging(self, member: Member) -> None:
         member.logger = RunLogger(member.run_dir, self.cfg.logger)
+        seeds = [m.cfg.seed for m in self.members]
+        member.logger.note(
+            f"{member.cfg.algo.name} on {self.world.name}, seed {member.cfg.seed}: {budget_text(member.cfg)} from "
+            f"episode {member.counters['episodes']}, population trainer ({len(seeds)} members, seeds {seeds})"
+        )
         train = self.cfg.train
         member.next_eval = next_multiple(member.counters["episodes"], train.eval_every_episodes)
         member.next_checkpoint = next_multiple(member.counters["episodes"], train.checkpoint_every_episodes)
@@ -507,7 +513,7 @@ class Population:
             paths = ", ".join(str(m.checkpoint_path) for m in self.members)
             raise CheckpointError(f"checkpoints {paths} do not fit this population ({reason})") from None
         for member in self.members:
-            print(f"resumed from {member.checkpoint_path} at episode {member.counters['episodes']}")
+            note(member.run_dir, f"resumed from {member.checkpoint_path} at episode {member.counters['episodes']}")
             member.state = None
             if member.csv_dir.exists():
                 truncate_csv_files(member.csv_dir, states[self.members.index(member)]["csv_rows"])

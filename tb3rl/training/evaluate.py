@@ -188,6 +188,7 @@ def save_evaluation(
     world: World,
     label: str,
     save_trajectories: bool,
+    goal_radius: float | None = None,
 ) -> None:
     """Write the trajectories, their picture (the paper's Figure 5) and, last and atomically,
     ``results.json`` to ``out_dir``: a folder with results holds everything else too."""
@@ -201,6 +202,7 @@ def save_evaluation(
         out_dir / "test_trajectories.png",
         [t["outcome"] for t in summary["trial_outcomes"]],
         title=f"{label}: {100 * summary['success_rate']:.0f} % success",
+        goal_radius=goal_radius,
     )
     write_json_atomic(out_dir / RESULTS_NAME, results)
 
@@ -259,12 +261,10 @@ def evaluate_checkpoint(cfg: Any, out_dir: Path) -> dict[str, Any]:
     actor, trained, env_config = agent.actor, agent.trained, agent.env_config
     world = world_from_config(cfg.world if cfg.world is not None else trained.world)
     ev = cfg.eval
-    played = play_protocol(
-        actor, world, env_config, ev.trials_per_goal, ev.epsilon, cfg.seed, device, record=cfg.video > 0
-    )
+    played = play_protocol(actor, world, env_config, ev.trials_per_goal, ev.epsilon, cfg.seed, device, record=cfg.video)
     summary, trajectories = summarise_protocol(played, world, ev.trials_per_goal, ev.epsilon)
-    if cfg.video > 0:
-        save_videos(played, world, ev.trials_per_goal, cfg.video, out_dir / "video", env_config.control_dt)
+    if cfg.video:
+        save_videos(played, world, ev.trials_per_goal, cfg.video_trials, out_dir / "video", env_config)
     results = {
         "algo": trained.algo.name,
         "world": world.name,
@@ -274,15 +274,14 @@ def evaluate_checkpoint(cfg: Any, out_dir: Path) -> dict[str, Any]:
         "counters": agent.counters,
         "eval": summary,
     }
-    save_evaluation(
-        out_dir, results, trajectories, world, f"{trained.algo.name} on {world.name}", cfg.eval.save_trajectories
-    )
+    label = f"{trained.algo.name} on {world.name}"
+    save_evaluation(out_dir, results, trajectories, world, label, cfg.eval.save_trajectories, env_config.goal_radius)
     print(one_line_summary(results, out_dir))
     return results
 
 
 def save_videos(
-    played: PlayedTrials, world: World, trials_per_goal: int, count: int, folder: Path, frame_seconds: float
+    played: PlayedTrials, world: World, trials_per_goal: int, count: int, folder: Path, env_config: EnvConfig
 ) -> list[Path]:
     """Animate ``count`` recorded trials as GIFs, one goal after another (each goal's first trial,
     then its second, ...), in simulated real time."""
@@ -298,6 +297,6 @@ def save_videos(
         goal = world.test_goals[trial // trials_per_goal]
         path = folder / f"trial_{trial:03d}_goal{trial // trials_per_goal + 1}_{played.outcome[trial]}.gif"
         poses, observations = played.poses[trial, :steps], played.observations[trial, :steps]
-        save_trial_gif(world, poses, observations, goal, path, frame_seconds)
+        save_trial_gif(world, poses, observations, goal, path, env_config.control_dt, env_config.goal_radius)
         written.append(path)
     return written

@@ -10,6 +10,7 @@ from torchrl.record.loggers import Logger, get_logger
 from torchrl.record.loggers.csv import CSVLogger
 
 from tb3rl.config import check_logger
+from tb3rl.training.run_folder import note
 
 
 class RunLogger:
@@ -17,10 +18,15 @@ class RunLogger:
 
     def __init__(self, run_dir: Path, cfg: Any) -> None:
         check_logger(cfg)
+        self.run_dir = run_dir
         self.loggers: list[Logger] = [CSVLogger(exp_name="csv", log_dir=str(run_dir))]
         if cfg.backend != "csv":
             options = {f"{cfg.backend}_kwargs": dict(cfg.options)} if cfg.options else {}
             self.loggers.append(get_logger(cfg.backend, str(run_dir / cfg.backend), run_dir.name, **options))
+
+    def note(self, message: str) -> None:
+        """A line for the console and the run's ``run.log``."""
+        note(self.run_dir, message)
 
     def log_scalar(self, name: str, value: float, step: int) -> None:
         for logger in self.loggers:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import fcntl
 import json
 import os
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -13,10 +14,20 @@ from typing import Any
 from tb3rl.errors import UserInputError
 
 RESULTS_NAME = "results.json"  # written last: its presence means every other artefact is there
+LOG_NAME = "run.log"  # Hydra's job log (hydra.job.name is "run"); the trainers add their own lines
 
 
 class RunFolderError(UserInputError):
     """The run folder cannot be used as asked (another writer, or not a run to continue)."""
+
+
+def note(run_dir: Path, message: str) -> None:
+    """Print a line and append it, timestamped, to the run's log: the trainers run outside Hydra's
+    logging (a population trains in its own process, after Hydra set up each job)."""
+    print(message)
+    stamp = time.strftime("%Y-%m-%d %H:%M:%S")
+    with open(run_dir / LOG_NAME, "a") as log:
+        log.write(f"[{stamp}] {message}\n")
 
 
 def write_json_atomic(path: Path, data: Any) -> None:

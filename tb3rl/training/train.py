@@ -40,7 +40,7 @@ from tb3rl.training.evaluate import one_line_summary, run_test_protocol, save_ev
 from tb3rl.training.loggers import RunLogger
 from tb3rl.training.periodic import Every, run_due
 from tb3rl.training.plots import plot_learning_curve
-from tb3rl.training.run_folder import RESULTS_NAME, RunFolderError, exclusive, read_results, saved_hydra_files
+from tb3rl.training.run_folder import RESULTS_NAME, RunFolderError, exclusive, note, read_results, saved_hydra_files
 from tb3rl.worlds import World, world_from_config
 
 CHECKPOINT_NAME = "checkpoint.pt"
@@ -83,6 +83,12 @@ def scaled_budget(cfg: DictConfig) -> tuple[int | None, int | None]:
     """(episodes, frames) after ``train.budget_scale``; None where that budget is not set."""
     scale = cfg.train.budget_scale
     return tuple(None if v is None else max(1, round(v * scale)) for v in (cfg.train.episodes, cfg.train.frames))
+
+
+def budget_text(cfg: DictConfig) -> str:
+    """The training budget in words, for the run's log."""
+    episodes, frames = scaled_budget(cfg)
+    return " and ".join(f"{n} {unit}" for n, unit in ((episodes, "episodes"), (frames, "frames")) if n is not None)
 
 
 def check_budget(cfg: DictConfig) -> None:
@@ -219,7 +225,7 @@ class _Run:
         except (KeyError, RuntimeError, ValueError, TypeError, IndexError) as error:
             reason = str(error).splitlines()[0] if str(error) else type(error).__name__
             raise CheckpointError(f"checkpoint '{path}' does not fit this run ({reason})") from None
-        print(f"resumed from {path} at episode {self.counters['episodes']}")
+        self.logger.note(f"resumed from {path} at episode {self.counters['episodes']}")
 
     # ------------------------------------------------------------------ collecting and learning
 
@@ -385,6 +391,10 @@ def _train_in(cfg: DictConfig, run_dir: Path, world: World, env_config: EnvConfi
     if state is not None:  # after the collector, whose set-up may draw from the global stream
         torch.set_rng_state(state["rng"]["torch"])
     frames_at_start = run.counters["frames"]
+    run.logger.note(
+        f"{cfg.algo.name} on {world.name}, seed {cfg.seed}: {budget_text(cfg)} from episode "
+        f"{run.counters['episodes']}, single trainer"
+    )
     run.progress = run.progress_bar()
     try:
         run.collect_and_learn(collector)
@@ -474,8 +484,9 @@ def write_run_folder(run_dir: Path, run: FinishedRun, summary: dict[str, Any], t
         run_dir / "learning_curve.png",
         title=f"{label}, seed {cfg.seed}",
     )
-    save_evaluation(run_dir, results, trajectories, run.world, label, cfg.eval.save_trajectories)  # results last
-    print(one_line_summary(results, run_dir))
+    goal_radius = cfg.env.goal_radius
+    save_evaluation(run_dir, results, trajectories, run.world, label, cfg.eval.save_trajectories, goal_radius)
+    note(run_dir, one_line_summary(results, run_dir))
     return {"run_dir": str(run_dir), **headline(summary)}
 
 
@@ -504,3 +515,5 @@ def log_eval(logger: RunLogger, summary: dict[str, Any], episode: int) -> None:
     for key, value in headline(summary).items():
         if value is not None:
             logger.log_scalar(f"eval/{key}", value, step=episode)
+    time = summary["time_mean_all"]
+    logger.note(f"episode {episode}: test protocol SR {100 * summary['success_rate']:.0f} %, ET {time:.2f} s")
