@@ -2,12 +2,13 @@
 # Schema: tb3rl/config.py (RunConfig). Every group below is one file per option.
 defaults:
   - run_schema
-  - algo: ddqn
   - world: first
-  - network: paper
+  - replay_buffer: uniform
   - exploration: multiplicative
+  - network: paper  # after exploration: network=noisy turns epsilon-greedy off
   - thresholds: paper
   - logger: csv
+  - algo: ddqn  # after the groups above: a named combination (algo/ddqn_dueling_per.yaml) sets their keys
   # sweeps train the jobs that differ only in seed (and DQN/DDQN) as one population process
   # (hydra_plugins/tb3rl_population); hydra/launcher=basic runs one job after another instead
   - override hydra/launcher: population

@@ -29,6 +29,8 @@ class NetworkConfig:
     hidden_sizes: list[int] = bounded([256, 256], 1, 1 << 16)
     activation: str = "relu"  # a torch.nn class name, case-insensitive: relu, tanh, elu, ...
     dropout: float = bounded(0.2, 0.0, 1.0, high_open=True)  # before the output layer (authors' code); 0: none
+    head: str = "q"  # q: one linear Q layer; dueling: value + centred advantage (TorchRL's DuelingMlpDQNet)
+    noisy: bool = False  # TorchRL's NoisyLinear for every layer (Fortunato et al. 2018): exploration by learned noise
 
 
 @dataclass
@@ -170,7 +172,19 @@ class ExportConfig:
 
 
 TRAINERS = ("population", "single")
+NETWORK_HEADS = ("q", "dueling")
 LOGGER_BACKENDS = {"csv": None, "tensorboard": "tensorboard", "mlflow": "mlflow", "wandb": "wandb"}  # -> package
+
+
+def check_network(cfg: Any) -> None:
+    """A known head, and no dropout where the head has no place for it."""
+    if cfg.head not in NETWORK_HEADS:
+        raise ConfigError(f"network.head: unknown '{cfg.head}' (expected one of {list(NETWORK_HEADS)})")
+    if cfg.head == "dueling" and cfg.dropout > 0:
+        raise ConfigError(
+            f"network.dropout: {cfg.dropout} with network.head=dueling, whose TorchRL module has no dropout; "
+            "expected 0 (network=dueling sets it)"
+        )
 
 
 def check_logger(cfg: Any) -> None:
@@ -195,6 +209,7 @@ def check_run_config(cfg: Any) -> None:
     if cfg.train.trainer not in TRAINERS:
         raise ConfigError(f"train.trainer: unknown '{cfg.train.trainer}' (expected one of {list(TRAINERS)})")
     check_logger(cfg.logger)
+    check_network(cfg.network)
     if cfg.exploration.eps_end > cfg.exploration.eps_init:
         raise ConfigError(
             f"exploration.eps_end: {cfg.exploration.eps_end} is above exploration.eps_init {cfg.exploration.eps_init}"

@@ -20,7 +20,10 @@ def _stray_results(sweep: Path) -> None:
     (job / "results.json").write_text("{}")
 
 
-@pytest.mark.parametrize("launcher", ["submitit_local", "population_submitit_local"])
+# Hydra's own submitit launcher in the slow suite: the same one-line path in launch(), a job a seed
+@pytest.mark.parametrize(
+    "launcher", [pytest.param("submitit_local", marks=pytest.mark.slow), "population_submitit_local"]
+)
 def test_a_jobs_mistake_under_submitit_is_one_line(launcher: str, tmp_path: Path) -> None:
     sweep = tmp_path / "sweep"
     _stray_results(sweep)

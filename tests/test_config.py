@@ -19,7 +19,7 @@ from .helpers import compose_run
 
 GROUPS = {
     group: sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
-    for group in ("algo", "world", "network", "exploration", "thresholds", "logger")
+    for group in ("algo", "world", "network", "exploration", "thresholds", "logger", "replay_buffer")
 }
 
 
@@ -39,10 +39,11 @@ def build_everything(cfg) -> None:
 
 
 def test_groups_hold_the_expected_options() -> None:
-    assert GROUPS["algo"] == ["ddqn", "ddqn_huber", "ddqn_soft", "dqn"]
+    assert GROUPS["algo"] == ["ddqn", "ddqn_dueling_per", "ddqn_huber", "ddqn_soft", "dqn"]
     assert GROUPS["world"] == ["file", "first", "second", "third", "third_lab4m"]
-    assert GROUPS["network"] == ["mlp3x256", "paper"]
-    assert GROUPS["exploration"] == ["linear", "multiplicative"]
+    assert GROUPS["network"] == ["dueling", "mlp3x256", "noisy", "paper"]
+    assert GROUPS["exploration"] == ["linear", "multiplicative", "none"]
+    assert GROUPS["replay_buffer"] == ["prioritized", "uniform"]
     assert GROUPS["thresholds"] == ["authors_code", "paper"]
     assert GROUPS["logger"] == ["csv", "mlflow", "tensorboard", "wandb"]
 

@@ -96,6 +96,10 @@ def unsupported_reason(cfg: DictConfig) -> str | None:
         return "train.trainer=single"
     if cfg.env.sim != "torch":
         return f"env.sim={cfg.env.sim}: populations step the torch backend"
+    if cfg.network.noisy:
+        return "network.noisy=true: stacked networks have plain linear layers"
+    if cfg.network.head != "q":
+        return f"network.head={cfg.network.head}: stacked networks are plain MLPs"
     if cfg.replay_buffer.prioritized:
         return "replay_buffer.prioritized=true: the population replay samples uniformly"
     if cfg.train.frames_per_batch not in (None, cfg.train.num_envs):

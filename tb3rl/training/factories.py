@@ -5,12 +5,15 @@ Shapes always come from the environment's specs, never from hand-typed numbers.
 
 from __future__ import annotations
 
+import functools
+
 import torch
 from torch import nn
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictPrioritizedReplayBuffer, TensorDictReplayBuffer
 from torchrl.envs import Compose, EnvBase, InitTracker, RewardSum, StepCounter, TransformedEnv
-from torchrl.modules import MLP, EGreedyModule, QValueActor
+from torchrl.modules import MLP, EGreedyModule, NoisyLinear, QValueActor
+from torchrl.modules.models import DuelingMlpDQNet
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 from torchrl.objectives.utils import TargetNetUpdater
 
@@ -57,22 +60,33 @@ def with_episode_stats(env: NavEnv) -> TransformedEnv:
 
 
 def make_q_network(config: NetworkConfig, num_inputs: int, num_actions: int) -> nn.Module:
-    """An MLP with the authors' layout: dropout only before the output layer."""
+    """An MLP with the authors' layout: dropout only before the output layer; or the same hidden
+    layers under a dueling head (Wang et al. 2016)."""
     activation = activation_class(config.activation)
     if not config.hidden_sizes:
         raise ConfigError("network.hidden_sizes: expected at least one hidden layer")
     *inner, last = config.hidden_sizes
+    # noise in training mode only (acting and learning); the test protocol (eval mode) uses the means
+    layer = functools.partial(NoisyLinear, use_exploration_type=False) if config.noisy else nn.Linear
+    if config.head == "dueling":
+        features = {"in_features": num_inputs, "num_cells": list(inner), "out_features": last, "layer_class": layer}
+        return DuelingMlpDQNet(
+            num_actions,
+            mlp_kwargs_feature={**features, "activation_class": activation, "activate_last_layer": True},
+            mlp_kwargs_output={"in_features": last, "depth": 0, "layer_class": layer},  # value, advantage
+        )
     body = MLP(
         in_features=num_inputs,
         out_features=last,
         num_cells=inner,
         activation_class=activation,
         activate_last_layer=True,
+        layer_class=layer,
     )
     layers: list[nn.Module] = [body]
     if config.dropout > 0:
         layers.append(nn.Dropout(config.dropout))
-    layers.append(nn.Linear(last, num_actions))
+    layers.append(layer(last, num_actions))
     return nn.Sequential(*layers)
 
 

@@ -19,6 +19,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictSequential
+from torchrl.modules import reset_noise
 from tqdm import tqdm
 
 from tb3rl.config import check_run_config
@@ -260,6 +261,8 @@ class _Run:
             self.target_updater.step()
             if self.cfg.replay_buffer.prioritized:
                 self.buffer.update_tensordict_priority(sample)
+            if self.cfg.network.noisy:  # new noise after every update (Fortunato et al. 2018)
+                self.actor.apply(reset_noise)
             self.last_loss = losses["loss"].detach()
         self.counters["updates"] += count
         self.exploration.step(count)

@@ -1,0 +1,12 @@
+# @package _global_
+# Double DQN with a dueling head and prioritised replay, composed of the groups' own options
+# (the same as `algo=ddqn network=dueling replay_buffer=prioritized`; this file sets those groups'
+# keys, so it wins over a network= or replay_buffer= choice on the same command line).
+defaults:
+  - /algo/ddqn@algo
+  - /network/dueling@network
+  - /replay_buffer/prioritized@replay_buffer
+  - _self_
+
+algo:
+  name: ddqn_dueling_per
