@@ -56,3 +56,17 @@ def test_population_slurm_passes_its_parameters_to_submitits_slurm_executor(tmp_
     executor = make_executor(parameters)
     assert type(executor._executor).__name__ == "SlurmExecutor"
     assert executor._executor.parameters == {"time": 1440, "cpus_per_task": 2, "mem": "16GB", "partition": "cpu"}
+
+
+@pytest.mark.slow
+def test_an_optuna_sweep_from_the_command_line_runs_its_trials(tmp_path: Path) -> None:
+    import yaml
+
+    sweep = tmp_path / "optuna"
+    args = ["hydra/sweeper=optuna", "hydra.sweeper.n_trials=2", "optim.lr=interval(1e-4,1e-3)", *TINY_SWEEP]
+    ran = run_launcher([*args, f"hydra.sweep.dir={sweep}"], tmp_path)
+    assert ran.returncode == 0, ran.stderr[-2000:]
+    trials = sorted(p.parent for p in sweep.glob("*/results.json"))
+    rates = {yaml.safe_load((t / ".hydra" / "config.yaml").read_text())["optim"]["lr"] for t in trials}
+    assert len(trials) == 2 and len(rates) == 2 and all(1e-4 <= r <= 1e-3 for r in rates)
+    assert (sweep / "optimization_results.yaml").is_file()

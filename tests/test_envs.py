@@ -340,3 +340,18 @@ def test_third_world_goals_keep_clearance_from_the_closer_west_wall() -> None:
     assert (task.geometry.clearance(goals) >= 0.2).all()
     assert goals[:, 0].min() >= 0.3 - 1e-6 and goals[:, 1].max() <= -0.3 + 1e-6
     assert goals[:, 0].min() < 0.32  # sampled right up to the clearance limit, not kept away from it
+
+
+def test_stable_baselines3_dqn_trains_on_the_id() -> None:
+    """SB3's own entry point: its env checker, a short DQN run and a greedy prediction."""
+    from stable_baselines3 import DQN
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = gym.make("tb3rl/TurtleBot3Nav-v0", world="second", max_steps=50, max_episode_steps=50)
+    sb3_check_env(env.unwrapped)
+    model = DQN("MlpPolicy", env, learning_starts=50, buffer_size=1000, train_freq=4, seed=0, device="cpu")
+    model.learn(total_timesteps=200)
+    observation, _ = env.reset(seed=1)
+    action, _ = model.predict(observation, deterministic=True)
+    assert env.action_space.contains(int(action))
+    assert model.num_timesteps == 200 and model._n_updates > 0
