@@ -56,6 +56,7 @@ class TargetUpdateConfig:
 class AlgoConfig:
     name: str = MISSING
     gamma: float = bounded(0.99, 0.0, 1.0)
+    n_step: int = bounded(1, 1, 100)  # returns over n steps (tb3rl/training/nstep.py); 1: the authors' one-step TD
     loss: LossConfig = field(default_factory=LossConfig)
     target_update: TargetUpdateConfig = field(default_factory=TargetUpdateConfig)
 

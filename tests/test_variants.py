@@ -7,12 +7,14 @@ from pathlib import Path
 
 import pytest
 import torch
+from tensordict import TensorDict
 from torch import nn
 
 from tb3rl.config import NetworkConfig
 from tb3rl.errors import ConfigError
-from tb3rl.training.factories import make_q_network
+from tb3rl.training.factories import TRANSITION_KEYS, make_q_network
 from tb3rl.training.job import train_job
+from tb3rl.training.nstep import STEPS_KEY, NStepWindow
 
 from .helpers import TINY_RUN, compose_run
 
@@ -20,6 +22,7 @@ from .helpers import TINY_RUN, compose_run
 NAMED_VARIANTS = [
     "algo=ddqn_dueling_per",
     pytest.param("network=noisy", marks=pytest.mark.slow),
+    pytest.param("algo.n_step=3", marks=pytest.mark.slow),
     pytest.param("network=dueling", marks=pytest.mark.slow),
 ]
 
@@ -41,6 +44,85 @@ def test_the_dueling_head_adds_the_centred_advantage_to_the_value() -> None:
     assert torch.allclose(q, value + advantage - advantage.mean(1, keepdim=True))
     assert torch.allclose(q.mean(1), value.squeeze(1))  # centred: the mean Q is the state value
     assert torch.equal(q.argmax(1), advantage.argmax(1))
+
+
+def _step(t: int, rewards: list[float], done: list[bool], terminated: list[bool]) -> TensorDict:
+    """One step of two environments: observation t (env 0) and 100 + t (env 1)."""
+    column = lambda values, dtype=torch.float32: torch.tensor(values, dtype=dtype).reshape(2, 1)  # noqa: E731
+    following = {
+        "observation": column([t + 1.0, 101.0 + t]),
+        "reward": column(rewards),
+        "done": column(done, torch.bool),
+        "terminated": column(terminated, torch.bool),
+    }
+    return TensorDict(
+        {"observation": column([t, 100.0 + t]), "action": torch.tensor([t, t]), "next": TensorDict(following, [2])},
+        batch_size=[2],
+    )
+
+
+def test_n_step_transitions_stop_at_a_termination_and_bootstrap_after_a_truncation() -> None:
+    window = NStepWindow(3, 0.5, TRANSITION_KEYS)
+    # env 0 is cut by the idle timeout at step 3 (truncated: still bootstraps); env 1 terminates at step 1
+    steps = [
+        _step(0, [1, 10], [False, False], [False, False]),
+        _step(1, [2, 20], [False, True], [False, True]),
+        _step(2, [3, 5], [False, False], [False, False]),
+        _step(3, [4, 6], [True, False], [False, False]),
+    ]
+    out = [window.push(step) for step in steps]
+    assert len(out[0]) == 0  # no window complete yet
+    # step 1: env 1's episode ended, both its starts are written, with their true lengths, terminated
+    assert out[1]["observation"].flatten().tolist() == [101.0, 100.0]
+    assert out[1]["next", "reward"].flatten().tolist() == [20.0, 10.0 + 0.5 * 20.0]
+    assert out[1][STEPS_KEY].flatten().tolist() == [1.0, 2.0] and out[1]["next", "terminated"].all()
+    # step 2: env 0's first full window; env 1's new episode is one step old, not crossed into the old one
+    assert out[2]["observation"].flatten().tolist() == [0.0]
+    assert out[2]["next", "reward"].item() == 1.0 + 0.5 * 2.0 + 0.25 * 3.0 and out[2][STEPS_KEY].item() == 3.0
+    assert out[2]["next", "observation"].item() == 3.0
+    # step 3: env 0 truncated: its three open starts end here, not terminated (the target bootstraps)
+    assert sorted(out[3]["observation"].flatten().tolist()) == [1.0, 2.0, 3.0]
+    assert sorted(out[3][STEPS_KEY].flatten().tolist()) == [1.0, 2.0, 3.0]
+    assert not out[3]["next", "terminated"].any() and out[3]["next", "done"].all()
+    expected = [4.0, 3.0 + 0.5 * 4.0, 2.0 + 0.5 * 3.0 + 0.25 * 4.0]
+    assert sorted(out[3]["next", "reward"].flatten().tolist()) == sorted(expected)
+
+
+@pytest.mark.parametrize("terminated", [False, True])
+def test_the_td_target_discounts_an_n_step_return_by_gamma_to_the_n(terminated: bool) -> None:
+    from omegaconf import OmegaConf
+    from torchrl.data import Categorical
+    from torchrl.modules import QValueActor
+
+    from tb3rl.config import AlgoConfig
+    from tb3rl.training.factories import make_loss
+
+    network = nn.Linear(2, 3)
+    with torch.no_grad():
+        network.weight.zero_()
+        network.bias.copy_(torch.tensor([1.0, 4.0, 2.0]))  # Q(s, .) = (1, 4, 2) everywhere
+    actor = QValueActor(network, in_keys=["observation"], spec=Categorical(3))
+    algo = OmegaConf.merge(OmegaConf.structured(AlgoConfig), {"name": "dqn", "gamma": 0.9})
+    loss = make_loss(algo, actor)
+    batch = TensorDict(
+        {
+            "observation": torch.zeros(1, 2),
+            "action": torch.tensor([0]),
+            STEPS_KEY: torch.tensor([[3.0]]),
+            "next": TensorDict(
+                {
+                    "observation": torch.zeros(1, 2),
+                    "reward": torch.tensor([[2.5]]),
+                    "done": torch.tensor([[terminated]]),
+                    "terminated": torch.tensor([[terminated]]),
+                },
+                [1],
+            ),
+        },
+        batch_size=[1],
+    )
+    target = 2.5 + (0.0 if terminated else 0.9**3 * 4.0)
+    assert loss(batch)["loss"].item() == pytest.approx((1.0 - target) ** 2, rel=1e-5)
 
 
 def test_noisy_layers_explore_in_training_and_act_on_their_means_in_tests() -> None:
@@ -91,6 +173,7 @@ def test_a_variant_runs_repeats_and_resumes_exactly(variant: str, tmp_path: Path
     [
         (["network=dueling", "network.dropout=0.2"], "network.dropout: 0.2 with network.head=dueling"),
         (["network.head=noisy"], "network.head: unknown 'noisy'"),
+        (["algo.n_step=0"], "algo.n_step: 0 is out of range"),
         (["replay_buffer=prioritized", "replay_buffer.alpha=1.5"], "replay_buffer.alpha"),
     ],
 )

@@ -39,6 +39,7 @@ from tb3rl.training.checkpoint import (
 )
 from tb3rl.training.evaluate import one_line_summary, run_test_protocol, save_evaluation
 from tb3rl.training.loggers import RunLogger
+from tb3rl.training.nstep import NStepWindow
 from tb3rl.training.periodic import Every, run_due
 from tb3rl.training.plots import plot_learning_curve
 from tb3rl.training.run_folder import RESULTS_NAME, RunFolderError, exclusive, note, read_results, saved_hydra_files
@@ -135,6 +136,8 @@ class _Run:
         self.optimizer = factories.make_optimizer(cfg.optim, self.loss)
         replay_seed = derived_seed(cfg.seed, REPLAY_STREAM)
         self.buffer = factories.make_replay_buffer(cfg.replay_buffer, self.device, replay_seed)
+        n_step = cfg.algo.n_step
+        self.n_step = NStepWindow(n_step, cfg.algo.gamma, factories.TRANSITION_KEYS) if n_step > 1 else None
         self.logger = RunLogger(run_dir, cfg.logger)
         self.csv_dir = run_dir / "csv" / "scalars"
         self.counters = {"frames": 0, "episodes": 0, "updates": 0}
@@ -169,6 +172,7 @@ class _Run:
             "periodic_eval": self.periodic_eval,
             "rng": {"torch": torch.get_rng_state(), "task": self.nav_env.task.state_dict()},
             "priorities": self._priorities(filled) if self.cfg.replay_buffer.prioritized and keep else None,
+            "n_step": self.n_step.state_dict() if self.n_step is not None else None,
             "csv_rows": csv_row_counts(self.csv_dir) if self.csv_dir.exists() else {},
             "hydra_files": self.hydra_files,
         }
@@ -194,6 +198,8 @@ class _Run:
         self.hydra_files = state.get("hydra_files") or self.hydra_files
         if state.get("priorities") is not None:
             self._load_priorities(state["priorities"])
+        if self.n_step is not None and state.get("n_step") is not None:
+            self.n_step.load_state_dict(state["n_step"], self.device)
         self.nav_env.restore_episodes(state["rng"]["task"])
         if self.csv_dir.exists():
             truncate_csv_files(self.csv_dir, state["csv_rows"])
@@ -348,12 +354,23 @@ class _Run:
             episodes_ended = self.record_episodes(data)
             if episodes_ended and self.cfg.algo.target_update.copy_on_episode_end:
                 factories.copy_target(self.loss)
-            self.buffer.extend(data.reshape(-1).select(*factories.TRANSITION_KEYS))
+            self.store(data)
             self.counters["frames"] += data.numel()
             self.learn(data.numel())
             self.progress.update(episodes_ended if by_episode else data.numel())
             if run_due(schedule, self.counters):
                 break
+
+    def store(self, data: TensorDictBase) -> None:
+        """The collected steps into the replay buffer: as they are, or as n-step transitions."""
+        if self.n_step is None:
+            self.buffer.extend(data.reshape(-1).select(*factories.TRANSITION_KEYS))
+            return
+        steps = data.reshape(self.cfg.train.num_envs, -1)  # [envs, time]
+        for t in range(steps.shape[1]):
+            transitions = self.n_step.push(steps[:, t])
+            if len(transitions):
+                self.buffer.extend(transitions)
 
     def progress_bar(self) -> tqdm:
         episodes, frames = scaled_budget(self.cfg)
