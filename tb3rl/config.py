@@ -40,6 +40,17 @@ class LossConfig:
     loss_function: str = "l2"  # authors: MSE; "smooth_l1" is the Huber loss
     double_dqn: bool = False  # DDQN: the online net picks argmax a', the target net evaluates it
     delay_value: bool = True  # keep a target network
+    distributional: bool = False  # C51 (Bellemare et al. 2017): TorchRL's DistributionalDQNLoss over algo.support
+
+
+@dataclass
+class SupportConfig:
+    """The fixed atoms of a distributional Q-network; the default spans this task's returns
+    (collision -20, goal +200, paper-facts.md section 1)."""
+
+    atoms: int = bounded(51, 2, 1001)  # C51's 51
+    v_min: float = bounded(-20.0, -1e6, 1e6)
+    v_max: float = bounded(200.0, -1e6, 1e6)
 
 
 @dataclass
@@ -58,6 +69,7 @@ class AlgoConfig:
     gamma: float = bounded(0.99, 0.0, 1.0)
     n_step: int = bounded(1, 1, 100)  # returns over n steps (tb3rl/training/nstep.py); 1: the authors' one-step TD
     loss: LossConfig = field(default_factory=LossConfig)
+    support: SupportConfig = field(default_factory=SupportConfig)  # loss.distributional only
     target_update: TargetUpdateConfig = field(default_factory=TargetUpdateConfig)
 
 
@@ -188,6 +200,23 @@ def check_network(cfg: Any) -> None:
         )
 
 
+def check_distributional(algo: Any, network: Any) -> None:
+    """What TorchRL's DistributionalDQNLoss and a C51 network can do, checked before anything runs."""
+    if not algo.loss.distributional:
+        return
+    if algo.support.v_min >= algo.support.v_max:
+        raise ConfigError(f"algo.support: v_min {algo.support.v_min} must be below v_max {algo.support.v_max}")
+    if algo.loss.double_dqn:
+        raise ConfigError(
+            "algo.loss.double_dqn: TorchRL's DistributionalDQNLoss has no double-DQN target; expected false"
+        )
+    if network.head != "q":
+        raise ConfigError(
+            f"network.head: '{network.head}' with algo.loss.distributional=true; the distributional network "
+            "has the plain head (expected q)"
+        )
+
+
 def check_logger(cfg: Any) -> None:
     """A known backend whose package is installed: one line at start, not an ImportError mid-run."""
     if cfg.backend not in LOGGER_BACKENDS:
@@ -211,6 +240,7 @@ def check_run_config(cfg: Any) -> None:
         raise ConfigError(f"train.trainer: unknown '{cfg.train.trainer}' (expected one of {list(TRAINERS)})")
     check_logger(cfg.logger)
     check_network(cfg.network)
+    check_distributional(cfg.algo, cfg.network)
     if cfg.exploration.eps_end > cfg.exploration.eps_init:
         raise ConfigError(
             f"exploration.eps_end: {cfg.exploration.eps_end} is above exploration.eps_init {cfg.exploration.eps_init}"

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from omegaconf import OmegaConf
 from torch import nn
 
 from tb3rl import robot
@@ -24,14 +25,18 @@ FORMATS = {"torchscript": "policy.pt", "onnx": "policy.onnx"}
 
 
 class GreedyPolicy(nn.Module):
-    """Q-network -> (Q-values, argmax action)."""
+    """Q-network -> (Q-values, argmax action); a distributional network's Q-values are the means of
+    its per-action distributions over ``support`` (what TorchRL's C51 actor takes the argmax of)."""
 
-    def __init__(self, q_network: nn.Module) -> None:
+    def __init__(self, q_network: nn.Module, support: torch.Tensor | None = None) -> None:
         super().__init__()
         self.q_network = q_network
+        self.register_buffer("support", support)
 
     def forward(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         q_values = self.q_network(observation)
+        if self.support is not None:  # [B, atoms, actions] logits
+            q_values = (q_values.softmax(-2) * self.support[:, None]).sum(-2)
         return q_values, q_values.argmax(-1)
 
 
@@ -71,7 +76,11 @@ def export_policy(checkpoint: Path, out_dir: Path, format: str) -> dict[str, Pat
         raise ConfigError(f"format: unknown '{format}' (expected one of {sorted(FORMATS)})")
     agent = load_actor(checkpoint, torch.device("cpu"))
     q_network = agent.actor.module[0].module
-    policy = GreedyPolicy(q_network).eval().requires_grad_(False)  # inference only, in any runtime
+    algo = agent.trained.algo
+    support = None
+    if OmegaConf.select(algo, "loss.distributional", default=False):
+        support = torch.linspace(algo.support.v_min, algo.support.v_max, algo.support.atoms)
+    policy = GreedyPolicy(q_network, support).eval().requires_grad_(False)  # inference only, in any runtime
     num_inputs = next(m for m in q_network.modules() if isinstance(m, nn.Linear)).in_features
     example = torch.zeros(2, num_inputs)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -87,3 +87,19 @@ def test_evaluation_videos_animate_the_protocols_own_trials(checkpoint: Path, tm
         with Image.open(gif) as image:
             assert image.n_frames == len(trajectories[trial])  # a frame per pose, start to end
     assert not (plain / "video").exists()
+
+
+def test_a_c51_policy_exports_the_means_of_its_distributions(tmp_path: Path) -> None:
+    from tb3rl.training.job import train_job
+
+    train_job(compose_run([*TINY_RUN, "algo=c51", "world=second"], run_dir=tmp_path / "run"))
+    written = export_policy(tmp_path / "run" / "checkpoint.pt", tmp_path / "out", "torchscript")
+    agent = load_actor(tmp_path / "run" / "checkpoint.pt", torch.device("cpu"))
+    observation = torch.rand(64, 26, generator=torch.Generator().manual_seed(1)) * 2.5
+    with torch.no_grad():
+        td = agent.actor.eval()(TensorDict({"observation": observation}, batch_size=[64]))
+        q_values, action = torch.jit.load(str(written["policy"]))(observation)
+    support = torch.linspace(-20.0, 200.0, 51)
+    expected = (td["action_value"].exp() * support[:, None]).sum(-2)  # the actor's log-probabilities, as means
+    assert torch.allclose(q_values, expected, atol=1e-4)
+    assert torch.equal(action, td["action"])

@@ -18,12 +18,14 @@ from tb3rl.training.nstep import STEPS_KEY, NStepWindow
 
 from .helpers import TINY_RUN, compose_run
 
-# the named combination covers its parts in the default suite; each part alone in the slow one
+# the default suite runs the widest combination end to end; each part alone in the slow one
 NAMED_VARIANTS = [
-    "algo=ddqn_dueling_per",
+    "algo=rainbow",  # every component but the dueling head, in one run
+    pytest.param("algo=ddqn_dueling_per", marks=pytest.mark.slow),
+    pytest.param("algo=c51", marks=pytest.mark.slow),
     pytest.param("network=noisy", marks=pytest.mark.slow),
-    pytest.param("algo.n_step=3", marks=pytest.mark.slow),
     pytest.param("network=dueling", marks=pytest.mark.slow),
+    pytest.param("algo.n_step=3", marks=pytest.mark.slow),
 ]
 
 
@@ -125,6 +127,49 @@ def test_the_td_target_discounts_an_n_step_return_by_gamma_to_the_n(terminated: 
     assert loss(batch)["loss"].item() == pytest.approx((1.0 - target) ** 2, rel=1e-5)
 
 
+@pytest.mark.parametrize(
+    ("terminated", "steps", "projected"),
+    [
+        (False, 1.0, [0.0, 0.5, 0.5, 0.0, 0.0]),  # 0.5 + 0.5 * 2 = 1.5: half on atom 1, half on atom 2
+        (True, 1.0, [0.5, 0.5, 0.0, 0.0, 0.0]),  # no bootstrap: the reward 0.5 alone
+        (False, 2.0, [0.0, 1.0, 0.0, 0.0, 0.0]),  # an n-step row: 0.5 + 0.5^2 * 2 = 1.0
+    ],
+)
+def test_c51_projects_the_target_distribution_onto_the_support(terminated: bool, steps: float, projected) -> None:
+    """Support 0..4 (5 atoms), gamma 0.5, reward 0.5, the next state's mass all on atom 2 (value 2):
+    the loss is the cross-entropy of the projected target with the predicted distribution."""
+    from torchrl.data import Categorical
+    from torchrl.modules import DistributionalQValueActor
+    from torchrl.objectives import DistributionalDQNLoss
+
+    linear = nn.Linear(1, 10)
+    logits = torch.arange(10.0).view(5, 2) * 0.3  # [atoms, actions] in the current state (observation 0)
+    with torch.no_grad():
+        linear.bias.copy_(logits.flatten())
+        linear.weight.zero_()
+        linear.weight[4:6, 0] = 100.0  # observation 1 (the next state): atom 2 for both actions
+    network = nn.Sequential(linear, nn.Unflatten(-1, (5, 2)))
+    actor = DistributionalQValueActor(
+        network, in_keys=["observation"], spec=Categorical(2), support=torch.linspace(0, 4, 5)
+    )
+    loss = DistributionalDQNLoss(actor, gamma=0.5, delay_value=True)
+    column = lambda value: torch.tensor([[value], [value]])  # noqa: E731  (two rows: TorchRL's gather needs a batch)
+    following = {"observation": torch.ones(2, 1), "reward": column(0.5), "done": column(terminated)}
+    batch = TensorDict(
+        {
+            "observation": torch.zeros(2, 1),
+            "action": torch.tensor([1, 0]),
+            STEPS_KEY: column(steps),
+            "next": TensorDict({**following, "terminated": column(terminated)}, [2]),
+        },
+        batch_size=[2],
+    )
+    log_p = logits.log_softmax(0)  # [atoms, actions]
+    target = torch.tensor(projected)
+    expected = -((target * log_p[:, 1]).sum() + (target * log_p[:, 0]).sum()) / 2
+    assert loss(batch)["loss"].item() == pytest.approx(expected.item(), rel=1e-5)
+
+
 def test_noisy_layers_explore_in_training_and_act_on_their_means_in_tests() -> None:
     from torchrl.modules import NoisyLinear, reset_noise
 
@@ -139,6 +184,15 @@ def test_noisy_layers_explore_in_training_and_act_on_their_means_in_tests() -> N
     network.apply(reset_noise)
     assert torch.equal(means, network(x))  # eval (the test protocol): the means alone
     assert compose_run(["network=noisy"]).exploration.eps_init == 0.0  # the noise explores, not epsilon
+
+
+def test_rainbow_is_its_parts() -> None:
+    combined = compose_run(["algo=rainbow"])
+    parts = compose_run(["algo=c51", "algo.n_step=3", "network=noisy", "replay_buffer=prioritized"])
+    for group in ("network", "replay_buffer", "exploration", "optim", "env"):
+        assert combined[group] == parts[group], group
+    assert (combined.algo.name, combined.algo.n_step, combined.algo.loss.distributional) == ("rainbow", 3, True)
+    assert combined.algo.support == parts.algo.support and combined.algo.gamma == parts.algo.gamma
 
 
 def test_the_named_combination_is_its_parts() -> None:
@@ -174,6 +228,9 @@ def test_a_variant_runs_repeats_and_resumes_exactly(variant: str, tmp_path: Path
         (["network=dueling", "network.dropout=0.2"], "network.dropout: 0.2 with network.head=dueling"),
         (["network.head=noisy"], "network.head: unknown 'noisy'"),
         (["algo.n_step=0"], "algo.n_step: 0 is out of range"),
+        (["algo=c51", "algo.loss.double_dqn=true"], "algo.loss.double_dqn: TorchRL's DistributionalDQNLoss"),
+        (["algo=c51", "network=dueling"], "network.head: 'dueling' with algo.loss.distributional=true"),
+        (["algo=c51", "algo.support.v_min=5", "algo.support.v_max=1"], "algo.support: v_min 5.0 must be below"),
         (["replay_buffer=prioritized", "replay_buffer.alpha=1.5"], "replay_buffer.alpha"),
     ],
 )

@@ -96,6 +96,8 @@ def unsupported_reason(cfg: DictConfig) -> str | None:
         return "train.trainer=single"
     if cfg.env.sim != "torch":
         return f"env.sim={cfg.env.sim}: populations step the torch backend"
+    if cfg.algo.loss.distributional:
+        return "algo.loss.distributional=true: the stacked update is DQN/DDQN"
     if cfg.algo.n_step > 1:
         return f"algo.n_step={cfg.algo.n_step}: the population replay stores one-step transitions"
     if cfg.network.noisy:

@@ -229,7 +229,7 @@ def load_actor(checkpoint: Path, device: torch.device) -> LoadedAgent:
     """Load a checkpoint (weights only) and rebuild its actor in the network layout it was trained with."""
     from omegaconf import OmegaConf
 
-    from tb3rl.config import NetworkConfig
+    from tb3rl.config import AlgoConfig, NetworkConfig
     from tb3rl.training import factories
     from tb3rl.training.checkpoint import FORMAT, POPULATION_FORMAT, CheckpointError, load_checkpoint
     from tb3rl.training.train import env_config_from  # train imports this module at its top
@@ -243,7 +243,8 @@ def load_actor(checkpoint: Path, device: torch.device) -> LoadedAgent:
     env = NavEnv(world_from_config(trained.world), env_config, num_envs=1, device=device)
     # a checkpoint written before a network setting existed has that setting's schema default
     network = OmegaConf.merge(OmegaConf.structured(NetworkConfig), trained.network)
-    actor = factories.make_actor(network, env, device)
+    algo = OmegaConf.merge(OmegaConf.structured(AlgoConfig), trained.algo)
+    actor = factories.make_actor(network, env, device, algo)
     try:
         actor.load_state_dict(state["actor"])
     except (RuntimeError, KeyError, TypeError) as error:

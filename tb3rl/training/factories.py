@@ -12,9 +12,9 @@ from torch import nn
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictPrioritizedReplayBuffer, TensorDictReplayBuffer
 from torchrl.envs import Compose, EnvBase, InitTracker, RewardSum, StepCounter, TransformedEnv
-from torchrl.modules import MLP, EGreedyModule, NoisyLinear, QValueActor
+from torchrl.modules import MLP, DistributionalQValueActor, EGreedyModule, NoisyLinear, QValueActor
 from torchrl.modules.models import DuelingMlpDQNet
-from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
+from torchrl.objectives import DistributionalDQNLoss, DQNLoss, HardUpdate, SoftUpdate
 from torchrl.objectives.utils import TargetNetUpdater
 
 from tb3rl.config import (
@@ -59,7 +59,7 @@ def with_episode_stats(env: NavEnv) -> TransformedEnv:
     return TransformedEnv(env, Compose(InitTracker(), RewardSum(), StepCounter()))
 
 
-def make_q_network(config: NetworkConfig, num_inputs: int, num_actions: int) -> nn.Module:
+def make_q_network(config: NetworkConfig, num_inputs: int, num_actions: int, atoms: int = 0) -> nn.Module:
     """An MLP with the authors' layout: dropout only before the output layer; or the same hidden
     layers under a dueling head (Wang et al. 2016)."""
     activation = activation_class(config.activation)
@@ -86,7 +86,10 @@ def make_q_network(config: NetworkConfig, num_inputs: int, num_actions: int) -> 
     layers: list[nn.Module] = [body]
     if config.dropout > 0:
         layers.append(nn.Dropout(config.dropout))
-    layers.append(layer(last, num_actions))
+    if atoms:  # a distribution over the support per action: [..., atoms, actions], as TorchRL's C51 actor reads
+        layers += [layer(last, atoms * num_actions), nn.Unflatten(-1, (atoms, num_actions))]
+    else:
+        layers.append(layer(last, num_actions))
     return nn.Sequential(*layers)
 
 
@@ -99,9 +102,20 @@ def activation_class(name: str) -> type[nn.Module]:
     return activation
 
 
-def make_actor(config: NetworkConfig, env: EnvBase, device: torch.device) -> QValueActor:
+def make_actor(
+    config: NetworkConfig, env: EnvBase, device: torch.device, algo: AlgoConfig | None = None
+) -> QValueActor | DistributionalQValueActor:
+    """The greedy actor over the Q-network; with ``algo.loss.distributional``, TorchRL's C51 actor."""
     spec = env.action_spec_unbatched
-    network = make_q_network(config, env.observation_spec["observation"].shape[-1], spec.n)
+    num_inputs = env.observation_spec["observation"].shape[-1]
+    if algo is not None and algo.loss.distributional:
+        support = algo.support
+        network = make_q_network(config, num_inputs, spec.n, atoms=support.atoms)
+        values = torch.linspace(support.v_min, support.v_max, support.atoms, device=device)
+        return DistributionalQValueActor(
+            network.to(device), in_keys=["observation"], spec=spec.to(device), support=values
+        )
+    network = make_q_network(config, num_inputs, spec.n)
     return QValueActor(network.to(device), in_keys=["observation"], spec=spec.to(device))
 
 
@@ -122,7 +136,9 @@ def make_exploration(config: ExplorationConfig, env: EnvBase, device: torch.devi
     raise ConfigError(f"exploration.schedule: unknown '{config.schedule}' (expected 'multiplicative' or 'linear')")
 
 
-def make_loss(config: AlgoConfig, actor: QValueActor) -> DQNLoss:
+def make_loss(config: AlgoConfig, actor: QValueActor) -> DQNLoss | DistributionalDQNLoss:
+    if config.loss.distributional:
+        return DistributionalDQNLoss(actor, gamma=config.gamma, delay_value=config.loss.delay_value)
     loss = DQNLoss(
         actor,
         loss_function=config.loss.loss_function,

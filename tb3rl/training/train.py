@@ -126,7 +126,7 @@ class _Run:
         num_envs = cfg.train.num_envs
         self.nav_env = NavEnv(world, env_config, num_envs=num_envs, device=self.device, seed=cfg.seed, trace_keys=False)
         self.env = factories.with_episode_stats(self.nav_env)
-        self.actor = factories.make_actor(cfg.network, self.env, self.device)
+        self.actor = factories.make_actor(cfg.network, self.env, self.device, cfg.algo)
         self.exploration = factories.make_exploration(cfg.exploration, self.env, self.device)
         self.policy = TensorDictSequential(self.actor, self.exploration)
         # ---- loss, target network, optimiser, replay buffer
