@@ -35,8 +35,11 @@ def _train_task(cfg: DictConfig) -> float:
 
 @one_line_errors
 def _evaluate_task(cfg: DictConfig) -> float:
-    from tb3rl.training.evaluate import evaluate_checkpoint
+    from tb3rl.training.evaluate import evaluate_checkpoint, evaluate_runs
 
+    if cfg.runs is not None:
+        results = evaluate_runs(cfg)
+        return sum(r["eval"]["success_rate"] for r in results) / len(results)
     return evaluate_checkpoint(cfg, _out_dir(cfg))["eval"]["success_rate"]
 
 

@@ -165,7 +165,9 @@ class RunConfig:
 class EvaluateConfig:
     """``launch/evaluate.py``: the test protocol on a saved agent, without training."""
 
-    checkpoint: str = MISSING  # path to a run's checkpoint.pt
+    checkpoint: str | None = None  # path to a run's checkpoint.pt (or runs=)
+    runs: str | None = None  # a sweep (or run) folder: every training run under it, into <run>/evaluations/<label>/
+    label: str = "protocol"  # the evaluation's name under runs= (e.g. greedy, large); finished ones are skipped
     world: Any = None  # from the world group (world=third); None: the world it was trained in
     eval: EvalConfig = field(default_factory=EvalConfig)
     seed: int = bounded(0, 0, 2**63 - 1)

@@ -64,10 +64,22 @@ class Run:
             return world_from_config(node, source=str(self.path / ".hydra" / "config.yaml"))
         return load_world(self.results["world"])
 
+    def evaluations(self) -> dict[str, dict[str, Any]]:
+        """Its final network's other evaluations (``launch/evaluate.py runs=... label=...``), by label."""
+        found = {}
+        for path in sorted((self.path / EVALUATIONS).glob("*/results.json")):
+            results = _readable_results(path)
+            if results is not None:
+                found[path.parent.name] = results
+        return found
+
     def goal_radius(self) -> float | None:
         """The goal threshold it was trained and tested with (drawn to scale), if saved."""
         radius = (self.saved_config().get("env") or {}).get("goal_radius")
         return float(radius) if isinstance(radius, int | float) else None
+
+
+EVALUATIONS = "evaluations"  # <run>/evaluations/<label>/: launch/evaluate.py runs=<sweep> label=<label>
 
 
 def find_runs(paths: list[Path]) -> list[Run]:
@@ -84,6 +96,8 @@ def find_runs(paths: list[Path]) -> list[Run]:
             raise UserInputError(f"report: '{root}' does not exist")
         found = [root / "results.json"] if (root / "results.json").is_file() else sorted(root.rglob("results.json"))
         for path in found:
+            if path.parent.parent.name == EVALUATIONS:  # a run's own evaluations: read with the run
+                continue
             results = _readable_results(path)
             if results is None:
                 continue
@@ -308,6 +322,32 @@ def write_runs_csv(runs: list[Run], out_dir: Path) -> Path:
             world, algo = run.key
             row = (world, algo, run.results["seed"], run.results["counters"]["episodes"])
             writer.writerow([*row, 100 * ev["success_rate"], ev["time_mean_all"]])
+    return path
+
+
+def write_evaluations(runs: list[Run], out_dir: Path) -> Path | None:
+    """evaluations.md/.csv: each cell's SR under every other evaluation of its final networks
+    (greedy, more trials, ...), mean and 95 % t-interval over seeds; None when there are none."""
+    cells: dict[tuple[str, str, str], list[dict[str, Any]]] = defaultdict(list)
+    for run in runs:
+        for label, results in run.evaluations().items():
+            cells[(*run.key, label)].append(results["eval"])
+    if not cells:
+        return None
+    header = ["world", "algo", "evaluation", "seeds", "trials", "epsilon", "SR (%)", "ET all trials (s)"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    with (out_dir / "evaluations.csv").open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["world", "algo", "evaluation", "seeds", "trials", "epsilon", "sr_mean", "sr_ci95", "et_mean"])
+        for (world, algo, label), evals in sorted(cells.items(), key=lambda c: (_world_rank(c[0][0]), c[0][1:])):
+            sr, sr_half = mean_ci([100 * e["success_rate"] for e in evals])
+            et = float(np.mean([e["time_mean_all"] for e in evals]))
+            shape = (len(evals), evals[0]["trials"], evals[0]["epsilon"])
+            writer.writerow([world, algo, label, *shape, sr, sr_half, et])
+            cells_text = [world, algo, label, *map(str, shape), _fmt(sr, sr_half, 1), f"{et:.2f}"]
+            lines.append("| " + " | ".join(cells_text) + " |")
+    path = out_dir / "evaluations.md"
+    path.write_text("\n".join(lines) + "\n")
     return path
 
 
@@ -653,6 +693,7 @@ def write_report(paths: list[Path], out_dir: Path, baseline: list[Path] | None =
         comparison_path = write_comparison(compare_run_sets(cell_values(rows), _baseline_cells(baseline)), out_dir)
         name = ", ".join(str(p) for p in baseline)
         comparison = f"\n## Against the baseline ({name})\n\n" + comparison_path.read_text()
+    evaluations = write_evaluations(runs, out_dir)
     figure4 = plot_learning_curves(runs, out_dir / "figure4_learning_curves.png")
     figure5 = plot_trajectories_grid(runs, out_dir / "figure5_trajectories.png")
     along = plot_success_along_training(runs, out_dir / "success_along_training.png")
@@ -663,6 +704,7 @@ def write_report(paths: list[Path], out_dir: Path, baseline: list[Path] | None =
         + markdown.read_text()
         + "\n## DDQN versus DQN\n\n"
         + ("\n".join(statements) if statements else "No world has both algorithms with matching seeds.")
+        + (f"\n\n## Other evaluations of the final networks\n\n{evaluations.read_text()}" if evaluations else "")
         + "\n\n## Aggregate statistics\n\n"
         + aggregate.read_text()
         + "\n![Performance profiles](performance_profiles.png)\n"
@@ -675,6 +717,7 @@ def write_report(paths: list[Path], out_dir: Path, baseline: list[Path] | None =
         "rows": rows,
         "statements": statements,
         "files": [report, markdown, table_csv, runs_csv, aggregate, profiles, figure4, figure5]
-        + ([along] if along is not None else []),
+        + ([along] if along is not None else [])
+        + ([evaluations] if evaluations is not None else []),
         "comparison": comparison,
     }

@@ -146,3 +146,22 @@ def test_report_compares_each_cell_with_a_baseline(sweep: Path, tmp_path: Path) 
     (tmp_path / "bad.csv").write_text("name,value\nx,1\n")
     with pytest.raises(UserInputError, match=r"baseline .*bad\.csv.*runs\.csv"):
         write_report([sweep], tmp_path / "d", [tmp_path / "bad.csv"])
+
+
+def test_a_sweeps_final_networks_evaluated_again_appear_beside_table_1(sweep: Path, tmp_path: Path) -> None:
+    from tb3rl.report import find_runs
+    from tb3rl.training.evaluate import evaluate_runs
+
+    greedy = compose_run(
+        [f"runs={sweep}", "label=greedy", "eval.epsilon=0", "eval.trials_per_goal=1"], config_name="evaluate"
+    )
+    first = evaluate_runs(greedy)
+    written = sorted(sweep.glob("*/evaluations/greedy/results.json"))
+    assert len(first) == len(written) == 4 and all(r["eval"]["epsilon"] == 0 for r in first)
+    stamps = [p.stat().st_mtime_ns for p in written]
+    assert evaluate_runs(greedy) == first and [p.stat().st_mtime_ns for p in written] == stamps  # done: skipped
+    assert len(find_runs([sweep])) == 4  # a run's evaluations are not runs
+    write_report([sweep], tmp_path)
+    table = (tmp_path / "evaluations.md").read_text()
+    assert "| second | ddqn | greedy | 2 | 4 | 0.0 |" in table and "| second | dqn | greedy | 2 | 4 | 0.0 |" in table
+    assert "## Other evaluations of the final networks" in (tmp_path / "report.md").read_text()

@@ -258,6 +258,8 @@ def evaluate_checkpoint(cfg: Any, out_dir: Path) -> dict[str, Any]:
     from tb3rl.training import factories
     from tb3rl.worlds import world_from_config
 
+    if cfg.checkpoint is None:
+        raise RunFolderError("checkpoint: expected checkpoint=<run>/checkpoint.pt or runs=<sweep folder>")
     if (out_dir / "checkpoint.pt").exists() or (out_dir / RESULTS_NAME).exists():
         raise RunFolderError(f"out_dir '{out_dir}' already holds a run's results or checkpoint; choose another folder")
     device = factories.resolve_device(cfg.device)
@@ -304,3 +306,26 @@ def save_videos(
         save_trial_gif(world, poses, observations, goal, path, env_config.control_dt, env_config.goal_radius)
         written.append(path)
     return written
+
+
+def evaluate_runs(cfg: Any) -> list[dict[str, Any]]:
+    """``runs=<folder>``: the same evaluation of every training run's final network under a folder,
+    each into ``<run>/evaluations/<label>/``; runs already evaluated under that label are skipped,
+    so an interrupted pass continues where it stopped."""
+    from omegaconf import OmegaConf, open_dict
+
+    from tb3rl.report import EVALUATIONS, find_runs
+
+    if not cfg.label or "/" in cfg.label or cfg.label.startswith("."):
+        raise RunFolderError(f"label: '{cfg.label}' is not a folder name (expected a word such as greedy)")
+    done = []
+    for run in find_runs([Path(cfg.runs)]):
+        out_dir = run.path / EVALUATIONS / cfg.label
+        if (out_dir / RESULTS_NAME).is_file():
+            done.append(json.loads((out_dir / RESULTS_NAME).read_text()))
+            continue
+        one = OmegaConf.create(OmegaConf.to_container(cfg))
+        with open_dict(one):
+            one.checkpoint, one.runs = str(run.path / "checkpoint.pt"), None
+        done.append(evaluate_checkpoint(one, out_dir))
+    return done
