@@ -26,7 +26,7 @@ GROUPS = {
 def build_everything(cfg) -> None:
     device = torch.device("cpu")
     env = factories.with_episode_stats(NavEnv(world_from_config(cfg.world), env_config_from(cfg), num_envs=2))
-    actor = factories.make_actor(cfg.network, env, device)
+    actor = factories.make_actor(cfg.network, env, device, cfg.algo)
     exploration = factories.make_exploration(cfg.exploration, env, device)
     loss = factories.make_loss(cfg.algo, actor)
     factories.make_target_updater(cfg.algo, loss)
@@ -39,7 +39,7 @@ def build_everything(cfg) -> None:
 
 
 def test_groups_hold_the_expected_options() -> None:
-    assert GROUPS["algo"] == ["ddqn", "ddqn_dueling_per", "ddqn_huber", "ddqn_soft", "dqn"]
+    assert GROUPS["algo"] == ["c51", "ddqn", "ddqn_dueling_per", "ddqn_huber", "ddqn_soft", "dqn", "rainbow"]
     assert GROUPS["world"] == ["file", "first", "second", "third", "third_lab4m"]
     assert GROUPS["network"] == ["dueling", "mlp3x256", "noisy", "paper"]
     assert GROUPS["exploration"] == ["linear", "multiplicative", "none"]
