@@ -70,3 +70,14 @@ def test_an_optuna_sweep_from_the_command_line_runs_its_trials(tmp_path: Path) -
     rates = {yaml.safe_load((t / ".hydra" / "config.yaml").read_text())["optim"]["lr"] for t in trials}
     assert len(trials) == 2 and len(rates) == 2 and all(1e-4 <= r <= 1e-3 for r in rates)
     assert (sweep / "optimization_results.yaml").is_file()
+
+
+def test_a_bad_submitit_parameter_is_one_line(tmp_path: Path, monkeypatch) -> None:
+    from hydra_plugins.tb3rl_population.population_launcher import PopulationSlurmConf, make_executor
+
+    (tmp_path / "srun").write_text("#!/bin/sh\nexit 0\n")
+    (tmp_path / "srun").chmod(0o755)
+    monkeypatch.setenv("PATH", f"{tmp_path}:{os.environ['PATH']}")
+    parameters = PopulationSlurmConf().submitit | {"folder": str(tmp_path / "logs"), "slurm_bogus": 1}
+    with pytest.raises(SystemExit, match=r"^error: hydra.launcher.submitit: Unknown argument 'bogus'"):
+        make_executor(parameters)

@@ -165,3 +165,6 @@ def test_a_sweeps_final_networks_evaluated_again_appear_beside_table_1(sweep: Pa
     table = (tmp_path / "evaluations.md").read_text()
     assert "| second | ddqn | greedy | 2 | 4 | 0.0 |" in table and "| second | dqn | greedy | 2 | 4 | 0.0 |" in table
     assert "## Other evaluations of the final networks" in (tmp_path / "report.md").read_text()
+    both = compose_run([f"runs={sweep}", f"checkpoint={sweep}/x.pt"], config_name="evaluate")
+    with pytest.raises(UserInputError, match="checkpoint and runs: give one"):
+        evaluate_runs(both)

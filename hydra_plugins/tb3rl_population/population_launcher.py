@@ -95,8 +95,11 @@ def make_executor(parameters: dict[str, Any]) -> Any:
         raise SystemExit(missing) from None
     parameters = dict(parameters)
     cluster, folder = parameters.pop("cluster", None), parameters.pop("folder")
-    executor = submitit.AutoExecutor(folder=folder, cluster=cluster)
-    executor.update_parameters(**parameters)
+    try:
+        executor = submitit.AutoExecutor(folder=folder, cluster=cluster)
+        executor.update_parameters(**parameters)
+    except (ValueError, TypeError, NameError, RuntimeError) as error:  # unknown cluster or parameter; no Slurm
+        raise SystemExit(f"error: hydra.launcher.submitit: {str(error).splitlines()[0]}") from None
     return executor
 
 

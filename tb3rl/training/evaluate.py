@@ -316,6 +316,8 @@ def evaluate_runs(cfg: Any) -> list[dict[str, Any]]:
 
     from tb3rl.report import EVALUATIONS, find_runs
 
+    if cfg.checkpoint is not None:
+        raise RunFolderError("checkpoint and runs: give one (a run's checkpoint.pt, or a folder of runs)")
     if not cfg.label or "/" in cfg.label or cfg.label.startswith("."):
         raise RunFolderError(f"label: '{cfg.label}' is not a folder name (expected a word such as greedy)")
     done = []
