@@ -14,12 +14,10 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from omegaconf import OmegaConf
 from torch import nn
 
 from tb3rl import robot
 from tb3rl.errors import ConfigError
-from tb3rl.worlds import world_from_config
 
 FORMATS = {"torchscript": "policy.pt", "onnx": "policy.onnx"}
 
@@ -40,15 +38,17 @@ class GreedyPolicy(nn.Module):
         return q_values, q_values.argmax(-1)
 
 
-def metadata(trained: Any, env_config: Any, checkpoint: Path, num_inputs: int) -> dict[str, Any]:
-    """What a runtime needs besides the weights: the observation layout, thresholds and actions."""
+def metadata(agent: Any, checkpoint: Path, num_inputs: int) -> dict[str, Any]:
+    """What a runtime needs besides the weights: the observation layout, thresholds and actions
+    (``agent``: :class:`tb3rl.training.evaluate.LoadedAgent`)."""
+    trained, env_config = agent.trained, agent.env_config
     beams = num_inputs - 2
     return {
         "source_checkpoint": str(checkpoint),
         "source_sha256": hashlib.sha256(checkpoint.read_bytes()).hexdigest(),
         "algo": trained.algo.name,
         "seed": trained.seed,
-        "trained_in": world_from_config(trained.world).name,
+        "trained_in": agent.world.name,
         "inputs": {"observation": [None, num_inputs]},
         "outputs": {"q_values": [None, len(env_config.angular_velocities)], "action": [None]},
         "observation": {
@@ -78,7 +78,7 @@ def export_policy(checkpoint: Path, out_dir: Path, format: str) -> dict[str, Pat
     q_network = agent.actor.module[0].module
     algo = agent.trained.algo
     support = None
-    if OmegaConf.select(algo, "loss.distributional", default=False):
+    if algo.loss.distributional:
         support = torch.linspace(algo.support.v_min, algo.support.v_max, algo.support.atoms)
     policy = GreedyPolicy(q_network, support).eval().requires_grad_(False)  # inference only, in any runtime
     num_inputs = next(m for m in q_network.modules() if isinstance(m, nn.Linear)).in_features
@@ -93,7 +93,7 @@ def export_policy(checkpoint: Path, out_dir: Path, format: str) -> dict[str, Pat
             _export_onnx(policy, example, tmp)
     tmp.replace(path)  # a whole file or none
     info = out_dir / "policy.json"
-    info.write_text(json.dumps(metadata(agent.trained, agent.env_config, checkpoint, num_inputs), indent=1))
+    info.write_text(json.dumps(metadata(agent, checkpoint, num_inputs), indent=1))
     return {"policy": path, "metadata": info}
 
 

@@ -7,6 +7,7 @@ scalars; runs are grouped by (world, algorithm), one run per seed.
 from __future__ import annotations
 
 import csv
+import functools
 import json
 import math
 import warnings
@@ -51,15 +52,16 @@ class Run:
     def key(self) -> tuple[str, str]:
         return self.results["world"], self.results["algo"]
 
+    @functools.cached_property
     def saved_config(self) -> dict[str, Any]:
-        """The run's saved ``.hydra/config.yaml`` ({} for a copied run without it)."""
+        """The run's saved ``.hydra/config.yaml`` ({} for a copied run without it), read once."""
         saved = self.path / ".hydra" / "config.yaml"
         return (yaml.safe_load(saved.read_text()) or {}) if saved.is_file() else {}
 
     def world(self) -> World:
         """The world this run was trained in, from its saved config (a built-in's file may have
         changed since: the published third-world runs predate its current layout)."""
-        node = self.saved_config().get("world")
+        node = self.saved_config.get("world")
         if isinstance(node, dict):
             return world_from_config(node, source=str(self.path / ".hydra" / "config.yaml"))
         return load_world(self.results["world"])
@@ -75,7 +77,7 @@ class Run:
 
     def goal_radius(self) -> float | None:
         """The goal threshold it was trained and tested with (drawn to scale), if saved."""
-        radius = (self.saved_config().get("env") or {}).get("goal_radius")
+        radius = (self.saved_config.get("env") or {}).get("goal_radius")
         return float(radius) if isinstance(radius, int | float) else None
 
 

@@ -220,9 +220,10 @@ class LoadedAgent:
     """What a checkpoint (either trainer's) holds for using the agent: the greedy actor and its settings."""
 
     actor: Any  # a TorchRL QValueActor
-    trained: Any  # the training run's config (OmegaConf)
+    trained: Any  # the training run's config (OmegaConf), network and algo completed from the schema
     env_config: EnvConfig
     counters: dict[str, int]
+    world: World  # the world it was trained in
 
 
 def load_actor(checkpoint: Path, device: torch.device) -> LoadedAgent:
@@ -240,17 +241,18 @@ def load_actor(checkpoint: Path, device: torch.device) -> LoadedAgent:
     )
     trained = OmegaConf.create(state["config"])
     env_config = env_config_from(trained)
-    env = NavEnv(world_from_config(trained.world), env_config, num_envs=1, device=device)
-    # a checkpoint written before a network setting existed has that setting's schema default
-    network = OmegaConf.merge(OmegaConf.structured(NetworkConfig), trained.network)
-    algo = OmegaConf.merge(OmegaConf.structured(AlgoConfig), trained.algo)
-    actor = factories.make_actor(network, env, device, algo)
+    world = world_from_config(trained.world)
+    env = NavEnv(world, env_config, num_envs=1, device=device)
+    # a checkpoint written before a network or algorithm setting existed has that setting's schema default
+    trained.network = OmegaConf.merge(OmegaConf.structured(NetworkConfig), trained.network)
+    trained.algo = OmegaConf.merge(OmegaConf.structured(AlgoConfig), trained.algo)
+    actor = factories.make_actor(trained.network, env, device, trained.algo)
     try:
         actor.load_state_dict(state["actor"])
     except (RuntimeError, KeyError, TypeError) as error:
         reason = str(error).splitlines()[0] if str(error) else type(error).__name__
         raise CheckpointError(f"checkpoint '{checkpoint}' does not fit its own network config ({reason})") from None
-    return LoadedAgent(actor, trained, env_config, state["counters"])
+    return LoadedAgent(actor, trained, env_config, state["counters"], world)
 
 
 def evaluate_checkpoint(cfg: Any, out_dir: Path) -> dict[str, Any]:
@@ -276,7 +278,7 @@ def evaluate_checkpoint(cfg: Any, out_dir: Path) -> dict[str, Any]:
         "world": world.name,
         "seed": cfg.seed,
         "checkpoint": str(cfg.checkpoint),
-        "trained_in": world_from_config(trained.world).name,
+        "trained_in": agent.world.name,
         "counters": agent.counters,
         "eval": summary,
     }

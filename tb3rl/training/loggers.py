@@ -9,7 +9,6 @@ from typing import Any
 from torchrl.record.loggers import Logger, get_logger
 from torchrl.record.loggers.csv import CSVLogger
 
-from tb3rl.config import check_logger
 from tb3rl.training.run_folder import note
 
 
@@ -17,7 +16,7 @@ class RunLogger:
     """CSV plus the chosen logger (TorchRL has no logger that writes to several)."""
 
     def __init__(self, run_dir: Path, cfg: Any) -> None:
-        check_logger(cfg)
+        """``cfg``: the ``logger`` node, already checked (tb3rl.config.check_run_config, both trainers)."""
         self.run_dir = run_dir
         self.loggers: list[Logger] = [CSVLogger(exp_name="csv", log_dir=str(run_dir))]
         if cfg.backend != "csv":
