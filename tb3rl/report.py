@@ -25,8 +25,9 @@ from scipy import stats
 from tb3rl import statistics
 from tb3rl.envs.render import draw_world
 from tb3rl.errors import UserInputError
+from tb3rl.failures import FAILURES_FIGURE, write_failures
 from tb3rl.training.plots import default_window, moving_average, read_scalar_csv
-from tb3rl.worlds import World, load_world, world_from_config
+from tb3rl.worlds import World, load_world, world_from_config, world_rank
 
 # The paper's Table 1 (ET in Gazebo seconds, mean +- std over 100 trials; SR in %), paper-facts section 3.
 PAPER_TABLE = {
@@ -39,7 +40,6 @@ PAPER_TABLE = {
 }
 # both layouts of the unpublished third world stand for the paper's third (conf/world/third*.yaml)
 PAPER_TABLE.update({("third_lab4m", algo): PAPER_TABLE[("third", algo)] for algo in ("dqn", "ddqn")})
-WORLD_ORDER = ("first", "second", "third", "third_lab4m")
 ALGO_COLOURS = {"dqn": "tab:blue", "ddqn": "tab:orange"}
 
 
@@ -161,7 +161,7 @@ def summarise(runs: list[Run]) -> list[dict[str, Any]]:
     for run in runs:
         groups[run.key].append(run)
     rows = []
-    for (world, algo), members in sorted(groups.items(), key=lambda kv: (_world_rank(kv[0][0]), kv[0][1])):
+    for (world, algo), members in sorted(groups.items(), key=lambda kv: (world_rank(kv[0][0]), kv[0][1])):
         members.sort(key=lambda r: r.results["seed"])
         ev = [m.results["eval"] for m in members]
         sr = [100 * e["success_rate"] for e in ev]
@@ -197,10 +197,6 @@ def summarise(runs: list[Run]) -> list[dict[str, Any]]:
             }
         )
     return rows
-
-
-def _world_rank(world: str) -> int:
-    return WORLD_ORDER.index(world) if world in WORLD_ORDER else len(WORLD_ORDER)
 
 
 def write_tables(rows: list[dict[str, Any]], out_dir: Path) -> tuple[Path, Path]:
@@ -277,7 +273,7 @@ def compare_algorithms(rows: list[dict[str, Any]], runs: list[Run]) -> list[str]
     """Paired by seed: DDQN minus DQN in SR and ET, with a t-interval and an exact sign test."""
     by_key = {(r.results["world"], r.results["algo"], r.results["seed"]): r.results["eval"] for r in runs}
     statements = []
-    for world in sorted({row["world"] for row in rows}, key=_world_rank):
+    for world in sorted({row["world"] for row in rows}, key=world_rank):
         seeds = sorted(s for (w, a, s) in by_key if w == world and a == "ddqn" and (w, "dqn", s) in by_key)
         if not seeds:
             continue
@@ -319,7 +315,7 @@ def write_runs_csv(runs: list[Run], out_dir: Path) -> Path:
     with path.open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(RUNS_CSV_FIELDS)
-        for run in sorted(runs, key=lambda r: (_world_rank(r.key[0]), r.key[1], r.results["seed"])):
+        for run in sorted(runs, key=lambda r: (world_rank(r.key[0]), r.key[1], r.results["seed"])):
             ev = run.results["eval"]
             world, algo = run.key
             row = (world, algo, run.results["seed"], run.results["counters"]["episodes"])
@@ -341,7 +337,7 @@ def write_evaluations(runs: list[Run], out_dir: Path) -> Path | None:
     with (out_dir / "evaluations.csv").open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["world", "algo", "evaluation", "seeds", "trials", "epsilon", "sr_mean", "sr_ci95", "et_mean"])
-        for (world, algo, label), evals in sorted(cells.items(), key=lambda c: (_world_rank(c[0][0]), c[0][1:])):
+        for (world, algo, label), evals in sorted(cells.items(), key=lambda c: (world_rank(c[0][0]), c[0][1:])):
             sr, sr_half = mean_ci([100 * e["success_rate"] for e in evals])
             et = float(np.mean([e["time_mean_all"] for e in evals]))
             shape = (len(evals), evals[0]["trials"], evals[0]["epsilon"])
@@ -379,7 +375,7 @@ def compare_run_sets(
     """Per (world, algorithm) cell in both sets: this set's per-seed SR against the baseline's, with a
     two-sided Mann-Whitney U test by permutation (seeds are the unit: a run's trials are not independent draws)."""
     cells = []
-    for (world, algo), values in sorted(mine.items(), key=lambda kv: (_world_rank(kv[0][0]), kv[0][1])):
+    for (world, algo), values in sorted(mine.items(), key=lambda kv: (world_rank(kv[0][0]), kv[0][1])):
         other = theirs.get((world, algo))
         if other is None:
             continue
@@ -471,7 +467,7 @@ def aggregate_statistics(runs: list[Run]) -> list[dict[str, Any]]:
         along = _along(run)
         if along is not None:
             scores["along"][run.key].append(along)
-    worlds = sorted({key[0] for key in scores["final"]}, key=_world_rank)
+    worlds = sorted({key[0] for key in scores["final"]}, key=world_rank)
     rows = []
     for label, group in [(w, [w]) for w in worlds] + ([("all worlds", worlds)] if len(worlds) > 1 else []):
         for kind in ("final", "along"):
@@ -571,7 +567,7 @@ def _seeds(count: int) -> str:
 
 def _panels_per_world(runs: list[Run]) -> tuple[Figure, list[tuple[Any, str]]]:
     """A figure with one panel per world in the runs, in the paper's order."""
-    worlds = sorted({r.results["world"] for r in runs}, key=_world_rank)
+    worlds = sorted({r.results["world"] for r in runs}, key=world_rank)
     fig = Figure(figsize=(4.2 * len(worlds), 3.4), dpi=120)
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, len(worlds), squeeze=False)[0]
@@ -649,7 +645,7 @@ def plot_success_along_training(runs: list[Run], out_path: Path) -> Path | None:
 
 def plot_trajectories_grid(runs: list[Run], out_path: Path) -> Path:
     """Figure 5: each algorithm's test trajectories in each world (the lowest seed's run)."""
-    worlds = sorted({r.results["world"] for r in runs}, key=_world_rank)
+    worlds = sorted({r.results["world"] for r in runs}, key=world_rank)
     algos = sorted({r.results["algo"] for r in runs})
     fig = Figure(figsize=(3.6 * len(worlds), 3.8 * len(algos)), dpi=110)
     FigureCanvasAgg(fig)
@@ -696,6 +692,7 @@ def write_report(paths: list[Path], out_dir: Path, baseline: list[Path] | None =
         name = ", ".join(str(p) for p in baseline)
         comparison = f"\n## Against the baseline ({name})\n\n" + comparison_path.read_text()
     evaluations = write_evaluations(runs, out_dir)
+    failures = write_failures(runs, out_dir)  # (failures.md, failed_trials.csv, FAILURES_FIGURE)
     figure4 = plot_learning_curves(runs, out_dir / "figure4_learning_curves.png")
     figure5 = plot_trajectories_grid(runs, out_dir / "figure5_trajectories.png")
     along = plot_success_along_training(runs, out_dir / "success_along_training.png")
@@ -707,6 +704,11 @@ def write_report(paths: list[Path], out_dir: Path, baseline: list[Path] | None =
         + "\n## DDQN versus DQN\n\n"
         + ("\n".join(statements) if statements else "No world has both algorithms with matching seeds.")
         + (f"\n\n## Other evaluations of the final networks\n\n{evaluations.read_text()}" if evaluations else "")
+        + (
+            f"\n\n## Where the failing trials end\n\n{failures[0].read_text()}\n![Failures]({FAILURES_FIGURE})"
+            if failures
+            else ""
+        )
         + "\n\n## Aggregate statistics\n\n"
         + aggregate.read_text()
         + "\n![Performance profiles](performance_profiles.png)\n"
@@ -720,6 +722,7 @@ def write_report(paths: list[Path], out_dir: Path, baseline: list[Path] | None =
         "statements": statements,
         "files": [report, markdown, table_csv, runs_csv, aggregate, profiles, figure4, figure5]
         + ([along] if along is not None else [])
-        + ([evaluations] if evaluations is not None else []),
+        + ([evaluations] if evaluations is not None else [])
+        + (list(failures) if failures is not None else []),
         "comparison": comparison,
     }

@@ -252,7 +252,8 @@ def _obstacle(where: str, data: Any) -> Obstacle:
     return Segment(start, end, _positive(f"{where}.thickness", data.get("thickness", 0.0), allow_zero=True))
 
 
-def _describe(obstacle: Obstacle) -> str:
+def describe_obstacle(obstacle: Obstacle) -> str:
+    """A short name for error messages and reports: its shape and where it is."""
     if isinstance(obstacle, Circle | Box):
         return f"{obstacle.kind} at ({obstacle.center[0]:g}, {obstacle.center[1]:g})"
     if isinstance(obstacle, Segment):
@@ -308,7 +309,7 @@ def _validate_geometry(world: World, where: str) -> None:
         for vertex in obstacle.vertices():
             if not world.arena.contains(vertex):
                 raise WorldError(
-                    f"{where}: obstacles[{i}] ({_describe(obstacle)}) lies outside the arena {world.arena}"
+                    f"{where}: obstacles[{i}] ({describe_obstacle(obstacle)}) lies outside the arena {world.arena}"
                 )
     if not (
         world.arena.contains((world.goal_region.x[0], world.goal_region.y[0]))
@@ -328,6 +329,15 @@ def _validate_geometry(world: World, where: str) -> None:
                 f"{where}: {label} {list(point)} is {state}; it needs at least the robot radius "
                 f"{robot.BODY_RADIUS} m of clearance"
             )
+
+
+# the paper's order of the built-in worlds, for tables and figures (both layouts of the third last)
+WORLD_ORDER = ("first", "second", "third", "third_lab4m")
+
+
+def world_rank(name: str) -> int:
+    """Where a world's rows go in a table: the paper's order, any other world after it."""
+    return WORLD_ORDER.index(name) if name in WORLD_ORDER else len(WORLD_ORDER)
 
 
 def load_world(name_or_path: str | Path) -> World:

@@ -168,3 +168,43 @@ def test_a_sweeps_final_networks_evaluated_again_appear_beside_table_1(sweep: Pa
     both = compose_run([f"runs={sweep}", f"checkpoint={sweep}/x.pt"], config_name="evaluate")
     with pytest.raises(UserInputError, match="checkpoint and runs: give one"):
         evaluate_runs(both)
+
+
+def test_failures_name_the_goal_outcome_and_obstacle_of_every_failing_trial(sweep: Path, tmp_path: Path) -> None:
+    write_report([sweep], tmp_path)
+    failed = list(csv.DictReader((tmp_path / "failed_trials.csv").open()))
+    for algo in ("dqn", "ddqn"):
+        for seed in (1, 2):
+            outcomes = json.loads((sweep / f"{algo}_{seed}" / "results.json").read_text())["eval"]["trial_outcomes"]
+            mine = [r for r in failed if (r["algo"], r["seed"]) == (algo, str(seed))]
+            expected = [
+                (i, t["goal_index"] + 1, t["outcome"]) for i, t in enumerate(outcomes) if t["outcome"] != "success"
+            ]
+            assert [(int(r["trial"]), int(r["goal"]), r["outcome"]) for r in mine] == expected
+    table = (tmp_path / "failures.md").read_text()
+    assert table.count("| second |") == 8  # 2 algorithms x 4 goals
+    assert "## Where the failing trials end" in (tmp_path / "report.md").read_text()
+    assert (tmp_path / "failures.png").stat().st_size > 0
+
+
+def test_a_collision_is_put_at_the_obstacle_it_ended_beside(tmp_path: Path) -> None:
+    """Hand-made first-world run: one collision at the east wall, one timeout, two successes."""
+    from tb3rl.failures import failed_trials, failure_rows
+    from tb3rl.report import find_runs
+
+    outcomes = ["success", "collision", "timeout", "success"]
+    trials = [{"goal_index": i, "outcome": o, "time": 10.0} for i, o in enumerate(outcomes)]
+    per_goal = [{"trials": 1, "success_rate": float(o == "success")} for o in outcomes]
+    results = {"world": "first", "algo": "dqn", "seed": 1, "eval": {"trial_outcomes": trials, "per_goal": per_goal}}
+    (tmp_path / "results.json").write_text(json.dumps(results))
+    ends = [[-1.5, 1.5], [1.75, -1.4], [-1.0, -1.0], [1.5, 1.5]]  # the east wall's inner face is at x = 1.85
+    (tmp_path / "trajectories.json").write_text(json.dumps([[[0.0, 0.0], end] for end in ends]))
+    runs = find_runs([tmp_path])
+    collision, timeout = failed_trials(runs)
+    assert (collision.goal, collision.outcome, collision.nearest_obstacle) == (2, "collision", "#3 box at (1.925, 0)")
+    assert collision.clearance == pytest.approx(0.1)
+    assert collision.distance_to_goal == pytest.approx(np.hypot(-1.5 - 1.75, -1.5 + 1.4))  # G2 (-1.5, -1.5)
+    assert (timeout.goal, timeout.outcome) == (3, "timeout")
+    rows = {row["goal"]: row for row in failure_rows(runs, [collision, timeout])}
+    assert [rows[g]["failures"] for g in (1, 2, 3, 4)] == [0, 1, 1, 0]
+    assert rows[2]["most_hit_obstacle"] == "#3 box at (1.925, 0)" and rows[3]["collisions"] == 0

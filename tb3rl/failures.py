@@ -1,0 +1,219 @@
+"""Where the failing test trials end: per cell and goal, collision or timeout, and the nearest obstacle.
+
+The science issue asks, for every cell that misses the paper, whether the world, the thresholds or
+the learning is to blame; a trial's last position (``trajectories.json``) and its outcome
+(``results.json``) answer most of it: the obstacle a collision hit, the goal a timeout never reached.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections import Counter, defaultdict
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import torch
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from tb3rl.envs.render import draw_world
+from tb3rl.sim.geometry import WorldGeometry
+from tb3rl.worlds import World, describe_obstacle, world_rank
+
+if TYPE_CHECKING:
+    from tb3rl.report import Run
+
+FAILURES_FIGURE = "failures.png"
+OUTCOME_COLOURS = {"collision": "tab:red", "timeout": "tab:orange"}
+
+
+@dataclass(frozen=True)
+class FailedTrial:
+    world: str
+    algo: str
+    seed: int
+    trial: int
+    goal: int  # 1-based, as the report's goal columns (G1-G4)
+    outcome: str  # collision | timeout
+    end_x: float
+    end_y: float
+    nearest_obstacle: str  # "#k <shape at (x, y)>", k counting the world file's obstacles from 1
+    clearance: float  # metres from the robot's centre to that obstacle's surface
+    distance_to_goal: float
+
+
+class ObstacleLocator:
+    """The nearest obstacle to a point, one ``WorldGeometry`` per obstacle (a world has a handful)."""
+
+    def __init__(self, world: World) -> None:
+        self.names = [f"#{k + 1} {describe_obstacle(o)}" for k, o in enumerate(world.obstacles)]
+        self.geometries = [WorldGeometry.from_world(replace(world, obstacles=(o,))) for o in world.obstacles]
+
+    def nearest(self, x: float, y: float) -> tuple[str, float]:
+        point = torch.tensor([[x, y]], dtype=torch.float64)
+        gaps = [float(g.clearance(point)[0]) for g in self.geometries]
+        k = int(np.argmin(gaps))
+        return self.names[k], gaps[k]
+
+
+def failed_trials(runs: list[Run]) -> list[FailedTrial]:
+    """Every trial of the runs' test protocol that did not reach its goal (runs without
+    ``trajectories.json`` are left out: ``eval.save_trajectories=false``)."""
+    locators: dict[World, ObstacleLocator] = {}
+    failures = []
+    for run in sorted(runs, key=lambda r: (r.key, r.results["seed"])):
+        path = run.path / "trajectories.json"
+        if not path.is_file():
+            continue
+        world = run.world()
+        if world not in locators:
+            locators[world] = ObstacleLocator(world)
+        locator = locators[world]
+        goals = world.test_goals
+        for index, (trajectory, trial) in enumerate(
+            zip(json.loads(path.read_text()), run.results["eval"]["trial_outcomes"], strict=True)
+        ):
+            if trial["outcome"] == "success":
+                continue
+            x, y = trajectory[-1]
+            name, gap = locator.nearest(x, y)
+            gx, gy = goals[trial["goal_index"]]
+            world_name, algo = run.key
+            failures.append(
+                FailedTrial(
+                    world=world_name,
+                    algo=algo,
+                    seed=run.results["seed"],
+                    trial=index,
+                    goal=trial["goal_index"] + 1,
+                    outcome=trial["outcome"],
+                    end_x=x,
+                    end_y=y,
+                    nearest_obstacle=name,
+                    clearance=gap,
+                    distance_to_goal=math.hypot(gx - x, gy - y),
+                )
+            )
+    return failures
+
+
+def failure_rows(runs: list[Run], failures: list[FailedTrial]) -> list[dict[str, Any]]:
+    """Per (world, algo, goal): trials, collisions, timeouts, the obstacle most collisions end at,
+    and how far from the goal the failures end (a collision just outside the goal circle says more
+    about the threshold than about the learning)."""
+    trials: Counter[tuple[str, str, int]] = Counter()
+    for run in runs:
+        if (run.path / "trajectories.json").is_file():
+            for index, goal in enumerate(run.results["eval"]["per_goal"], start=1):
+                trials[(*run.key, index)] += goal["trials"]
+    grouped: dict[tuple[str, str, int], list[FailedTrial]] = defaultdict(list)
+    for failure in failures:
+        grouped[(failure.world, failure.algo, failure.goal)].append(failure)
+    rows = []
+    for key in sorted(trials, key=lambda k: (world_rank(k[0]), k[1], k[2])):
+        cell = grouped.get(key, [])
+        collisions = [f for f in cell if f.outcome == "collision"]
+        timeouts = [f for f in cell if f.outcome == "timeout"]
+        hit = Counter(f.nearest_obstacle for f in collisions).most_common(1)
+        rows.append(
+            {
+                "world": key[0],
+                "algo": key[1],
+                "goal": key[2],
+                "trials": trials[key],
+                "failures": len(cell),
+                "collisions": len(collisions),
+                "timeouts": len(timeouts),
+                "seeds_failing": len({f.seed for f in cell}),
+                "most_hit_obstacle": hit[0][0] if hit else "",
+                "most_hit_count": hit[0][1] if hit else 0,
+                "median_distance_to_goal": _median([f.distance_to_goal for f in cell]),
+            }
+        )
+    return rows
+
+
+def _median(values: list[float]) -> float | None:
+    return float(np.median(values)) if values else None
+
+
+def write_failures(runs: list[Run], out_dir: Path) -> tuple[Path, Path, Path] | None:
+    """``failures.md`` (the table per cell and goal), ``failed_trials.csv`` (one row a failing
+    trial) and ``failures.png``; None when no run saved its trajectories."""
+    if not any((r.path / "trajectories.json").is_file() for r in runs):
+        return None
+    failures = failed_trials(runs)
+    rows = failure_rows(runs, failures)
+    trials_csv = out_dir / "failed_trials.csv"
+    with trials_csv.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(FailedTrial.__dataclass_fields__))
+        writer.writeheader()
+        writer.writerows(asdict(f) for f in failures)
+    markdown = out_dir / "failures.md"
+    markdown.write_text(_failures_markdown(rows))
+    figure = plot_failures(runs, failures, out_dir / FAILURES_FIGURE)
+    return markdown, trials_csv, figure
+
+
+def _failures_markdown(rows: list[dict[str, Any]]) -> str:
+    lines = [
+        "Every failing test-protocol trial of every seed, by goal: collisions, timeouts, the obstacle nearest "
+        "to where most collisions ended (numbered as in the world's file) and the median distance from the "
+        "goal at which the failures ended. One row a trial in `failed_trials.csv`; the trajectories in `failures.png`.",
+        "",
+        "| world | algo | goal | trials | failures | collisions | timeouts | seeds failing | most collisions at "
+        "| failures' distance to goal (m) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        hit = f"{row['most_hit_obstacle']} ({row['most_hit_count']})" if row["most_hit_count"] else "-"
+        distance = "-" if row["median_distance_to_goal"] is None else f"{row['median_distance_to_goal']:.2f}"
+        lines.append(
+            f"| {row['world']} | {row['algo']} | G{row['goal']} | {row['trials']} | {row['failures']} | "
+            f"{row['collisions']} | {row['timeouts']} | {row['seeds_failing']} | {hit} | {distance} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def plot_failures(runs: list[Run], failures: list[FailedTrial], out_path: Path) -> Path:
+    """Each (algorithm, world) panel: the world, and every seed's failing test trajectories (an x
+    where each ended), coloured by outcome."""
+    worlds = sorted({r.results["world"] for r in runs}, key=world_rank)
+    algos = sorted({r.results["algo"] for r in runs})
+    fig = Figure(figsize=(3.6 * len(worlds), 3.8 * len(algos)), dpi=110)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(len(algos), len(worlds), squeeze=False)
+    paths = {str(r.path): r for r in runs}
+    by_run: dict[tuple[str, str, int], list[FailedTrial]] = defaultdict(list)
+    for failure in failures:
+        by_run[(failure.world, failure.algo, failure.seed)].append(failure)
+    for i, algo in enumerate(algos):
+        for j, world in enumerate(worlds):
+            ax = axes[i][j]
+            cell = [r for r in paths.values() if r.key == (world, algo)]
+            if not cell:
+                ax.axis("off")
+                continue
+            draw_world(ax, cell[0].world(), goal_radius=cell[0].goal_radius())
+            total = failed = 0
+            for run in cell:
+                total += run.results["eval"]["trials"]
+                mine = by_run.get((world, algo, run.results["seed"]), [])
+                failed += len(mine)
+                if mine:
+                    trajectories = json.loads((run.path / "trajectories.json").read_text())
+                    for f in mine:
+                        xy = np.asarray(trajectories[f.trial])
+                        colour = OUTCOME_COLOURS[f.outcome]
+                        ax.plot(xy[:, 0], xy[:, 1], color=colour, linewidth=0.6, alpha=0.5)
+                        ax.plot(f.end_x, f.end_y, marker="x", color=colour, markersize=4)
+            ax.set_title(f"{algo}, {world}: {failed} of {total} trials failed ({len(cell)} seeds)", fontsize=9)
+    handles = [axes[0][0].plot([], [], color=c, label=k)[0] for k, c in OUTCOME_COLOURS.items()]
+    fig.legend(handles=handles, loc="lower center", ncol=2, frameon=False)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    fig.savefig(out_path)
+    return out_path
