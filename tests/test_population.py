@@ -252,3 +252,28 @@ def test_checkpoints_without_the_buffer_are_light_and_still_resume(tmp_path: Pat
     train_job(compose_run(args, run_dir=tmp_path / "False"))
     assert "holds no replay buffer" in capsys.readouterr().out
     assert json.loads((tmp_path / "False" / "results.json").read_text())["counters"]["frames"] >= 400
+
+
+def test_a_population_whose_replay_does_not_fit_is_one_line_and_the_launcher_splits_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from hydra_plugins.tb3rl_population.population_launcher import PopulationLauncher
+    from tb3rl.population import memory
+
+    cfgs = [compose_run([*POPULATION_RUN, f"seed={s}"], run_dir=tmp_path / str(s)) for s in (1, 2, 3)]
+    per_member = memory.replay_bytes_per_member(cfgs[0])
+    assert memory.replay_rows(cfgs[0]) == 600 and per_member == 600 * (2 * 26 + 4) * 4  # the frame budget bounds it
+    paper = compose_run(["train.episodes=5000"])
+    assert memory.replay_rows(paper) == 1_000_000  # the capacity bounds it
+    # room for two members' replays (at the usable share of free memory)
+    monkeypatch.setattr(memory, "available_memory", lambda device: int(2.5 * per_member / memory.USABLE_SHARE))
+    with pytest.raises(ConfigError) as error:
+        train_population(cfgs)
+    message = str(error.value)
+    assert "\n" not in message and "population of 3" in message and "at most 2 members fit" in message
+    assert "hydra.launcher.max_members" in message and "needs 0.4 MiB of replay" in message
+    assert not list(tmp_path.glob("*/checkpoint.pt")) and not list(tmp_path.glob("*/results.json"))
+    launcher = PopulationLauncher(n_jobs=1, max_members=32)
+    assert launcher._population_size(cfgs[0], jobs=3, all_jobs=3) == 2
+    assert PopulationLauncher(n_jobs=2, max_members=32)._population_size(cfgs[0], jobs=3, all_jobs=3) == 1
+    assert PopulationLauncher(n_jobs=1, max_members=2)._population_size(cfgs[0], jobs=3, all_jobs=3) == 2

@@ -148,7 +148,10 @@ class PopulationLauncher(Launcher):
             )
             returns.append(ret)
             groups.setdefault(population_key(ret.return_value), []).append(offset)
-        chunks = [g[i : i + self.max_members] for g in groups.values() for i in range(0, len(g), self.max_members)]
+        chunks = []
+        for group in groups.values():
+            size = self._population_size(returns[group[0]].return_value, len(group), len(job_overrides))
+            chunks += [group[i : i + size] for i in range(0, len(group), size)]
         # the longest budgets first, so that side-by-side workers finish close together
         chunks.sort(key=lambda chunk: -_budget(returns[chunk[0]].return_value))
         errors = self._train(chunks, returns)
@@ -157,6 +160,25 @@ class PopulationLauncher(Launcher):
                 print(f"error: {message}", file=sys.stderr)
             raise SystemExit(1)
         return returns
+
+    def _population_size(self, cfg: DictConfig, jobs: int, all_jobs: int) -> int:
+        """``max_members``, or fewer where that many members' replays would not fit in this machine's
+        memory beside the other populations running side by side (a cluster node checks its own)."""
+        from tb3rl.population.memory import members_that_fit, replay_bytes_per_member, size_text
+        from tb3rl.training.factories import resolve_device
+
+        if self.submitit is not None:
+            return self.max_members
+        side_by_side = min(self.n_jobs, all_jobs)
+        fit = members_that_fit(cfg, resolve_device(cfg.device), side_by_side)
+        if fit is None or fit >= min(self.max_members, jobs):
+            return self.max_members
+        size = max(fit, 1)
+        log.info(
+            f"populations of at most {size}: a member's replay takes {size_text(replay_bytes_per_member(cfg))} "
+            f"and {side_by_side} populations run side by side in this machine's free memory"
+        )
+        return size
 
     def _run_alone(self, sweep_config: DictConfig) -> JobReturn:
         assert self.hydra_context is not None and self.task_function is not None

@@ -25,6 +25,7 @@ from tqdm import tqdm
 
 from tb3rl.envs.nav_env import NavEnv
 from tb3rl.errors import ConfigError
+from tb3rl.population.memory import check_population_fits
 from tb3rl.population.replay import StackedReplay, uniform
 from tb3rl.population.stacked import StackedLearner, StackedQNetwork
 from tb3rl.seeding import AGENT_STREAM, EVAL_STREAM, generators
@@ -221,6 +222,7 @@ class Population:
         self.train_cfg, self.algo = OmegaConf.to_object(cfg.train), OmegaConf.to_object(cfg.algo)
         self.size, self.num_envs = len(members), cfg.train.num_envs
         self.device = factories.resolve_device(cfg.device)
+        check_population_fits(cfg, self.size, self.device)
         if cfg.train.torch_threads:
             torch.set_num_threads(cfg.train.torch_threads)
         # Adam moments of dead ReLU units decay into subnormal floats, which made its step 10x slower
