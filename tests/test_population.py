@@ -45,16 +45,17 @@ def _random_batches(members: int, count: int, seed: int = 0) -> list[TensorDict]
     ]
 
 
-@pytest.mark.parametrize("double", [False, True])
-def test_stacked_update_equals_separate_torchrl_updates(double: bool) -> None:
+@pytest.mark.parametrize(("network", "double"), [("mlp3x256", False), ("mlp3x256", True), ("dueling", True)])
+def test_stacked_update_equals_separate_torchrl_updates(network: str, double: bool) -> None:
     """P members updated together = P TorchRL DQNLoss + Adam updates of the same networks on the same batches."""
-    cfg = compose_run(["network=mlp3x256", f"algo={'ddqn' if double else 'dqn'}", "algo.target_update.period=3"])
+    algo = "ddqn" if double else "dqn"
+    cfg = compose_run([f"network={network}", f"algo={algo}", "algo.target_update.period=3"])
     members, steps = 3, 6
     networks = []
     for seed in range(members):
         torch.manual_seed(seed)
         networks.append(factories.make_q_network(cfg.network, 26, 5))
-    stacked = StackedQNetwork(networks, torch.nn.ReLU, 0.0)
+    stacked = StackedQNetwork(networks, torch.nn.ReLU, 0.0, cfg.network.head)
     learner = StackedLearner(stacked, torch.tensor([double] * members), cfg.algo, cfg.optim, cfg.exploration)
     references = []
     for network in networks:
@@ -113,6 +114,18 @@ def test_a_member_does_not_depend_on_its_mates(tmp_path: Path) -> None:
         torch.load(beside_lower / f"dqn_{s}" / "checkpoint.pt", weights_only=True)["network"][0] for s in (1, 2, 3)
     ]
     assert not torch.equal(weights[0], weights[1]) and not torch.equal(weights[1], weights[2])
+
+
+def test_a_dueling_member_does_not_depend_on_its_mates_and_evaluates_from_its_checkpoint(tmp_path: Path) -> None:
+    from tb3rl.training.evaluate import load_actor
+
+    dueling = ["network=dueling"]
+    beside = _population(tmp_path / "a", [2, 3], ["ddqn", "dqn"], extra=dueling)
+    alone = _population(tmp_path / "b", [3], extra=dueling)
+    _same_run(beside / "dqn_3", alone / "dqn_3")
+    agent = load_actor(beside / "dqn_3" / "checkpoint.pt", torch.device("cpu"))
+    assert agent.trained.network.head == "dueling"  # load_state_dict took every key of the dueling layout
+    assert sum(p.numel() for p in agent.actor.parameters()) == 26 * 256 + 256 + 256 * 256 + 256 + 256 * 6 + 6
 
 
 def test_population_is_deterministic_and_reports(tmp_path: Path) -> None:

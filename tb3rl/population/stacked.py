@@ -15,6 +15,7 @@ from collections.abc import Sequence
 import torch
 from tensordict import TensorDictBase
 from torch import Tensor, nn
+from torchrl.modules.models import DuelingMlpDQNet
 from torchrl.objectives.utils import distance_loss
 from torchrl.objectives.value.functional import td0_return_estimate
 
@@ -22,7 +23,8 @@ from tb3rl.config import AlgoConfig, ExplorationConfig, OptimConfig
 
 
 class StackedQNetwork(nn.Module):
-    """Members' MLPs (factories.make_q_network layout) as [P, in + 1, out] weights: one batched matmul a layer.
+    """Members' MLPs (factories.make_q_network layout, plain or dueling head) as [P, in + 1, out]
+    weights: one batched matmul a layer.
 
     So that a member's numbers do not depend on how many mates it has or where it sits:
     * the bias is the weight matrix's row ``in``, multiplied by a column of ones, so its gradient is a
@@ -36,16 +38,37 @@ class StackedQNetwork(nn.Module):
 
     ALIGN = 64  # numbers: a multiple of every CPU vector width and unroll torch's kernels use
 
-    def __init__(self, networks: Sequence[nn.Module], activation: type[nn.Module], dropout: float) -> None:
+    def __init__(
+        self, networks: Sequence[nn.Module], activation: type[nn.Module], dropout: float, head: str = "q"
+    ) -> None:
         super().__init__()
-        layers = [[m for m in net.modules() if isinstance(m, nn.Linear)] for net in networks]
-        self.in_rows = [layer.in_features + 1 for layer in layers[0]]
+        layers = [self._linears(net, head) for net in networks]
+        self.in_rows = [(layer[0] if isinstance(layer, tuple) else layer).in_features + 1 for layer in layers[0]]
         self.weights = nn.ParameterList(
-            nn.Parameter(torch.stack([self._padded(m[i].weight.detach().T, m[i].bias.detach()) for m in layers]))
+            nn.Parameter(torch.stack([self._padded(*self._weight_and_bias(m[i])) for m in layers]))
             for i in range(len(layers[0]))
         )
         self.activation = activation()
         self.dropout = dropout
+        self.head = head
+
+    @staticmethod
+    def _linears(network: nn.Module, head: str) -> list:
+        """``network``'s (or the one inside an actor's) hidden layers, then its output layer(s): the
+        dueling head's advantage and value side by side in one matrix (columns: the actions'
+        advantages, then the value), so that it is one matmul too."""
+        if head == "dueling":
+            dueling = next(m for m in network.modules() if isinstance(m, DuelingMlpDQNet))
+            hidden = [m for m in dueling.features.modules() if isinstance(m, nn.Linear)]
+            return [*hidden, (dueling.advantage[0], dueling.value[0])]
+        linears = [m for m in network.modules() if isinstance(m, nn.Linear)]
+        return [*linears[:-1], (linears[-1],)]
+
+    @staticmethod
+    def _weight_and_bias(layer: nn.Linear | tuple[nn.Linear, ...]) -> tuple[Tensor, Tensor]:
+        parts = layer if isinstance(layer, tuple) else (layer,)
+        weight = torch.cat([part.weight.detach().T for part in parts], -1)
+        return weight, torch.cat([part.bias.detach() for part in parts], -1)
 
     @classmethod
     def _padded(cls, weight: Tensor, bias: Tensor) -> Tensor:
@@ -82,15 +105,21 @@ class StackedQNetwork(nn.Module):
             x = torch.bmm(torch.cat((x, ones), -1), weight)
             if i < last:
                 x = self.activation(x)
+        if self.head == "dueling":  # as torchrl's DuelingMlpDQNet: value + advantage - mean advantage
+            advantage, value = x[..., :-1], x[..., -1:]
+            x = value + advantage - advantage.mean(dim=-1, keepdim=True)
         return x[:1] if single else x
 
     def member_state(self, member: int, template: nn.Module) -> dict[str, Tensor]:
         """Member ``member``'s weights as ``template``'s state dict (a single network of the same layout)."""
-        linears = [m for m in template.modules() if isinstance(m, nn.Linear)]
         with torch.no_grad():
-            for linear, weight, rows in zip(linears, self.weights, self.in_rows, strict=True):
-                linear.weight.copy_(weight[member, : rows - 1].T)
-                linear.bias.copy_(weight[member, rows - 1])
+            for layer, weight, rows in zip(self._linears(template, self.head), self.weights, self.in_rows, strict=True):
+                column = 0
+                for linear in layer if isinstance(layer, tuple) else (layer,):
+                    columns = slice(column, column + linear.out_features)
+                    linear.weight.copy_(weight[member, : rows - 1, columns].T)
+                    linear.bias.copy_(weight[member, rows - 1, columns])
+                    column += linear.out_features
         return {k: v.detach().clone() for k, v in template.state_dict().items()}
 
 

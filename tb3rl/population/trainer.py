@@ -103,8 +103,6 @@ def unsupported_reason(cfg: DictConfig) -> str | None:
         return f"algo.n_step={cfg.algo.n_step}: the population replay stores one-step transitions"
     if cfg.network.noisy:
         return "network.noisy=true: stacked networks have plain linear layers"
-    if cfg.network.head != "q":
-        return f"network.head={cfg.network.head}: stacked networks are plain MLPs"
     if cfg.replay_buffer.prioritized:
         return "replay_buffer.prioritized=true: the population replay samples uniformly"
     if cfg.train.frames_per_batch not in (None, cfg.train.num_envs):
@@ -267,7 +265,8 @@ class Population:
             torch.manual_seed(member.cfg.seed)
             networks.append(factories.make_q_network(self.cfg.network, num_inputs, self.num_actions))
         activation = factories.activation_class(self.cfg.network.activation)
-        return StackedQNetwork(networks, activation, self.cfg.network.dropout).to(self.device)
+        network = self.cfg.network
+        return StackedQNetwork(networks, activation, network.dropout, network.head).to(self.device)
 
     def _start_logging(self, member: Member) -> None:
         member.logger = RunLogger(member.run_dir, self.cfg.logger)
