@@ -116,6 +116,7 @@ def test_a_member_does_not_depend_on_its_mates(tmp_path: Path) -> None:
     assert not torch.equal(weights[0], weights[1]) and not torch.equal(weights[1], weights[2])
 
 
+@pytest.mark.slow  # the plain head's independence is in the default suite; this adds the dueling head's mean
 def test_a_dueling_member_does_not_depend_on_its_mates_and_evaluates_from_its_checkpoint(tmp_path: Path) -> None:
     from tb3rl.training.evaluate import load_actor
 

@@ -60,6 +60,7 @@ def test_report_files_and_numbers_match_results(sweep: Path, tmp_path: Path) -> 
     found = {(r["algo_or_pair"], r["statistic"]) for r in aggregate}
     assert found >= {("dqn", "iqm_sr"), ("ddqn", "iqm_sr"), ("ddqn>dqn", "p_improvement")}
     assert (tmp_path / "performance_profiles.png").stat().st_size > 0
+    _check_failures(sweep, tmp_path)
 
 
 def test_report_launcher(sweep: Path, tmp_path: Path) -> None:
@@ -170,23 +171,6 @@ def test_a_sweeps_final_networks_evaluated_again_appear_beside_table_1(sweep: Pa
         evaluate_runs(both)
 
 
-def test_failures_name_the_goal_outcome_and_obstacle_of_every_failing_trial(sweep: Path, tmp_path: Path) -> None:
-    write_report([sweep], tmp_path)
-    failed = list(csv.DictReader((tmp_path / "failed_trials.csv").open()))
-    for algo in ("dqn", "ddqn"):
-        for seed in (1, 2):
-            outcomes = json.loads((sweep / f"{algo}_{seed}" / "results.json").read_text())["eval"]["trial_outcomes"]
-            mine = [r for r in failed if (r["algo"], r["seed"]) == (algo, str(seed))]
-            expected = [
-                (i, t["goal_index"] + 1, t["outcome"]) for i, t in enumerate(outcomes) if t["outcome"] != "success"
-            ]
-            assert [(int(r["trial"]), int(r["goal"]), r["outcome"]) for r in mine] == expected
-    table = (tmp_path / "failures.md").read_text()
-    assert table.count("| second |") == 8  # 2 algorithms x 4 goals
-    assert "## Where the failing trials end" in (tmp_path / "report.md").read_text()
-    assert (tmp_path / "failures.png").stat().st_size > 0
-
-
 def test_a_collision_is_put_at_the_obstacle_it_ended_beside(tmp_path: Path) -> None:
     """Hand-made first-world run: one collision at the east wall, one timeout, two successes."""
     from tb3rl.failures import failed_trials, failure_rows
@@ -208,3 +192,20 @@ def test_a_collision_is_put_at_the_obstacle_it_ended_beside(tmp_path: Path) -> N
     rows = {row["goal"]: row for row in failure_rows(runs, [collision, timeout])}
     assert [rows[g]["failures"] for g in (1, 2, 3, 4)] == [0, 1, 1, 0]
     assert rows[2]["most_hit_obstacle"] == "#3 box at (1.925, 0)" and rows[3]["collisions"] == 0
+
+
+def _check_failures(sweep: Path, tmp_path: Path) -> None:
+    """failed_trials.csv lists exactly the runs' failing trials; failures.md has a row per cell and goal."""
+    failed = list(csv.DictReader((tmp_path / "failed_trials.csv").open()))
+    for algo in ("dqn", "ddqn"):
+        for seed in (1, 2):
+            outcomes = json.loads((sweep / f"{algo}_{seed}" / "results.json").read_text())["eval"]["trial_outcomes"]
+            mine = [r for r in failed if (r["algo"], r["seed"]) == (algo, str(seed))]
+            expected = [
+                (i, t["goal_index"] + 1, t["outcome"]) for i, t in enumerate(outcomes) if t["outcome"] != "success"
+            ]
+            assert [(int(r["trial"]), int(r["goal"]), r["outcome"]) for r in mine] == expected
+    table = (tmp_path / "failures.md").read_text()
+    assert table.count("| second |") == 8  # 2 algorithms x 4 goals
+    assert "## Where the failing trials end" in (tmp_path / "report.md").read_text()
+    assert (tmp_path / "failures.png").stat().st_size > 0
