@@ -397,11 +397,14 @@ def compare_run_sets(
     return cells
 
 
-def _baseline_cells(paths: list[Path]) -> dict[tuple[str, str], dict[str, list[float]]]:
-    """Run folders, or a published runs.csv (a run set whose folders are not kept)."""
+def load_baseline(paths: list[Path]) -> tuple[dict[tuple[str, str], dict[str, list[float]]], Scores]:
+    """A baseline's cells and scores: from its run folders, or from a published runs.csv (a run set
+    whose folders are not kept; final SR only, no along-training scores)."""
     if len(paths) == 1 and paths[0].suffix == ".csv":
-        return read_runs_csv(paths[0])
-    return cell_values(summarise(find_runs(paths)))
+        cells = read_runs_csv(paths[0])
+        return cells, {"final": {key: cell["sr"] for key, cell in cells.items()}, "along": {}}
+    runs = find_runs(paths)
+    return cell_values(summarise(runs)), run_scores(runs)
 
 
 def write_comparison(cells: list[dict[str, Any]], out_dir: Path, baseline_name: str = "baseline") -> Path:
@@ -458,20 +461,28 @@ def _along(run: Run) -> float | None:
     return 100 * float(np.mean([e["success_rate"] for e in periodic])) if periodic else None
 
 
-def aggregate_statistics(runs: list[Run]) -> list[dict[str, Any]]:
-    """Per world and over all worlds: each algorithm's IQM of final SR, and the probability that
-    DDQN improves on DQN, for final and along-training scores, with stratified bootstrap intervals."""
-    scores: dict[str, dict[tuple[str, str], list[float]]] = {"final": defaultdict(list), "along": defaultdict(list)}
+Scores = dict[str, dict[tuple[str, str], list[float]]]  # "final" / "along" -> (world, algo) -> per-run SR (%)
+
+
+def run_scores(runs: list[Run]) -> Scores:
+    """Each run's final-network SR and its mean SR along training (where it has periodic evaluations)."""
+    scores: Scores = {"final": defaultdict(list), "along": defaultdict(list)}
     for run in runs:
         scores["final"][run.key].append(100 * run.results["eval"]["success_rate"])
         along = _along(run)
         if along is not None:
             scores["along"][run.key].append(along)
+    return scores
+
+
+def aggregate_statistics(scores: Scores) -> list[dict[str, Any]]:
+    """Per world and over all worlds: each algorithm's IQM of SR, and the probability that DDQN
+    improves on DQN, for final and along-training scores, with stratified bootstrap intervals."""
     worlds = sorted({key[0] for key in scores["final"]}, key=world_rank)
     rows = []
     for label, group in [(w, [w]) for w in worlds] + ([("all worlds", worlds)] if len(worlds) > 1 else []):
         for kind in ("final", "along"):
-            cell = scores[kind]
+            cell = scores.get(kind, {})
             row: dict[str, Any] = {"worlds": label, "score": kind}
             for algo in ("dqn", "ddqn"):
                 strata = [cell[(w, algo)] for w in group if cell.get((w, algo))]
@@ -485,6 +496,30 @@ def aggregate_statistics(runs: list[Run]) -> list[dict[str, Any]]:
             if row["p_ddqn_better"] is not None or any(row[f"iqm_{a}"] for a in ("dqn", "ddqn")):
                 rows.append(row)
     return rows
+
+
+def write_improvement_comparison(mine: list[dict[str, Any]], theirs: list[dict[str, Any]], out_dir: Path) -> Path:
+    """improvement.md: P(DDQN > DQN) per world here and in the baseline (another threshold set,
+    trainer or seed range), final and along training, each with its verdict."""
+
+    def table(rows: list[dict[str, Any]]) -> dict[tuple[str, str], Any]:
+        return {(r["worlds"], r["score"]): r["p_ddqn_better"] for r in rows}
+
+    here, there = table(mine), table(theirs)
+    lines = [
+        "| worlds | score | P(DDQN > DQN) here | what it says | P(DDQN > DQN) baseline | what it says |",
+        "|---|---|---|---|---|---|",
+    ]
+    for worlds, score in here:
+        other = there.get((worlds, score))
+        name = "final network" if score == "final" else "mean along training"
+        lines.append(
+            f"| {worlds} | {name} | {_interval_text(here[(worlds, score)], 2)} | {_verdict(here[(worlds, score)])} "
+            f"| {_interval_text(other, 2)} | {_verdict(other)} |"
+        )
+    path = out_dir / "improvement.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
 
 
 def _verdict(interval: tuple[float, float, float] | None) -> str:
@@ -675,6 +710,22 @@ def plot_trajectories_grid(runs: list[Run], out_path: Path) -> Path:
     return out_path
 
 
+def baseline_section(
+    rows: list[dict[str, Any]], aggregate_rows: list[dict[str, Any]], baseline: list[Path], out_dir: Path
+) -> str:
+    """The report's comparison with another run set: each cell's SR (comparison.md) and whether
+    DDQN beats DQN in each set (improvement.md)."""
+    baseline_cells, scores = load_baseline(baseline)
+    comparison = write_comparison(compare_run_sets(cell_values(rows), baseline_cells), out_dir)
+    improvement = write_improvement_comparison(aggregate_rows, aggregate_statistics(scores), out_dir)
+    return (
+        f"\n## Against the baseline ({', '.join(str(p) for p in baseline)})\n\n"
+        + comparison.read_text()
+        + "\nDoes DDQN beat DQN, here and in the baseline (95 % stratified bootstrap intervals):\n\n"
+        + improvement.read_text()
+    )
+
+
 def write_report(paths: list[Path], out_dir: Path, baseline: list[Path] | None = None) -> dict[str, Any]:
     """Table 1, runs.csv, the DDQN-DQN statements and the figures; with ``baseline`` (other run folders
     or a published runs.csv) also each cell against the baseline's (``comparison.md``)."""
@@ -684,13 +735,10 @@ def write_report(paths: list[Path], out_dir: Path, baseline: list[Path] | None =
     markdown, table_csv = write_tables(rows, out_dir)
     statements = compare_algorithms(rows, runs)
     runs_csv = write_runs_csv(runs, out_dir)
-    aggregate = write_aggregate(aggregate_statistics(runs), out_dir)
+    aggregate_rows = aggregate_statistics(run_scores(runs))
+    aggregate = write_aggregate(aggregate_rows, out_dir)
     profiles = plot_performance_profiles(runs, out_dir / "performance_profiles.png")
-    comparison = ""
-    if baseline:
-        comparison_path = write_comparison(compare_run_sets(cell_values(rows), _baseline_cells(baseline)), out_dir)
-        name = ", ".join(str(p) for p in baseline)
-        comparison = f"\n## Against the baseline ({name})\n\n" + comparison_path.read_text()
+    comparison = baseline_section(rows, aggregate_rows, baseline, out_dir) if baseline else ""
     evaluations = write_evaluations(runs, out_dir)
     failures = write_failures(runs, out_dir)  # (failures.md, failed_trials.csv, FAILURES_FIGURE)
     figure4 = plot_learning_curves(runs, out_dir / "figure4_learning_curves.png")

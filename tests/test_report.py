@@ -137,6 +137,12 @@ def test_report_compares_each_cell_with_a_baseline(sweep: Path, tmp_path: Path) 
         assert [(c["world"], c["algo"]) for c in cells] == [("second", "ddqn"), ("second", "dqn")]
         assert all(float(c["mann_whitney_p"]) == pytest.approx(1.0) for c in cells)
         assert "## Against the baseline" in (tmp_path / "b" / "report.md").read_text() and report["comparison"]
+        # the same runs as the baseline: the same probability of improvement on both sides
+        improvement = (tmp_path / "b" / "improvement.md").read_text().splitlines()
+        final = next(line for line in improvement if "| final network |" in line).split("|")
+        assert final[3] == final[5] and "[" in final[3]
+        along = next(line for line in improvement if "| mean along training |" in line).split("|")
+        assert along[5].strip() == ("-" if baseline == [runs_csv] else along[3].strip())  # runs.csv: final SR only
     mine = [float(r["sr"]) for r in runs if r["algo"] == "dqn"]
     assert max(mine) < 100  # a tiny run does not solve the world: a baseline of three perfect seeds is above both
     better = tmp_path / "better.csv"
