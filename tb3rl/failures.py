@@ -17,10 +17,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
-from tb3rl.envs.render import draw_world
+from tb3rl.envs.render import draw_world, save_with_outcome_legend, world_grid
 from tb3rl.sim.geometry import WorldGeometry
 from tb3rl.worlds import World, describe_obstacle, world_rank
 
@@ -184,9 +182,7 @@ def plot_failures(runs: list[Run], failures: list[FailedTrial], out_path: Path) 
     where each ended), coloured by outcome."""
     worlds = sorted({r.results["world"] for r in runs}, key=world_rank)
     algos = sorted({r.results["algo"] for r in runs})
-    fig = Figure(figsize=(3.6 * len(worlds), 3.8 * len(algos)), dpi=110)
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(len(algos), len(worlds), squeeze=False)
+    fig, axes = world_grid(len(algos), len(worlds))
     paths = {str(r.path): r for r in runs}
     by_run: dict[tuple[str, str, int], list[FailedTrial]] = defaultdict(list)
     for failure in failures:
@@ -212,8 +208,4 @@ def plot_failures(runs: list[Run], failures: list[FailedTrial], out_path: Path) 
                         ax.plot(xy[:, 0], xy[:, 1], color=colour, linewidth=0.6, alpha=0.5)
                         ax.plot(f.end_x, f.end_y, marker="x", color=colour, markersize=4)
             ax.set_title(f"{algo}, {world}: {failed} of {total} trials failed ({len(cell)} seeds)", fontsize=9)
-    handles = [axes[0][0].plot([], [], color=c, label=k)[0] for k, c in OUTCOME_COLOURS.items()]
-    fig.legend(handles=handles, loc="lower center", ncol=2, frameon=False)
-    fig.tight_layout(rect=(0, 0.04, 1, 1))
-    fig.savefig(out_path)
-    return out_path
+    return save_with_outcome_legend(fig, axes, OUTCOME_COLOURS, out_path)

@@ -23,7 +23,7 @@ from matplotlib.figure import Figure
 from scipy import stats
 
 from tb3rl import statistics
-from tb3rl.envs.render import draw_world
+from tb3rl.envs.render import draw_world, save_with_outcome_legend, world_grid
 from tb3rl.errors import UserInputError
 from tb3rl.failures import FAILURES_FIGURE, write_failures
 from tb3rl.training.plots import default_window, moving_average, read_scalar_csv
@@ -682,9 +682,7 @@ def plot_trajectories_grid(runs: list[Run], out_path: Path) -> Path:
     """Figure 5: each algorithm's test trajectories in each world (the lowest seed's run)."""
     worlds = sorted({r.results["world"] for r in runs}, key=world_rank)
     algos = sorted({r.results["algo"] for r in runs})
-    fig = Figure(figsize=(3.6 * len(worlds), 3.8 * len(algos)), dpi=110)
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(len(algos), len(worlds), squeeze=False)
+    fig, axes = world_grid(len(algos), len(worlds))
     colours = {"success": "tab:green", "collision": "tab:red", "timeout": "tab:orange"}
     for i, algo in enumerate(algos):
         for j, world in enumerate(worlds):
@@ -703,11 +701,7 @@ def plot_trajectories_grid(runs: list[Run], out_path: Path) -> Path:
                     ax.plot(xy[:, 0], xy[:, 1], color=colours[trial["outcome"]], linewidth=0.6, alpha=0.5)
             sr = 100 * run.results["eval"]["success_rate"]
             ax.set_title(f"{algo}, {world} (seed {run.results['seed']}): SR {sr:.0f} %", fontsize=9)
-    handles = [axes[0][0].plot([], [], color=c, label=k)[0] for k, c in colours.items()]
-    fig.legend(handles=handles, loc="lower center", ncol=3, frameon=False)
-    fig.tight_layout(rect=(0, 0.04, 1, 1))
-    fig.savefig(out_path)
-    return out_path
+    return save_with_outcome_legend(fig, axes, colours, out_path)
 
 
 def baseline_section(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -27,6 +28,22 @@ def frame_limits(world: World, margin: float = 0.04) -> tuple[tuple[float, float
     ys = [*world.arena.y, *(y for _, y in points)]
     pad = margin * max(max(xs) - min(xs), max(ys) - min(ys))
     return (min(xs) - pad, max(xs) + pad), (min(ys) - pad, max(ys) + pad)
+
+
+def world_grid(rows: int, columns: int) -> tuple[Figure, Any]:
+    """A figure of rows x columns world panels (algorithms x worlds in the report's trajectory figures)."""
+    fig = Figure(figsize=(3.6 * columns, 3.8 * rows), dpi=110)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(rows, columns, squeeze=False)
+
+
+def save_with_outcome_legend(fig: Figure, axes: Any, colours: dict[str, str], out_path: Path) -> Path:
+    """One legend of trial outcomes under the panels, then the file."""
+    handles = [axes[0][0].plot([], [], color=c, label=k)[0] for k, c in colours.items()]
+    fig.legend(handles=handles, loc="lower center", ncol=len(colours), frameon=False)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    fig.savefig(out_path)
+    return out_path
 
 
 def draw_world(
