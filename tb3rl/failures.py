@@ -31,6 +31,8 @@ OUTCOME_COLOURS = {"collision": "tab:red", "timeout": "tab:orange"}
 
 @dataclass(frozen=True)
 class FailedTrial:
+    """One test-protocol trial that did not reach its goal, and where it ended (a row of failed_trials.csv)."""
+
     world: str
     algo: str
     seed: int

@@ -209,8 +209,10 @@ def save_evaluation(
 
 def one_line_summary(results: dict[str, Any], where: Path) -> str:
     ev = results["eval"]
+    # an evaluation's own seed draws its test protocol's random actions; the run's seed trained it
+    seed = f"evaluation seed {results['seed']}" if "trained_in" in results else f"seed {results['seed']}"
     return (
-        f"{results['algo']} on {results['world']} (seed {results['seed']}): SR {100 * ev['success_rate']:.0f} %, "
+        f"{results['algo']} on {results['world']} ({seed}): SR {100 * ev['success_rate']:.0f} %, "
         f"ET {ev['time_mean_all']:.2f} +- {ev['time_std_all']:.2f} s over all trials -> {where}"
     )
 
