@@ -57,11 +57,12 @@ def measure_population(members: int, frames: int, warmup: int, dropout: bool) ->
     return {"agent_steps_per_second": members * float(np.mean(rates[steady]))}
 
 
-def run_one(kind: str, members: int, frames: int, warmup: int, dropout: bool) -> dict[str, float]:
+def run_one(kind: str, members: int, frames: int, warmup: int, dropout: bool, precision: str) -> dict[str, float]:
     """One measurement in a fresh process; adds its peak resident memory."""
     import torch
 
     torch.set_num_threads(1)
+    torch.set_float32_matmul_precision(precision)
     result = measure_sb3(frames, warmup) if kind == "sb3" else measure_population(members, frames, warmup, dropout)
     result["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return result
@@ -73,15 +74,25 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=3000, help="frames per member, measured after the warm-up")
     parser.add_argument("--warmup", type=int, default=1000)
     parser.add_argument("--no-dropout", action="store_true")
+    parser.add_argument(
+        "--matmul-precision",
+        default="highest",
+        choices=["highest", "high", "medium"],
+        help="torch.set_float32_matmul_precision for every measurement (benchmarks/matmul_precision.py)",
+    )
     parser.add_argument("--one", nargs=2, metavar=("KIND", "P"), help=argparse.SUPPRESS)  # a child process
     args = parser.parse_args()
     if args.one:
-        print(json.dumps(run_one(args.one[0], int(args.one[1]), args.frames, args.warmup, not args.no_dropout)))
+        one = run_one(
+            args.one[0], int(args.one[1]), args.frames, args.warmup, not args.no_dropout, args.matmul_precision
+        )
+        print(json.dumps(one))
         return
     rows = []
     for kind, members in [("sb3", 1)] + [("population", p) for p in args.sizes]:
         command = [sys.executable, __file__, "--one", kind, str(members), f"--frames={args.frames}"]
-        command += [f"--warmup={args.warmup}", *(["--no-dropout"] if args.no_dropout else [])]
+        command += [f"--warmup={args.warmup}", f"--matmul-precision={args.matmul_precision}"]
+        command += ["--no-dropout"] if args.no_dropout else []
         output = subprocess.run(command, capture_output=True, text=True, check=True).stdout
         rows.append((kind, members, json.loads(output.strip().splitlines()[-1])))
     sb3 = rows[0][2]["agent_steps_per_second"]
