@@ -14,7 +14,7 @@ from tb3rl.config import NetworkConfig
 from tb3rl.errors import ConfigError
 from tb3rl.training.factories import TRANSITION_KEYS, make_q_network
 from tb3rl.training.job import train_job
-from tb3rl.training.nstep import STEPS_KEY, NStepWindow
+from tb3rl.training.nstep import STEPS_KEY, LockstepNStepWindow, NStepWindow
 
 from .helpers import TINY_RUN, compose_run
 
@@ -88,6 +88,49 @@ def test_n_step_transitions_stop_at_a_termination_and_bootstrap_after_a_truncati
     assert not out[3]["next", "terminated"].any() and out[3]["next", "done"].all()
     expected = [4.0, 3.0 + 0.5 * 4.0, 2.0 + 0.5 * 3.0 + 0.25 * 4.0]
     assert sorted(out[3]["next", "reward"].flatten().tolist()) == sorted(expected)
+
+
+def test_the_population_s_lockstep_n_step_window_writes_the_same_transitions_one_per_env_a_step() -> None:
+    """LockstepNStepWindow: NStepWindow's transitions (the termination and truncation above), each
+    n - 1 steps after its start, so that every step writes one row per environment."""
+    steps = [
+        _step(0, [1, 10], [False, False], [False, False]),
+        _step(1, [2, 20], [False, True], [False, True]),
+        _step(2, [3, 5], [False, False], [False, False]),
+        _step(3, [4, 6], [True, False], [False, False]),
+        _step(4, [7, 8], [False, False], [False, False]),
+        _step(5, [9, 1], [False, False], [False, False]),
+    ]
+    reference, lockstep = NStepWindow(3, 0.5, TRANSITION_KEYS), LockstepNStepWindow(3, 0.5, TRANSITION_KEYS)
+
+    def by_start(rows: TensorDict) -> dict[float, tuple]:
+        fields = ("observation", ("next", "reward"), STEPS_KEY, ("next", "observation"), ("next", "terminated"))
+        return {row["observation"].item(): tuple(row[f].item() for f in fields) for row in rows}
+
+    expected, written = {}, {}
+    for t, step in enumerate(steps):
+        expected.update(by_start(reference.push(step)))
+        rows = lockstep.push(step)
+        assert (rows is None) == (t < 2) and (rows is None or rows.batch_size == step.batch_size)
+        if rows is not None:
+            assert sorted(by_start(rows)) == [t - 2.0, 100.0 + t - 2]  # the starts n - 1 steps ago
+            written.update(by_start(rows))
+    assert written == {start: expected[start] for start in written} and len(written) == 8
+
+
+@pytest.mark.parametrize("window", [NStepWindow, LockstepNStepWindow])
+def test_n_step_windows_keep_their_own_copy_of_a_collector_s_reused_batch(window: type[NStepWindow]) -> None:
+    """The collector writes every step into the same tensors (return_same_td): a window holding views
+    would see every older step turn into the latest one."""
+    steps = [_step(t, [t, 10.0 * t], [t == 3, False], [False, False]) for t in range(6)]
+    fresh, reused = window(3, 0.5, TRANSITION_KEYS), window(3, 0.5, TRANSITION_KEYS)
+    buffer = steps[0].clone()
+    for step in steps:
+        buffer.update_(step)  # in place, as the collector does
+        expected, got = fresh.push(step.clone()), reused.push(buffer)
+        assert (expected is None) == (got is None)
+        if expected is not None:
+            assert (expected == got).all()
 
 
 @pytest.mark.parametrize("terminated", [False, True])
