@@ -20,6 +20,7 @@ from tb3rl.population.stacked import StackedLearner, StackedQNetwork
 from tb3rl.report import write_report
 from tb3rl.training import factories
 from tb3rl.training.checkpoint import FORMAT, POPULATION_FORMAT
+from tb3rl.training.nstep import STEPS_KEY
 
 from .helpers import TINY_RUN, compose_run
 from .test_pipeline import ROOT, run_launcher
@@ -45,11 +46,15 @@ def _random_batches(members: int, count: int, seed: int = 0) -> list[TensorDict]
     ]
 
 
-@pytest.mark.parametrize(("network", "double"), [("mlp3x256", False), ("mlp3x256", True), ("dueling", True)])
-def test_stacked_update_equals_separate_torchrl_updates(network: str, double: bool) -> None:
-    """P members updated together = P TorchRL DQNLoss + Adam updates of the same networks on the same batches."""
+@pytest.mark.parametrize(
+    ("network", "double", "n_step"),
+    [("mlp3x256", False, 1), ("mlp3x256", True, 1), ("dueling", True, 1), ("mlp3x256", True, 3)],
+)
+def test_stacked_update_equals_separate_torchrl_updates(network: str, double: bool, n_step: int) -> None:
+    """P members updated together = P TorchRL DQNLoss + Adam updates of the same networks on the same
+    batches (n-step batches: transitions of 1 to n steps, discounted by TorchRL's gamma^m)."""
     algo = "ddqn" if double else "dqn"
-    cfg = compose_run([f"network={network}", f"algo={algo}", "algo.target_update.period=3"])
+    cfg = compose_run([f"network={network}", f"algo={algo}", "algo.target_update.period=3", f"algo.n_step={n_step}"])
     members, steps = 3, 6
     networks = []
     for seed in range(members):
@@ -64,7 +69,10 @@ def test_stacked_update_equals_separate_torchrl_updates(network: str, double: bo
         loss = factories.make_loss(cfg.algo, actor)
         updater, optimizer = factories.make_target_updater(cfg.algo, loss), factories.make_optimizer(cfg.optim, loss)
         references.append((actor, loss, updater, optimizer))
+    lengths = torch.Generator().manual_seed(1)
     for batch in _random_batches(members, steps):
+        if n_step > 1:
+            batch[STEPS_KEY] = torch.randint(1, n_step + 1, (members, 64, 1), generator=lengths).float()
         learner.update(batch, None)
         for p, (_, loss, updater, optimizer) in enumerate(references):
             sample = batch[p].clone()
@@ -291,3 +299,36 @@ def test_a_population_whose_replay_does_not_fit_is_one_line_and_the_launcher_spl
     assert launcher._population_size(cfgs[0], jobs=3, all_jobs=3) == 2
     assert PopulationLauncher(n_jobs=2, max_members=32)._population_size(cfgs[0], jobs=3, all_jobs=3) == 1
     assert PopulationLauncher(n_jobs=1, max_members=2)._population_size(cfgs[0], jobs=3, all_jobs=3) == 2
+
+
+def test_an_n_step_population_member_is_independent_and_resumes_exactly(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """n-step returns in a population: seed 2 beside a DQN mate and alone is one run, and a population
+    killed right after a checkpoint and resumed finishes as the uninterrupted one (the n-step window
+    is in each member's checkpoint, and so is the episode a member was in the middle of)."""
+    from tb3rl.population.trainer import Population
+
+    n_step = ["algo.n_step=3", "train.checkpoint_every_episodes=4"]
+    whole = _population(tmp_path / "whole", [1, 2], ["dqn", "ddqn"], extra=n_step)
+    alone = _population(tmp_path / "alone", [2], ["ddqn"], extra=n_step)
+    _same_run(whole / "ddqn_2", alone / "ddqn_2")
+    assert len(torch.load(whole / "ddqn_2" / "checkpoint.pt", weights_only=True)["n_step"]) == 3
+    save, saves = Population.save, []
+
+    def save_then_die(self: Population, members: list) -> None:
+        save(self, members)
+        saves.append(len(members))
+        if len(saves) == 2:
+            raise KeyboardInterrupt  # killed right after its second checkpoint round
+
+    monkeypatch.setattr(Population, "save", save_then_die)
+    with pytest.raises(KeyboardInterrupt):
+        _population(tmp_path / "killed", [1, 2], ["dqn", "ddqn"], extra=n_step)
+    monkeypatch.setattr(Population, "save", save)
+    assert not list((tmp_path / "killed").glob("*/results.json"))
+    cut = torch.load(tmp_path / "killed" / "ddqn_2" / "checkpoint.pt", weights_only=True)["episodes_in_flight"]
+    assert cut["step_count"].item() > 0  # the checkpoint came at its mate's episode end, in the middle of its own
+    resumed = _population(tmp_path / "killed", [1, 2], ["dqn", "ddqn"], extra=[*n_step, "resume=true"])
+    for name in ("dqn_1", "ddqn_2"):
+        _same_run(whole / name, resumed / name)

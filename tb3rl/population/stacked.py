@@ -3,8 +3,9 @@
 TorchRL's ``DQNLoss`` holds one ``double_dqn`` flag and one target copy for its whole value
 network, and its hard/soft updaters copy everything at once; a population needs each per member
 (the authors copy a member's target at that member's episode ends), so the update is written here
-with TorchRL's TD(0) estimator and distance loss. Adam is elementwise, so one (fused) Adam over the
-stacked tensors is P independent optimisers; gradient clipping is done per member.
+with TorchRL's TD(0) estimator (n-step transitions: with their gamma^m bootstrap) and distance
+loss. Adam is elementwise, so one (fused) Adam over the stacked tensors is P independent optimisers;
+gradient clipping is done per member.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from torchrl.objectives.utils import distance_loss
 from torchrl.objectives.value.functional import td0_return_estimate
 
 from tb3rl.config import AlgoConfig, ExplorationConfig, OptimConfig
+from tb3rl.training.nstep import STEPS_KEY
 
 
 class StackedQNetwork(nn.Module):
@@ -180,7 +182,10 @@ class StackedLearner:
                 chosen = self.q_values(nxt["observation"], drop(2)).argmax(-1, keepdim=True)
                 double = _per_member(value, self.double_dqn)
                 value = torch.where(double, target_q.gather(-1, chosen), value)
-            target = td0_return_estimate(self.algo.gamma, value, nxt["reward"], nxt["terminated"])
+            gamma = self.algo.gamma
+            if self.algo.n_step > 1:  # n-step transitions bootstrap with gamma^m (tb3rl.training.nstep)
+                gamma = gamma ** batch[STEPS_KEY]
+            target = td0_return_estimate(gamma, value, nxt["reward"], nxt["terminated"])
         loss = distance_loss(q, target, self.algo.loss.loss_function)
         return loss.flatten(1).mean(1)
 

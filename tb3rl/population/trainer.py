@@ -37,8 +37,10 @@ from tb3rl.training.checkpoint import (
     save_checkpoint,
     truncate_csv_files,
 )
+from tb3rl.training.episode_stats import EpisodeStatsAcrossResume
 from tb3rl.training.evaluate import play_trials, summarise_protocol, test_protocol_goals
 from tb3rl.training.loggers import RunLogger
+from tb3rl.training.nstep import LockstepNStepWindow
 from tb3rl.training.periodic import next_multiple
 from tb3rl.training.run_folder import exclusive, note, read_results, saved_hydra_files
 from tb3rl.training.train import (
@@ -99,8 +101,6 @@ def unsupported_reason(cfg: DictConfig) -> str | None:
         return f"env.sim={cfg.env.sim}: populations step the torch backend"
     if cfg.algo.loss.distributional:
         return "algo.loss.distributional=true: the stacked update is DQN/DDQN"
-    if cfg.algo.n_step > 1:
-        return f"algo.n_step={cfg.algo.n_step}: the population replay stores one-step transitions"
     if cfg.network.noisy:
         return "network.noisy=true: stacked networks have plain linear layers"
     if cfg.replay_buffer.prioritized:
@@ -242,8 +242,11 @@ class Population:
         )
         self.batch_size = cfg.replay_buffer.batch_size
         self.replay = StackedReplay(cfg.replay_buffer.capacity, self.size, self.device)
+        n_step = cfg.algo.n_step
+        self.n_step = LockstepNStepWindow(n_step, cfg.algo.gamma, factories.TRANSITION_KEYS) if n_step > 1 else None
         self.agent_streams = generators(seeds, AGENT_STREAM, self.device)
         self.update_credit = 0.0
+        self.episode_stats = EpisodeStatsAcrossResume()
         self.last_loss = torch.full((self.size,), float("nan"))
         self._window = (time.perf_counter(), members[0].counters["frames"])  # (time, frames) of the last log
         agent_states = [m.state["generator"] for m in members] if members[0].state is not None else None
@@ -293,7 +296,7 @@ class Population:
                 ended = self.record_episodes(data)
                 if self.algo.target_update.copy_on_episode_end:
                     self.learner.copy_targets(ended)
-                self.replay.extend(data.select(*factories.TRANSITION_KEYS).transpose(0, 1))
+                self.store(data)
                 for member in self.active_members():
                     member.counters["frames"] += self.num_envs
                 self.learn()
@@ -307,6 +310,15 @@ class Population:
         finally:
             progress.close()
             self.collector.shutdown()
+
+    def store(self, data: TensorDictBase) -> None:
+        """The collected step [P, E] into the replay: as it is, or as the n-step transitions it completes."""
+        rows = data.select(*factories.TRANSITION_KEYS)
+        if self.n_step is not None:
+            rows = self.n_step.push(rows)
+            if rows is None:
+                return
+        self.replay.extend(rows.transpose(0, 1))
 
     def _progress_bar(self) -> tqdm:
         """``train.progress``: the slowest member's episodes (or frames) against the budget."""
@@ -330,12 +342,13 @@ class Population:
 
     def record_episodes(self, data: TensorDictBase) -> torch.Tensor:
         """Log each active member's finished episodes; the indices of the members whose episode ended."""
-        done = data["next", "done"].squeeze(-1)  # [P, E]
+        following = self.episode_stats.complete(data["next"].reshape(-1)).reshape(self.size, self.num_envs)
+        done = following["done"].squeeze(-1)  # [P, E]
         ended = done.any(1) & torch.tensor([m.active for m in self.members], device=done.device)
         ended = ended.nonzero().squeeze(-1)
         for p in ended.tolist():
             member = self.members[p]
-            log_episodes(data["next"][p][done[p]], member.counters, member.recent_success, member.logger)
+            log_episodes(following[p][done[p]], member.counters, member.recent_success, member.logger)
         return ended
 
     def learn(self) -> None:
@@ -498,6 +511,8 @@ class Population:
             "generator": self.agent_streams[p].get_state(),
             "task": self._task_block(p),
             "buffer": self.replay.member_state(p) if self.train_cfg.checkpoint_buffer else None,
+            "n_step": self.n_step.member_state(p) if self.n_step is not None else None,
+            "episodes_in_flight": self.episode_stats.in_flight(slice(p * self.num_envs, (p + 1) * self.num_envs)),
             "csv_rows": csv_row_counts(member.csv_dir) if member.csv_dir.exists() else {},
             "hydra_files": member.hydra_files,
         }
@@ -554,6 +569,9 @@ class Population:
             print(NO_BUFFER_NOTE)
         else:
             self.replay.load_members([s["buffer"] for s in states])
+        if self.n_step is not None:
+            self.n_step.load_members([s["n_step"] for s in states], self.device)
+        self.episode_stats.load([s.get("episodes_in_flight") for s in states], self.device)
         task, blocks = self.nav_env.task, [s["task"] for s in states]
         sim = {k: torch.cat([b["sim"][k] for b in blocks], -1) for k in blocks[0]["sim"]}
         task.sim.load_state_dict(sim)
