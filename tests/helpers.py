@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
 from typing import Any
 
 from tb3rl.worlds import World, parse_world
@@ -42,3 +44,11 @@ def compose_run(overrides: list[str], run_dir: Any = None, config_name: str = "c
 
     extra = [f"run_dir={run_dir}"] if run_dir is not None else []
     return compose_config([*overrides, *extra], config_name)
+
+
+def same_run(a: Path, b: Path) -> None:
+    """Two run folders hold the same numbers (results.json and every CSV but the wall-clock rates)."""
+    assert json.loads((a / "results.json").read_text()) == json.loads((b / "results.json").read_text())
+    for csv in sorted((a / "csv" / "scalars").rglob("*.csv")):
+        if csv.name not in ("steps_per_second.csv", "updates_per_second.csv"):
+            assert csv.read_text() == (b / csv.relative_to(a)).read_text(), csv.name

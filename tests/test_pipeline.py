@@ -18,7 +18,7 @@ from tb3rl.training.checkpoint import CheckpointError
 from tb3rl.training.train import _Run, env_config_from, train
 from tb3rl.worlds import world_from_config
 
-from .helpers import TINY_RUN, compose_run
+from .helpers import TINY_RUN, compose_run, same_run
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -255,3 +255,54 @@ def test_prioritised_replay_is_repeatable_and_resumes_exactly(tmp_path: Path) ->
     assert (tmp_path / "c" / csv).read_text() == (tmp_path / "a" / csv).read_text()
     whole, resumed = (json.loads((tmp_path / n / "results.json").read_text()) for n in ("a", "c"))
     assert whole == resumed
+
+
+def test_the_single_trainer_with_several_envs_resumes_an_episode_cut_by_a_checkpoint(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Four environments: a checkpoint at one's episode end cuts the others' episodes; killed right
+    after it and resumed, their logged rewards and lengths are the uninterrupted run's."""
+    args = [*TINY_RUN, "train.trainer=single", "train.num_envs=4", "train.frames=600", "env.max_steps=40"]
+    train(compose_run(args, run_dir=tmp_path / "whole"))
+    checkpoint, saves = _Run.checkpoint, []
+
+    def checkpoint_then_die(self: _Run) -> None:
+        checkpoint(self)
+        saves.append(self.counters["episodes"])
+        if len(saves) == 2:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(_Run, "checkpoint", checkpoint_then_die)
+    with pytest.raises(KeyboardInterrupt):
+        train(compose_run(args, run_dir=tmp_path / "killed"))
+    monkeypatch.setattr(_Run, "checkpoint", checkpoint)
+    cut = torch.load(tmp_path / "killed" / "checkpoint.pt", weights_only=True)["episodes_in_flight"]
+    assert (cut["step_count"] > 0).any()
+    train(compose_run([*args, "resume=true"], run_dir=tmp_path / "killed"))
+    same_run(tmp_path / "whole", tmp_path / "killed")
+
+
+def test_episode_stats_add_a_cut_episode_s_first_part_to_its_end_only() -> None:
+    from tb3rl.training.episode_stats import EpisodeStatsAcrossResume
+
+    stats = EpisodeStatsAcrossResume()
+    cut = {"episode_reward": torch.tensor([[5.0], [1.0]]), "step_count": torch.tensor([[3], [2]])}
+    stats.load([cut], torch.device("cpu"))
+    # two environments, three steps each: env 0's cut episode ends at step 1, its next one at step 2
+    column = lambda rows, dtype=torch.float32: torch.tensor(rows, dtype=dtype)[..., None]  # noqa: E731
+    following = TensorDict(
+        {
+            "episode_reward": column([[1, 2, 1], [1, 2, 3]]),
+            "step_count": column([[1, 2, 1], [1, 2, 3]], torch.long),
+            "done": column([[False, True, True], [False, False, False]], torch.bool),
+        },
+        batch_size=[2, 3],
+    )
+    completed = stats.complete_steps(following)
+    assert completed["episode_reward"].squeeze(-1).tolist() == [[6, 7, 1], [2, 3, 4]]
+    assert completed["step_count"].squeeze(-1).tolist() == [[4, 5, 1], [3, 4, 5]]
+    in_flight = stats.in_flight(slice(None))
+    assert in_flight["episode_reward"].flatten().tolist() == [0, 4] and in_flight["step_count"].flatten().tolist() == [
+        0,
+        5,
+    ]

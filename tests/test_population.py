@@ -22,7 +22,7 @@ from tb3rl.training import factories
 from tb3rl.training.checkpoint import FORMAT, POPULATION_FORMAT
 from tb3rl.training.nstep import STEPS_KEY
 
-from .helpers import TINY_RUN, compose_run
+from .helpers import TINY_RUN, compose_run, same_run
 from .test_pipeline import ROOT, run_launcher
 
 POPULATION_RUN = [*TINY_RUN, "train.frames=600", "env.max_steps=40"]
@@ -103,20 +103,13 @@ def _population(root: Path, seeds: list[int], algos: list[str] | None = None, ex
     return root
 
 
-def _same_run(a: Path, b: Path) -> None:
-    assert json.loads((a / "results.json").read_text()) == json.loads((b / "results.json").read_text())
-    for csv in sorted((a / "csv" / "scalars").rglob("*.csv")):
-        if csv.name != "steps_per_second.csv":
-            assert csv.read_text() == (b / csv.relative_to(a)).read_text(), csv.name
-
-
 def test_a_member_does_not_depend_on_its_mates(tmp_path: Path) -> None:
     """Seed 3 beside seeds 1-2 (last), beside seeds 4-5 (first, with DDQN mates) and alone: one run."""
     beside_lower = _population(tmp_path / "a", [1, 2, 3])
     beside_higher = _population(tmp_path / "b", [3, 4, 5], ["dqn", "ddqn", "ddqn"])
     alone = _population(tmp_path / "c", [3])
-    _same_run(beside_lower / "dqn_3", beside_higher / "dqn_3")
-    _same_run(beside_lower / "dqn_3", alone / "dqn_3")
+    same_run(beside_lower / "dqn_3", beside_higher / "dqn_3")
+    same_run(beside_lower / "dqn_3", alone / "dqn_3")
     # and the members really are different runs
     weights = [
         torch.load(beside_lower / f"dqn_{s}" / "checkpoint.pt", weights_only=True)["network"][0] for s in (1, 2, 3)
@@ -131,7 +124,7 @@ def test_a_dueling_member_does_not_depend_on_its_mates_and_evaluates_from_its_ch
     dueling = ["network=dueling"]
     beside = _population(tmp_path / "a", [2, 3], ["ddqn", "dqn"], extra=dueling)
     alone = _population(tmp_path / "b", [3], extra=dueling)
-    _same_run(beside / "dqn_3", alone / "dqn_3")
+    same_run(beside / "dqn_3", alone / "dqn_3")
     agent = load_actor(beside / "dqn_3" / "checkpoint.pt", torch.device("cpu"))
     assert agent.trained.network.head == "dueling"  # load_state_dict took every key of the dueling layout
     assert sum(p.numel() for p in agent.actor.parameters()) == 26 * 256 + 256 + 256 * 256 + 256 + 256 * 6 + 6
@@ -141,7 +134,7 @@ def test_population_is_deterministic_and_reports(tmp_path: Path) -> None:
     first = _population(tmp_path / "a", [1, 2], ["dqn", "ddqn"])
     second = _population(tmp_path / "b", [1, 2], ["dqn", "ddqn"])
     for name in ("dqn_1", "ddqn_2"):
-        _same_run(first / name, second / name)
+        same_run(first / name, second / name)
         assert (first / name / "checkpoint.pt").is_file() and (first / name / "test_trajectories.png").is_file()
     report = write_report([first], tmp_path / "report")
     assert report["runs"] == 2 and {r["algo"] for r in report["rows"]} == {"dqn", "ddqn"}
@@ -205,7 +198,7 @@ def test_population_sweep_resumes_after_sigkill_as_if_uninterrupted(tmp_path: Pa
     finished = run_launcher([*SWEEP, f"hydra.sweep.dir={whole}"], cwd=tmp_path)
     assert finished.returncode == 0, finished.stderr[-2000:]
     for folder in sorted(sweep.glob("*seed=*")):
-        _same_run(folder, whole / folder.name)
+        same_run(folder, whole / folder.name)
     again = run_launcher([*args, "resume=true"], cwd=tmp_path)
     assert again.returncode == 0 and again.stdout.count("already finished") == 3
 
@@ -237,7 +230,7 @@ def test_a_single_run_is_a_population_of_one(tmp_path: Path) -> None:
     single = run_launcher([*POPULATION_RUN, "algo=dqn", "seed=3", f"hydra.run.dir={tmp_path}/single"], cwd=tmp_path)
     assert single.returncode == 0, single.stderr[-2000:]
     beside = _population(tmp_path / "pop", [2, 3])
-    _same_run(tmp_path / "single", beside / "dqn_3")
+    same_run(tmp_path / "single", beside / "dqn_3")
     assert torch.load(tmp_path / "single" / "checkpoint.pt", weights_only=True)["format"] == POPULATION_FORMAT
 
 
@@ -312,7 +305,7 @@ def test_an_n_step_population_member_is_independent_and_resumes_exactly(
     n_step = ["algo.n_step=3", "train.checkpoint_every_episodes=4"]
     whole = _population(tmp_path / "whole", [1, 2], ["dqn", "ddqn"], extra=n_step)
     alone = _population(tmp_path / "alone", [2], ["ddqn"], extra=n_step)
-    _same_run(whole / "ddqn_2", alone / "ddqn_2")
+    same_run(whole / "ddqn_2", alone / "ddqn_2")
     assert len(torch.load(whole / "ddqn_2" / "checkpoint.pt", weights_only=True)["n_step"]) == 3
     save, saves = Population.save, []
 
@@ -331,4 +324,4 @@ def test_an_n_step_population_member_is_independent_and_resumes_exactly(
     assert cut["step_count"].item() > 0  # the checkpoint came at its mate's episode end, in the middle of its own
     resumed = _population(tmp_path / "killed", [1, 2], ["dqn", "ddqn"], extra=[*n_step, "resume=true"])
     for name in ("dqn_1", "ddqn_2"):
-        _same_run(whole / name, resumed / name)
+        same_run(whole / name, resumed / name)

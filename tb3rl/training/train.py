@@ -37,6 +37,7 @@ from tb3rl.training.checkpoint import (
     save_checkpoint,
     truncate_csv_files,
 )
+from tb3rl.training.episode_stats import EpisodeStatsAcrossResume
 from tb3rl.training.evaluate import one_line_summary, run_test_protocol, save_evaluation
 from tb3rl.training.loggers import RunLogger
 from tb3rl.training.nstep import NStepWindow
@@ -138,6 +139,7 @@ class _Run:
         self.buffer = factories.make_replay_buffer(cfg.replay_buffer, self.device, replay_seed)
         n_step = cfg.algo.n_step
         self.n_step = NStepWindow(n_step, cfg.algo.gamma, factories.TRANSITION_KEYS) if n_step > 1 else None
+        self.episode_stats = EpisodeStatsAcrossResume()
         self.logger = RunLogger(run_dir, cfg.logger)
         self.csv_dir = run_dir / "csv" / "scalars"
         self.counters = {"frames": 0, "episodes": 0, "updates": 0}
@@ -173,6 +175,7 @@ class _Run:
             "rng": {"torch": torch.get_rng_state(), "task": self.nav_env.task.state_dict()},
             "priorities": self._priorities(filled) if self.cfg.replay_buffer.prioritized and keep else None,
             "n_step": self.n_step.state_dict() if self.n_step is not None else None,
+            "episodes_in_flight": self.episode_stats.in_flight(slice(None)),
             "csv_rows": csv_row_counts(self.csv_dir) if self.csv_dir.exists() else {},
             "hydra_files": self.hydra_files,
         }
@@ -200,6 +203,7 @@ class _Run:
             self._load_priorities(state["priorities"])
         if self.n_step is not None and state.get("n_step") is not None:
             self.n_step.load_state_dict(state["n_step"], self.device)
+        self.episode_stats.load([state.get("episodes_in_flight")], self.device)
         self.nav_env.restore_episodes(state["rng"]["task"])
         if self.csv_dir.exists():
             truncate_csv_files(self.csv_dir, state["csv_rows"])
@@ -243,7 +247,8 @@ class _Run:
         return not (frames is not None and self.counters["frames"] >= frames)
 
     def record_episodes(self, data: TensorDictBase) -> int:
-        after = data["next"]
+        steps = data.reshape(self.cfg.train.num_envs, -1)["next"]  # [envs, time]
+        after = self.episode_stats.complete_steps(steps).reshape(data.shape)
         ended = after["done"].squeeze(-1)
         if not ended.any():
             return 0
