@@ -213,6 +213,52 @@ def test_c51_projects_the_target_distribution_onto_the_support(terminated: bool,
     assert loss(batch)["loss"].item() == pytest.approx(expected.item(), rel=1e-5)
 
 
+def test_prioritised_replay_samples_by_priority_and_weights_the_loss_as_torchrl_defines() -> None:
+    """P(i) = p_i^alpha / sum_j p_j^alpha and weights (P(i) / min_j P(j))^-beta (Schaul et al. 2016);
+    TorchRL's DQNLoss writes squared TD errors as the priorities (Schaul: absolute) and reduces the
+    weighted loss to sum(w l) / sum(w) (Schaul: mean(w l))."""
+    from omegaconf import OmegaConf
+    from torchrl.data import Categorical
+    from torchrl.modules import QValueActor
+
+    from tb3rl.config import AlgoConfig, ReplayBufferConfig
+    from tb3rl.training.factories import make_loss, make_replay_buffer
+
+    config = OmegaConf.merge(OmegaConf.structured(ReplayBufferConfig), {"prioritized": True, "capacity": 16})
+    buffer = make_replay_buffer(config, torch.device("cpu"), seed=0)
+    buffer.extend(TensorDict({"x": torch.arange(4.0)}, [4]))
+    errors = torch.tensor([1.0, 2.0, 4.0, 8.0])
+    buffer.update_tensordict_priority(TensorDict({"index": torch.arange(4), "td_error": errors}, [4]))
+    batch = buffer.sample(40_000)
+    share = (errors**config.alpha) / (errors**config.alpha).sum()
+    frequency = torch.bincount(batch["index"], minlength=4) / len(batch)
+    assert torch.allclose(frequency, share, atol=0.01)
+    weights = (share / share.min()) ** -config.beta
+    assert torch.allclose(batch["priority_weight"], weights[batch["index"]], rtol=1e-5)
+
+    network = nn.Linear(2, 3)
+    with torch.no_grad():
+        network.weight.zero_()
+        network.bias.copy_(torch.tensor([1.0, 4.0, 2.0]))  # Q(s, .) = (1, 4, 2)
+    loss = make_loss(
+        OmegaConf.merge(OmegaConf.structured(AlgoConfig), {"name": "dqn"}),
+        QValueActor(network, in_keys=["observation"], spec=Categorical(3)),
+    )
+    ended = {"observation": torch.zeros(2, 2), "reward": torch.tensor([[3.0], [0.0]])}
+    ended |= {"done": torch.ones(2, 1, dtype=torch.bool), "terminated": torch.ones(2, 1, dtype=torch.bool)}
+    sample = TensorDict(
+        {
+            "observation": torch.zeros(2, 2),
+            "action": torch.tensor([0, 1]),  # Q 1 against target 3, Q 4 against target 0
+            "priority_weight": torch.tensor([1.0, 0.5]),
+            "next": TensorDict(ended, [2]),
+        },
+        batch_size=[2],
+    )
+    assert loss(sample)["loss"].item() == pytest.approx((1.0 * 2.0**2 + 0.5 * 4.0**2) / 1.5)
+    assert sample["td_error"].flatten().tolist() == [4.0, 16.0]
+
+
 def test_noisy_layers_explore_in_training_and_act_on_their_means_in_tests() -> None:
     from torchrl.modules import NoisyLinear, reset_noise
 
