@@ -47,12 +47,21 @@ def _random_batches(members: int, count: int, seed: int = 0) -> list[TensorDict]
 
 
 @pytest.mark.parametrize(
-    ("network", "double", "n_step"),
-    [("mlp3x256", False, 1), ("mlp3x256", True, 1), ("dueling", True, 1), ("mlp3x256", True, 3)],
+    ("network", "double", "n_step", "prioritized"),
+    [
+        ("mlp3x256", False, 1, False),
+        ("mlp3x256", True, 1, False),
+        ("dueling", True, 1, False),
+        ("mlp3x256", True, 3, False),
+        ("mlp3x256", True, 1, True),
+    ],
 )
-def test_stacked_update_equals_separate_torchrl_updates(network: str, double: bool, n_step: int) -> None:
+def test_stacked_update_equals_separate_torchrl_updates(
+    network: str, double: bool, n_step: int, prioritized: bool
+) -> None:
     """P members updated together = P TorchRL DQNLoss + Adam updates of the same networks on the same
-    batches (n-step batches: transitions of 1 to n steps, discounted by TorchRL's gamma^m)."""
+    batches (n-step batches: transitions of 1 to n steps, discounted by TorchRL's gamma^m; prioritised
+    ones: importance weights, and the squared TD errors TorchRL writes back as priorities)."""
     algo = "ddqn" if double else "dqn"
     cfg = compose_run([f"network={network}", f"algo={algo}", "algo.target_update.period=3", f"algo.n_step={n_step}"])
     members, steps = 3, 6
@@ -73,14 +82,19 @@ def test_stacked_update_equals_separate_torchrl_updates(network: str, double: bo
     for batch in _random_batches(members, steps):
         if n_step > 1:
             batch[STEPS_KEY] = torch.randint(1, n_step + 1, (members, 64, 1), generator=lengths).float()
-        learner.update(batch, None)
+        weights = torch.rand(members, 64, generator=lengths) + 0.1 if prioritized else None
+        learner.update(batch, None, weights)
         for p, (_, loss, updater, optimizer) in enumerate(references):
             sample = batch[p].clone()
             sample["next", "done"] = sample["next", "terminated"]
+            if prioritized:
+                sample["priority_weight"] = weights[p]
             optimizer.zero_grad()
             loss(sample)["loss"].backward()
             optimizer.step()
             updater.step()
+            if prioritized:
+                assert torch.allclose(learner.priorities[p], sample["td_error"].flatten(), rtol=1e-4, atol=1e-5)
     for p, (actor, *_rest) in enumerate(references):
         mine = stacked.member_state(p, factories.make_actor(cfg.network, _spec_env(), torch.device("cpu")))
         for key, value in actor.state_dict().items():
@@ -294,19 +308,25 @@ def test_a_population_whose_replay_does_not_fit_is_one_line_and_the_launcher_spl
     assert PopulationLauncher(n_jobs=1, max_members=2)._population_size(cfgs[0], jobs=3, all_jobs=3) == 2
 
 
-def test_an_n_step_population_member_is_independent_and_resumes_exactly(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+@pytest.mark.parametrize("variant", ["algo.n_step=3", "replay_buffer=prioritized"])
+def test_a_rainbow_part_in_a_population_is_independent_and_resumes_exactly(
+    variant: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """n-step returns in a population: seed 2 beside a DQN mate and alone is one run, and a population
-    killed right after a checkpoint and resumed finishes as the uninterrupted one (the n-step window
-    is in each member's checkpoint, and so is the episode a member was in the middle of)."""
+    """n-step returns or prioritised replay in a population: seed 2 beside a DQN mate and alone is one
+    run, and a population killed right after a checkpoint and resumed finishes as the uninterrupted
+    one (each member's checkpoint holds its n-step window or its priorities, and the episode it was
+    in the middle of)."""
     from tb3rl.population.trainer import Population
 
-    n_step = ["algo.n_step=3", "train.checkpoint_every_episodes=4"]
+    n_step = [variant, "train.checkpoint_every_episodes=4"]
     whole = _population(tmp_path / "whole", [1, 2], ["dqn", "ddqn"], extra=n_step)
     alone = _population(tmp_path / "alone", [2], ["ddqn"], extra=n_step)
     same_run(whole / "ddqn_2", alone / "ddqn_2")
-    assert len(torch.load(whole / "ddqn_2" / "checkpoint.pt", weights_only=True)["n_step"]) == 3
+    state = torch.load(whole / "ddqn_2" / "checkpoint.pt", weights_only=True)
+    if variant.startswith("algo.n_step"):
+        assert len(state["n_step"]) == 3
+    else:
+        assert state["buffer"]["priorities"]["sum"].std() > 0  # the updates rewrote them
     save, saves = Population.save, []
 
     def save_then_die(self: Population, members: list) -> None:

@@ -35,10 +35,12 @@ def replay_rows(cfg: DictConfig) -> int:
 def replay_bytes_per_member(cfg: DictConfig) -> int:
     """A member's replay: observation, next observation, action, reward, done, terminated per row, and
     an n-step transition's length (tb3rl.population.replay stores them as one flat row of the
-    observation's float type)."""
+    observation's float type); prioritised replay adds TorchRL's sum and min trees, two float32
+    numbers a leaf of ``replay_buffer.capacity`` each."""
     itemsize = 8 if cfg.env.sim_dtype == "float64" else 4
     width = 2 * (NUM_BEAMS + 2) + 4 + (cfg.algo.n_step > 1)
-    return replay_rows(cfg) * width * itemsize
+    trees = 2 * 2 * 4 * cfg.replay_buffer.capacity if cfg.replay_buffer.prioritized else 0
+    return replay_rows(cfg) * width * itemsize + trees
 
 
 def size_text(count: int) -> str:

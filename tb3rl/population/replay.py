@@ -9,7 +9,9 @@ from collections.abc import Sequence
 import torch
 from tensordict import NestedKey, TensorDict, TensorDictBase
 from torch import Tensor
-from torchrl.data import LazyTensorStorage
+from torchrl.data import LazyTensorStorage, PrioritizedSampler
+
+from tb3rl.training.checkpoint import load_sampler_trees, sampler_trees
 
 
 class StackedReplay:
@@ -78,6 +80,58 @@ class StackedReplay:
             rows = [TensorDict(s["rows"], batch_size=[size]) for s in states]
             self.storage.set(torch.arange(size), self._flatten(torch.stack(rows, 1).to(self.storage.device)))
         self.size, self.cursor = size, states[0]["cursor"]
+
+
+class _Filled:
+    """What TorchRL's PrioritizedSampler reads of a storage: its filled length (one member's ring)."""
+
+    ndim = 1
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+
+    def __len__(self) -> int:
+        return self.size
+
+
+class StackedPrioritizedReplay(StackedReplay):
+    """StackedReplay with one TorchRL PrioritizedSampler a member (its own sum and min trees over
+    its ring), drawing from the member's own generator: Schaul et al.'s sampling and weights as
+    TorchRL computes them, per member."""
+
+    def __init__(self, capacity: int, members: int, device: torch.device, alpha: float, beta: float) -> None:
+        super().__init__(capacity, members, device)
+        self.samplers = [PrioritizedSampler(capacity, alpha, beta) for _ in range(members)]
+
+    def extend(self, rows: TensorDictBase) -> None:
+        index = (self.cursor + torch.arange(rows.shape[0])) % self.capacity
+        super().extend(rows)
+        for sampler in self.samplers:  # as TorchRL's prioritised buffers: new rows at the default priority
+            sampler.extend(index)
+            sampler.mark_update(index)
+
+    def sample_weighted(self, streams: Sequence[torch.Generator], rows: int) -> tuple[TensorDictBase, Tensor, Tensor]:
+        """[P, rows] transitions, their [P, rows] indices and importance weights, each member's by its priorities."""
+        filled, indices, weights = _Filled(self.size), [], []
+        for sampler, stream in zip(self.samplers, streams, strict=True):
+            sampler._rng = stream  # TorchRL reads its generator from this attribute (None: numpy's global stream)
+            index, info = sampler.sample(filled, rows)
+            indices.append(index)
+            weights.append(info["priority_weight"].to(torch.float32))
+        index = torch.stack(indices).to(self._member_index.device)
+        return self._unflatten(self.storage.get((index, self._member_index))), index, torch.stack(weights)
+
+    def update_priorities(self, index: Tensor, priority: Tensor) -> None:
+        for sampler, rows, values in zip(self.samplers, index.cpu(), priority.detach().cpu(), strict=True):
+            sampler.update_priority(rows, values)
+
+    def member_state(self, member: int) -> dict:
+        return {**super().member_state(member), "priorities": sampler_trees(self.samplers[member], self.size)}
+
+    def load_members(self, states: Sequence[dict]) -> None:
+        super().load_members(states)
+        for sampler, state in zip(self.samplers, states, strict=True):
+            load_sampler_trees(sampler, state["priorities"])
 
 
 def uniform(streams: Sequence[torch.Generator], shape: tuple[int, ...], device: torch.device) -> Tensor:

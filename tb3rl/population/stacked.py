@@ -158,6 +158,7 @@ class StackedLearner:
         self.optimizer = torch.optim.Adam(self.params, lr=optim.lr, fused=optim.fused)
         self.epsilon = torch.full((network.members,), float(exploration.eps_init), device=self.params[0].device)
         self.updates = 0
+        self.priorities: Tensor | None = None  # the last update's squared TD errors [P, B]
 
     # ------------------------------------------------------------------ acting
 
@@ -169,8 +170,10 @@ class StackedLearner:
 
     # ------------------------------------------------------------------ learning
 
-    def td_loss(self, batch: TensorDictBase, keep: Tensor | None) -> Tensor:
-        """[P]: each member's mean TD loss over its batch."""
+    def td_loss(self, batch: TensorDictBase, keep: Tensor | None, weights: Tensor | None = None) -> Tensor:
+        """[P]: each member's mean TD loss over its batch; with prioritised replay's importance ``weights``
+        [P, B], TorchRL's weighted mean sum(w l) / sum(w). Sets ``priorities``: the squared TD errors
+        [P, B] (what TorchRL's DQNLoss writes as the new priorities)."""
         drop = (lambda k: None) if keep is None else (lambda k: keep[k])
         action = batch["action"].long()
         q = self.q_values(batch["observation"], drop(0)).gather(-1, action[..., None])
@@ -186,12 +189,13 @@ class StackedLearner:
             if self.algo.n_step > 1:  # n-step transitions bootstrap with gamma^m (tb3rl.training.nstep)
                 gamma = gamma ** batch[STEPS_KEY]
             target = td0_return_estimate(gamma, value, nxt["reward"], nxt["terminated"])
-        loss = distance_loss(q, target, self.algo.loss.loss_function)
-        return loss.flatten(1).mean(1)
+        self.priorities = (q - target).detach().pow(2).flatten(1)
+        loss = distance_loss(q, target, self.algo.loss.loss_function).flatten(1)
+        return loss.mean(1) if weights is None else (loss * weights).sum(1) / weights.sum(1)
 
-    def update(self, batch: TensorDictBase, keep: Tensor | None) -> Tensor:
+    def update(self, batch: TensorDictBase, keep: Tensor | None, weights: Tensor | None = None) -> Tensor:
         """One gradient step of every member; [P] losses. The sum's gradient for member p is its own loss's."""
-        loss = self.td_loss(batch, keep)
+        loss = self.td_loss(batch, keep, weights)
         self.optimizer.zero_grad(set_to_none=True)
         loss.sum().backward()
         if self.optim_cfg.max_grad_norm is not None:

@@ -26,7 +26,7 @@ from tqdm import tqdm
 from tb3rl.envs.nav_env import NavEnv
 from tb3rl.errors import ConfigError
 from tb3rl.population.memory import check_population_fits
-from tb3rl.population.replay import StackedReplay, uniform
+from tb3rl.population.replay import StackedPrioritizedReplay, StackedReplay, uniform
 from tb3rl.population.stacked import StackedLearner, StackedQNetwork
 from tb3rl.seeding import AGENT_STREAM, EVAL_STREAM, generators
 from tb3rl.training import factories
@@ -103,8 +103,6 @@ def unsupported_reason(cfg: DictConfig) -> str | None:
         return "algo.loss.distributional=true: the stacked update is DQN/DDQN"
     if cfg.network.noisy:
         return "network.noisy=true: stacked networks have plain linear layers"
-    if cfg.replay_buffer.prioritized:
-        return "replay_buffer.prioritized=true: the population replay samples uniformly"
     if cfg.train.frames_per_batch not in (None, cfg.train.num_envs):
         return "train.frames_per_batch: populations collect one step of every environment at a time"
     return None
@@ -241,7 +239,12 @@ class Population:
             self.network, double, self.algo, OmegaConf.to_object(cfg.optim), OmegaConf.to_object(cfg.exploration)
         )
         self.batch_size = cfg.replay_buffer.batch_size
-        self.replay = StackedReplay(cfg.replay_buffer.capacity, self.size, self.device)
+        replay = cfg.replay_buffer
+        self.replay = (
+            StackedPrioritizedReplay(replay.capacity, self.size, self.device, replay.alpha, replay.beta)
+            if replay.prioritized
+            else StackedReplay(replay.capacity, self.size, self.device)
+        )
         n_step = cfg.algo.n_step
         self.n_step = LockstepNStepWindow(n_step, cfg.algo.gamma, factories.TRANSITION_KEYS) if n_step > 1 else None
         self.agent_streams = generators(seeds, AGENT_STREAM, self.device)
@@ -361,15 +364,30 @@ class Population:
         self.update_credit -= count
         if count == 0:
             return
+        if isinstance(self.replay, StackedPrioritizedReplay):
+            self._prioritised_updates(count)
+        else:
+            self._uniform_updates(count)
+        for member in self.active_members():
+            member.counters["updates"] += count
+        self.learner.step_epsilon(count)
+
+    def _uniform_updates(self, count: int) -> None:
+        """One draw of count x batch rows split in count: the buffer does not change in between."""
         size = self.batch_size
-        # one draw of count x batch rows split in count: the buffer does not change in between
         batches = self.replay.sample(self.agent_streams, count * size).reshape(self.size, count, size)
         keep = self._dropout_masks(count, size)
         for k in range(count):
             self.last_loss = self.learner.update(batches[:, k], None if keep is None else keep[:, :, k])
-        for member in self.active_members():
-            member.counters["updates"] += count
-        self.learner.step_epsilon(count)
+
+    def _prioritised_updates(self, count: int) -> None:
+        """One batch at a time: each draw reads the priorities the previous update wrote."""
+        assert isinstance(self.replay, StackedPrioritizedReplay)
+        for _ in range(count):
+            batch, index, weights = self.replay.sample_weighted(self.agent_streams, self.batch_size)
+            keep = self._dropout_masks(1, self.batch_size)
+            self.last_loss = self.learner.update(batch, None if keep is None else keep[:, :, 0], weights)
+            self.replay.update_priorities(index, self.learner.priorities)
 
     def _dropout_masks(self, count: int, rows: int) -> torch.Tensor | None:
         """[forwards, P, count, rows, H] keep-masks: two forwards a DQN update, three a DDQN one.

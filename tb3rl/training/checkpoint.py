@@ -6,11 +6,14 @@ import os
 import pickle
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import torch
 
 from tb3rl.errors import UserInputError
+
+if TYPE_CHECKING:
+    from torchrl.data import PrioritizedSampler
 
 FORMAT = "tb3rl-checkpoint/1"  # a single run's (tb3rl.training.train)
 POPULATION_FORMAT = "tb3rl-population-member/1"  # one member of a population (tb3rl.population)
@@ -128,3 +131,24 @@ def truncate_csv_files(directory: Path, counts: Mapping[str, int]) -> None:
         lines = path.read_text().splitlines(keepends=True)
         if len(lines) > keep:
             path.write_text("".join(lines[:keep]))
+
+
+def sampler_trees(sampler: PrioritizedSampler, filled: int) -> dict:
+    """A PrioritizedSampler's filled tree values (priority ** alpha) and running maximum as tensors
+    (TorchRL's segment trees do not pickle as tensors, and checkpoints load with weights_only=True)."""
+    rows = torch.arange(filled)
+    value, index = sampler._max_priority
+    return {
+        "sum": sampler._sum_tree[rows] if filled else torch.zeros(0),
+        "min": sampler._min_tree[rows] if filled else torch.zeros(0),
+        "max": (torch.as_tensor(value), torch.as_tensor(index)),
+    }
+
+
+def load_sampler_trees(sampler: PrioritizedSampler, state: dict) -> None:
+    """The trees and maximum that ``sampler_trees`` wrote."""
+    rows = torch.arange(len(state["sum"]))
+    if len(rows):
+        sampler._sum_tree[rows] = state["sum"]
+        sampler._min_tree[rows] = state["min"]
+    sampler._max_priority = tuple(state["max"])

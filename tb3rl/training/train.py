@@ -34,6 +34,8 @@ from tb3rl.training.checkpoint import (
     check_compatible,
     csv_row_counts,
     load_checkpoint,
+    load_sampler_trees,
+    sampler_trees,
     save_checkpoint,
     truncate_csv_files,
 )
@@ -209,26 +211,13 @@ class _Run:
             truncate_csv_files(self.csv_dir, state["csv_rows"])
 
     def _priorities(self, filled: int) -> dict[str, Any]:
-        """The prioritised sampler's state as tensors: its generator, the filled rows' tree values
-        (priority ** alpha) and its running maximum (TorchRL's segment trees do not pickle as tensors)."""
+        """The prioritised sampler's state: its generator and its trees (tb3rl.training.checkpoint)."""
         sampler = self.buffer.sampler
-        rows = torch.arange(filled)
-        value, index = sampler._max_priority
-        return {
-            "generator": sampler._rng.get_state(),
-            "sum": sampler._sum_tree[rows] if filled else torch.zeros(0),
-            "min": sampler._min_tree[rows] if filled else torch.zeros(0),
-            "max": (torch.as_tensor(value), torch.as_tensor(index)),
-        }
+        return {"generator": sampler._rng.get_state(), **sampler_trees(sampler, filled)}
 
     def _load_priorities(self, state: dict[str, Any]) -> None:
-        sampler = self.buffer.sampler
-        sampler._rng.set_state(state["generator"])
-        rows = torch.arange(len(state["sum"]))
-        if len(rows):
-            sampler._sum_tree[rows] = state["sum"]
-            sampler._min_tree[rows] = state["min"]
-        sampler._max_priority = tuple(state["max"])
+        self.buffer.sampler._rng.set_state(state["generator"])
+        load_sampler_trees(self.buffer.sampler, state)
 
     def resume(self, state: dict[str, Any], path: Path) -> None:
         try:
