@@ -27,6 +27,7 @@ from tb3rl.envs.render import draw_world, save_with_outcome_legend, world_grid
 from tb3rl.errors import UserInputError
 from tb3rl.failures import FAILURES_FIGURE, write_failures
 from tb3rl.training.plots import default_window, moving_average, read_scalar_csv
+from tb3rl.variants import has_variants, variant_rows, write_variants
 from tb3rl.worlds import World, load_world, world_from_config, world_rank
 
 # The paper's Table 1 (ET in Gazebo seconds, mean +- std over 100 trials; SR in %), paper-facts section 3.
@@ -729,8 +730,10 @@ def write_report(paths: list[Path], out_dir: Path, baseline: list[Path] | None =
     markdown, table_csv = write_tables(rows, out_dir)
     statements = compare_algorithms(rows, runs)
     runs_csv = write_runs_csv(runs, out_dir)
-    aggregate_rows = aggregate_statistics(run_scores(runs))
+    scores = run_scores(runs)
+    aggregate_rows = aggregate_statistics(scores)
     aggregate = write_aggregate(aggregate_rows, out_dir)
+    variants = write_variants(variant_rows(runs, scores), out_dir) if has_variants(runs) else None
     profiles = plot_performance_profiles(runs, out_dir / "performance_profiles.png")
     comparison = baseline_section(rows, aggregate_rows, baseline, out_dir) if baseline else ""
     evaluations = write_evaluations(runs, out_dir)
@@ -754,6 +757,7 @@ def write_report(paths: list[Path], out_dir: Path, baseline: list[Path] | None =
         + "\n\n## Aggregate statistics\n\n"
         + aggregate.read_text()
         + "\n![Performance profiles](performance_profiles.png)\n"
+        + (f"\n## Variants against DQN and DDQN\n\n{variants.read_text()}" if variants else "")
         + comparison
         + "\n## Figures\n\n![Figure 4](figure4_learning_curves.png)\n\n![Figure 5](figure5_trajectories.png)\n"
         + ("\n![Test-protocol success rate along training](success_along_training.png)\n" if along is not None else "")
@@ -765,6 +769,7 @@ def write_report(paths: list[Path], out_dir: Path, baseline: list[Path] | None =
         "files": [report, markdown, table_csv, runs_csv, aggregate, profiles, figure4, figure5]
         + ([along] if along is not None else [])
         + ([evaluations] if evaluations is not None else [])
-        + (list(failures) if failures is not None else []),
+        + (list(failures) if failures is not None else [])
+        + ([variants] if variants is not None else []),
         "comparison": comparison,
     }

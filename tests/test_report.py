@@ -60,6 +60,7 @@ def test_report_files_and_numbers_match_results(sweep: Path, tmp_path: Path) -> 
     found = {(r["algo_or_pair"], r["statistic"]) for r in aggregate}
     assert found >= {("dqn", "iqm_sr"), ("ddqn", "iqm_sr"), ("ddqn>dqn", "p_improvement")}
     assert (tmp_path / "performance_profiles.png").stat().st_size > 0
+    assert not (tmp_path / "variants.md").exists()  # DQN and DDQN only: no variant table
     _check_failures(sweep, tmp_path)
 
 
@@ -104,6 +105,37 @@ def test_a_run_is_drawn_in_the_world_it_was_trained_in(tmp_path: Path) -> None:
     run = Run(tmp_path, {"world": "third", "algo": "dqn"})
     assert run.world().name == "third" and run.world().arena.x == (0.0, 4.1)
     assert Run(tmp_path / "elsewhere", {"world": "third", "algo": "dqn"}).world().arena.x == (0.0, 4.2)
+
+
+def test_a_variant_is_scored_against_dqn_and_ddqn_with_its_episodes_to_solve(sweep: Path, tmp_path: Path) -> None:
+    """A third algorithm in the run set gets variants.md: IQM, P(> DQN), P(> DDQN) and the episodes
+    until the test protocol first reached 95 % (here set by hand in two copied runs)."""
+    import shutil
+
+    from tb3rl.statistics import probability_of_improvement
+
+    root = tmp_path / "runs"
+    shutil.copytree(sweep, root)
+    for seed, (final, solved_at) in {1: (1.0, 4), 2: (0.9, None)}.items():
+        folder = root / f"ddqn_soft_{seed}"
+        shutil.copytree(root / f"dqn_{seed}", folder)
+        results = json.loads((folder / "results.json").read_text())
+        results["algo"], results["eval"]["success_rate"] = "ddqn_soft", final
+        results["periodic_eval"] = [
+            {"episode": episode, "success_rate": 0.97 if episode == solved_at else 0.5} for episode in (2, 4, 6)
+        ]
+        (folder / "results.json").write_text(json.dumps(results))
+    report = write_report([root], tmp_path / "out")
+    assert (tmp_path / "out" / "variants.md") in report["files"]
+    assert "## Variants against DQN and DDQN" in (tmp_path / "out" / "report.md").read_text()
+    rows = {(r["algo"], r["statistic"]): r for r in csv.DictReader((tmp_path / "out" / "variants.csv").open())}
+    dqn = [100 * json.loads((sweep / f"dqn_{s}" / "results.json").read_text())["eval"]["success_rate"] for s in (1, 2)]
+    expected = probability_of_improvement([100.0, 90.0], dqn)
+    assert float(rows[("ddqn_soft", "p_over_dqn")]["point"]) == pytest.approx(expected)
+    assert float(rows[("ddqn_soft", "episodes_to_solve")]["point"]) == 4.0  # one of the two runs got there
+    assert "| second | ddqn_soft | 2 |" in (tmp_path / "out" / "variants.md").read_text()
+    assert "1 of 2" in (tmp_path / "out" / "variants.md").read_text()
+    assert ("dqn", "p_over_dqn") not in rows and ("dqn", "p_over_ddqn") in rows
 
 
 def test_broken_copied_and_evaluation_folders_are_skipped_by_name(sweep: Path, tmp_path: Path) -> None:

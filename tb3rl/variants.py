@@ -1,0 +1,123 @@
+"""The variant study's table: every algorithm of a run set against DQN and DDQN.
+
+Per world and over the worlds: the interquartile mean of the final and along-training success rates,
+the probability that a run of the variant beats a DQN run and a DDQN run (final networks, with
+stratified bootstrap intervals: ``tb3rl.statistics``), and sample efficiency - the episodes until
+the test protocol (every ``train.eval_every_episodes``) first reaches 95 %, the median over the runs
+that reach it, and how many do.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from tb3rl import statistics
+from tb3rl.worlds import world_rank
+
+if TYPE_CHECKING:
+    from tb3rl.report import Run, Scores
+
+SOLVED = 0.95  # the success rate that counts as solved (the population issue's time-to-solve target)
+BASELINES = ("dqn", "ddqn")  # the paper's two algorithms, which every variant is compared with
+
+
+def episodes_to_solve(results: dict[str, Any]) -> int | None:
+    """The first periodic evaluation's episode at which the test protocol reached ``SOLVED``, or None."""
+    for entry in results.get("periodic_eval") or []:
+        if entry["success_rate"] >= SOLVED:
+            return int(entry["episode"])
+    return None
+
+
+def has_variants(runs: list[Run]) -> bool:
+    return any(run.results["algo"] not in BASELINES for run in runs)
+
+
+def _algorithms(runs: list[Run]) -> list[str]:
+    """DQN and DDQN first, then the variants by name."""
+    names = {run.results["algo"] for run in runs}
+    return sorted(
+        names, key=lambda name: (name not in BASELINES, BASELINES.index(name) if name in BASELINES else 0, name)
+    )
+
+
+def variant_rows(runs: list[Run], scores: Scores) -> list[dict[str, Any]]:
+    """One row per (worlds, algorithm) where the algorithm has runs in every world of the group."""
+    worlds = sorted({run.results["world"] for run in runs}, key=world_rank)
+    groups = [(w, [w]) for w in worlds] + ([("all worlds", worlds)] if len(worlds) > 1 else [])
+    final, along = scores["final"], scores["along"]
+    rows = []
+    for label, group in groups:
+        for algo in _algorithms(runs):
+            if not all(final.get((w, algo)) for w in group):
+                continue
+            solved = [episodes_to_solve(r.results) for r in runs if r.key[1] == algo and r.key[0] in group]
+            reached = [e for e in solved if e is not None]
+            row: dict[str, Any] = {
+                "worlds": label,
+                "algo": algo,
+                "runs": len(solved),
+                "iqm_final": statistics.iqm_interval([final[(w, algo)] for w in group]),
+                "iqm_along": statistics.iqm_interval([along[(w, algo)] for w in group])
+                if all(along.get((w, algo)) for w in group)
+                else None,
+                "episodes_to_solve": float(np.median(reached)) if reached else None,
+                "solved": len(reached),
+            }
+            for base in BASELINES:
+                comparable = algo != base and all(final.get((w, base)) for w in group)
+                row[f"p_over_{base}"] = (
+                    statistics.improvement_interval(
+                        [final[(w, algo)] for w in group], [final[(w, base)] for w in group]
+                    )
+                    if comparable
+                    else None
+                )
+            rows.append(row)
+    return rows
+
+
+def _text(interval: tuple[float, float, float] | None, digits: int) -> str:
+    if interval is None:
+        return "-"
+    point, low, high = interval
+    return f"{point:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+
+
+def write_variants(rows: list[dict[str, Any]], out_dir: Path) -> Path:
+    """variants.md and variants.csv."""
+    lines = [
+        "| worlds | algo | runs | IQM SR final (%) | IQM SR along (%) | P(> DQN) | P(> DDQN) "
+        f"| episodes to {SOLVED:.0%} (median) | runs reaching it |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    with open(out_dir / "variants.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["worlds", "algo", "runs", "statistic", "point", "ci95_low", "ci95_high"])
+        for row in rows:
+            episodes = "-" if row["episodes_to_solve"] is None else f"{row['episodes_to_solve']:.0f}"
+            lines.append(
+                f"| {row['worlds']} | {row['algo']} | {row['runs']} | {_text(row['iqm_final'], 1)} "
+                f"| {_text(row['iqm_along'], 1)} | {_text(row['p_over_dqn'], 2)} | {_text(row['p_over_ddqn'], 2)} "
+                f"| {episodes} | {row['solved']} of {row['runs']} |"
+            )
+            for statistic in ("iqm_final", "iqm_along", "p_over_dqn", "p_over_ddqn"):
+                if row[statistic] is not None:
+                    writer.writerow([row["worlds"], row["algo"], row["runs"], statistic, *row[statistic]])
+            if row["episodes_to_solve"] is not None:
+                writer.writerow(
+                    [row["worlds"], row["algo"], row["runs"], "episodes_to_solve", row["episodes_to_solve"]]
+                )
+    path = out_dir / "variants.md"
+    path.write_text(
+        "Every algorithm of the run set: interquartile mean of the success rates (final networks, and the "
+        "mean of the periodic test-protocol evaluations along training), the probability that one of its "
+        "runs beats a DQN or DDQN run (final networks; ties count half), each with a 95 % stratified "
+        f"bootstrap interval, and the episodes until the test protocol first reached {SOLVED:.0%} (the "
+        "median over the runs that reached it).\n\n" + "\n".join(lines) + "\n"
+    )
+    return path
