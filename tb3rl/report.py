@@ -26,6 +26,7 @@ from tb3rl import statistics
 from tb3rl.envs.render import draw_world, save_with_outcome_legend, world_grid
 from tb3rl.errors import UserInputError
 from tb3rl.failures import FAILURES_FIGURE, write_failures
+from tb3rl.statistics import interval_text
 from tb3rl.training.plots import default_window, moving_average, read_scalar_csv
 from tb3rl.variants import has_variants, variant_rows, write_variants
 from tb3rl.worlds import World, load_world, world_from_config, world_rank
@@ -515,8 +516,8 @@ def write_improvement_comparison(mine: list[dict[str, Any]], theirs: list[dict[s
         other = there.get((worlds, score))
         name = "final network" if score == "final" else "mean along training"
         lines.append(
-            f"| {worlds} | {name} | {_interval_text(here[(worlds, score)], 2)} | {_verdict(here[(worlds, score)])} "
-            f"| {_interval_text(other, 2)} | {_verdict(other)} |"
+            f"| {worlds} | {name} | {interval_text(here[(worlds, score)], 2)} | {_verdict(here[(worlds, score)])} "
+            f"| {interval_text(other, 2)} | {_verdict(other)} |"
         )
     path = out_dir / "improvement.md"
     path.write_text("\n".join(lines) + "\n")
@@ -534,13 +535,6 @@ def _verdict(interval: tuple[float, float, float] | None) -> str:
     return "cannot tell (the interval holds 0.5)"
 
 
-def _interval_text(interval: tuple[float, float, float] | None, digits: int = 1) -> str:
-    if interval is None:
-        return "-"
-    point, low, high = interval
-    return f"{point:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
-
-
 def write_aggregate(rows: list[dict[str, Any]], out_dir: Path) -> Path:
     """aggregate.md and aggregate.csv: IQM and probability of improvement with 95 % intervals."""
     lines = [
@@ -553,8 +547,8 @@ def write_aggregate(rows: list[dict[str, Any]], out_dir: Path) -> Path:
         for row in rows:
             score = "final network" if row["score"] == "final" else "mean along training"
             lines.append(
-                f"| {row['worlds']} | {score} | {_interval_text(row['iqm_dqn'])} | {_interval_text(row['iqm_ddqn'])} "
-                f"| {_interval_text(row['p_ddqn_better'], 2)} | {_verdict(row['p_ddqn_better'])} |"
+                f"| {row['worlds']} | {score} | {interval_text(row['iqm_dqn'])} | {interval_text(row['iqm_ddqn'])} "
+                f"| {interval_text(row['p_ddqn_better'], 2)} | {_verdict(row['p_ddqn_better'])} |"
             )
             for name, statistic in (("dqn", "iqm_sr"), ("ddqn", "iqm_sr"), ("ddqn>dqn", "p_improvement")):
                 value = row["p_ddqn_better"] if statistic == "p_improvement" else row[f"iqm_{name}"]

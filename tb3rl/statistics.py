@@ -64,3 +64,11 @@ def performance_profile(scores: Sequence[float], thresholds: np.ndarray) -> np.n
     """The fraction of runs scoring at least each threshold."""
     values = np.asarray(scores, dtype=float)[:, None]
     return np.mean(values >= np.asarray(thresholds)[None, :], axis=0)
+
+
+def interval_text(interval: tuple[float, float, float] | None, digits: int = 1) -> str:
+    """``point [low, high]`` for the tables, ``-`` where there is no interval."""
+    if interval is None:
+        return "-"
+    point, low, high = interval
+    return f"{point:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"

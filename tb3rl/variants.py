@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from tb3rl import statistics
+from tb3rl.statistics import interval_text
 from tb3rl.worlds import world_rank
 
 if TYPE_CHECKING:
@@ -81,13 +82,6 @@ def variant_rows(runs: list[Run], scores: Scores) -> list[dict[str, Any]]:
     return rows
 
 
-def _text(interval: tuple[float, float, float] | None, digits: int) -> str:
-    if interval is None:
-        return "-"
-    point, low, high = interval
-    return f"{point:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
-
-
 def write_variants(rows: list[dict[str, Any]], out_dir: Path) -> Path:
     """variants.md and variants.csv."""
     lines = [
@@ -100,9 +94,10 @@ def write_variants(rows: list[dict[str, Any]], out_dir: Path) -> Path:
         writer.writerow(["worlds", "algo", "runs", "statistic", "point", "ci95_low", "ci95_high"])
         for row in rows:
             episodes = "-" if row["episodes_to_solve"] is None else f"{row['episodes_to_solve']:.0f}"
+            cells = [interval_text(row["iqm_final"]), interval_text(row["iqm_along"])]
+            cells += [interval_text(row["p_over_dqn"], 2), interval_text(row["p_over_ddqn"], 2)]
             lines.append(
-                f"| {row['worlds']} | {row['algo']} | {row['runs']} | {_text(row['iqm_final'], 1)} "
-                f"| {_text(row['iqm_along'], 1)} | {_text(row['p_over_dqn'], 2)} | {_text(row['p_over_ddqn'], 2)} "
+                f"| {row['worlds']} | {row['algo']} | {row['runs']} | {' | '.join(cells)} "
                 f"| {episodes} | {row['solved']} of {row['runs']} |"
             )
             for statistic in ("iqm_final", "iqm_along", "p_over_dqn", "p_over_ddqn"):
