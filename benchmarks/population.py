@@ -28,7 +28,9 @@ def measure_sb3(frames: int, warmup: int) -> dict[str, float]:
     return {"agent_steps_per_second": sb3_steps_per_second(frames, warmup)[0]}
 
 
-def measure_population(members: int, frames: int, warmup: int, dropout: bool) -> dict[str, float]:
+def measure_population(
+    members: int, frames: int, warmup: int, dropout: bool, overrides: tuple[str, ...] = ()
+) -> dict[str, float]:
     from tb3rl.config import compose_config
     from tb3rl.population import train_population
     from tb3rl.training.plots import read_scalar_csv
@@ -39,6 +41,7 @@ def measure_population(members: int, frames: int, warmup: int, dropout: bool) ->
                 [
                     "algo=dqn",
                     *([] if dropout else ["network.dropout=0"]),
+                    *overrides,
                     "train.episodes=null",
                     f"train.frames={frames + warmup}",
                     "train.progress=false",
@@ -57,13 +60,18 @@ def measure_population(members: int, frames: int, warmup: int, dropout: bool) ->
     return {"agent_steps_per_second": members * float(np.mean(rates[steady]))}
 
 
-def run_one(kind: str, members: int, frames: int, warmup: int, dropout: bool, precision: str) -> dict[str, float]:
+def run_one(
+    kind: str, members: int, frames: int, warmup: int, dropout: bool, precision: str, overrides: tuple[str, ...] = ()
+) -> dict[str, float]:
     """One measurement in a fresh process; adds its peak resident memory."""
     import torch
 
     torch.set_num_threads(1)
     torch.set_float32_matmul_precision(precision)
-    result = measure_sb3(frames, warmup) if kind == "sb3" else measure_population(members, frames, warmup, dropout)
+    if kind == "sb3":
+        result = measure_sb3(frames, warmup)
+    else:
+        result = measure_population(members, frames, warmup, dropout, overrides)
     result["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return result
 
@@ -80,12 +88,15 @@ def main() -> None:
         choices=["highest", "high", "medium"],
         help="torch.set_float32_matmul_precision for every measurement (benchmarks/matmul_precision.py)",
     )
+    parser.add_argument(
+        "--override", action="append", default=[], help="a config override for every population (repeatable)"
+    )
     parser.add_argument("--one", nargs=2, metavar=("KIND", "P"), help=argparse.SUPPRESS)  # a child process
     args = parser.parse_args()
     if args.one:
-        one = run_one(
-            args.one[0], int(args.one[1]), args.frames, args.warmup, not args.no_dropout, args.matmul_precision
-        )
+        kind, members = args.one[0], int(args.one[1])
+        dropout, overrides = not args.no_dropout, tuple(args.override)
+        one = run_one(kind, members, args.frames, args.warmup, dropout, args.matmul_precision, overrides)
         print(json.dumps(one))
         return
     rows = []
@@ -93,6 +104,7 @@ def main() -> None:
         command = [sys.executable, __file__, "--one", kind, str(members), f"--frames={args.frames}"]
         command += [f"--warmup={args.warmup}", f"--matmul-precision={args.matmul_precision}"]
         command += ["--no-dropout"] if args.no_dropout else []
+        command += [f"--override={override}" for override in args.override]
         output = subprocess.run(command, capture_output=True, text=True, check=True).stdout
         rows.append((kind, members, json.loads(output.strip().splitlines()[-1])))
     sb3 = rows[0][2]["agent_steps_per_second"]
