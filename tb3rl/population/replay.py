@@ -96,12 +96,16 @@ class _Filled:
 
 class StackedPrioritizedReplay(StackedReplay):
     """StackedReplay with one TorchRL PrioritizedSampler a member (its own sum and min trees over
-    its ring), drawing from the member's own generator: Schaul et al.'s sampling and weights as
-    TorchRL computes them, per member."""
+    its ring), drawing from the member's own generator (``streams``): Schaul et al.'s sampling and
+    weights as TorchRL computes them, per member."""
 
-    def __init__(self, capacity: int, members: int, device: torch.device, alpha: float, beta: float) -> None:
-        super().__init__(capacity, members, device)
-        self.samplers = [PrioritizedSampler(capacity, alpha, beta) for _ in range(members)]
+    def __init__(
+        self, capacity: int, device: torch.device, alpha: float, beta: float, streams: Sequence[torch.Generator]
+    ) -> None:
+        super().__init__(capacity, len(streams), device)
+        self.samplers = [PrioritizedSampler(capacity, alpha, beta) for _ in streams]
+        for sampler, stream in zip(self.samplers, streams, strict=True):
+            sampler._rng = stream  # TorchRL reads its generator from this attribute (None: numpy's global stream)
 
     def extend(self, rows: TensorDictBase) -> None:
         index = (self.cursor + torch.arange(rows.shape[0])) % self.capacity
@@ -110,11 +114,10 @@ class StackedPrioritizedReplay(StackedReplay):
             sampler.extend(index)
             sampler.mark_update(index)
 
-    def sample_weighted(self, streams: Sequence[torch.Generator], rows: int) -> tuple[TensorDictBase, Tensor, Tensor]:
+    def sample_weighted(self, rows: int) -> tuple[TensorDictBase, Tensor, Tensor]:
         """[P, rows] transitions, their [P, rows] indices and importance weights, each member's by its priorities."""
         filled, indices, weights = _Filled(self.size), [], []
-        for sampler, stream in zip(self.samplers, streams, strict=True):
-            sampler._rng = stream  # TorchRL reads its generator from this attribute (None: numpy's global stream)
+        for sampler in self.samplers:
             index, info = sampler.sample(filled, rows)
             indices.append(index)
             weights.append(info["priority_weight"].to(torch.float32))

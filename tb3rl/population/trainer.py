@@ -239,15 +239,15 @@ class Population:
             self.network, double, self.algo, OmegaConf.to_object(cfg.optim), OmegaConf.to_object(cfg.exploration)
         )
         self.batch_size = cfg.replay_buffer.batch_size
+        self.agent_streams = generators(seeds, AGENT_STREAM, self.device)
         replay = cfg.replay_buffer
         self.replay = (
-            StackedPrioritizedReplay(replay.capacity, self.size, self.device, replay.alpha, replay.beta)
+            StackedPrioritizedReplay(replay.capacity, self.device, replay.alpha, replay.beta, self.agent_streams)
             if replay.prioritized
             else StackedReplay(replay.capacity, self.size, self.device)
         )
         n_step = cfg.algo.n_step
         self.n_step = LockstepNStepWindow(n_step, cfg.algo.gamma, factories.TRANSITION_KEYS) if n_step > 1 else None
-        self.agent_streams = generators(seeds, AGENT_STREAM, self.device)
         self.update_credit = 0.0
         self.episode_stats = EpisodeStatsAcrossResume()
         self.last_loss = torch.full((self.size,), float("nan"))
@@ -345,7 +345,7 @@ class Population:
 
     def record_episodes(self, data: TensorDictBase) -> torch.Tensor:
         """Log each active member's finished episodes; the indices of the members whose episode ended."""
-        following = self.episode_stats.complete(data["next"].reshape(-1)).reshape(self.size, self.num_envs)
+        following = self.episode_stats.complete(data["next"])
         done = following["done"].squeeze(-1)  # [P, E]
         ended = done.any(1) & torch.tensor([m.active for m in self.members], device=done.device)
         ended = ended.nonzero().squeeze(-1)
@@ -384,7 +384,7 @@ class Population:
         """One batch at a time: each draw reads the priorities the previous update wrote."""
         assert isinstance(self.replay, StackedPrioritizedReplay)
         for _ in range(count):
-            batch, index, weights = self.replay.sample_weighted(self.agent_streams, self.batch_size)
+            batch, index, weights = self.replay.sample_weighted(self.batch_size)
             keep = self._dropout_masks(1, self.batch_size)
             self.last_loss = self.learner.update(batch, None if keep is None else keep[:, :, 0], weights)
             self.replay.update_priorities(index, self.learner.priorities)

@@ -24,12 +24,14 @@ class EpisodeStatsAcrossResume:
         self._latest: TensorDictBase | None = None
 
     def complete(self, following: TensorDictBase) -> TensorDictBase:
-        """``following``: a step's ``next`` entries [N]; with the pre-resume part added where it is missing."""
+        """``following``: a step's ``next`` entries (batch [N], or [P, E] with N = P * E rows in that
+        order); with the pre-resume part added where it is missing."""
         if self.carried is not None:
             following = following.clone(recurse=False)  # new entries for the two keys only
+            shape = following["done"].shape
             for key in KEYS:
-                following.set(key, following[key] + self.carried[key].to(following[key].dtype))
-            done = following["done"]
+                following.set(key, following[key] + self.carried[key].reshape(shape).to(following[key].dtype))
+            done = following["done"].reshape(-1, 1)
             self.carried = {k: torch.where(done, torch.zeros_like(v), v) for k, v in self.carried.items()}
             if not any(bool(v.any()) for v in self.carried.values()):
                 self.carried = None  # every cut episode has ended
@@ -47,7 +49,8 @@ class EpisodeStatsAcrossResume:
         """The episodes in flight after the latest step, rows ``rows`` (zero where one just ended)."""
         if self._latest is None:
             return None
-        done, latest = self._latest["done"][rows], self._latest
+        latest = self._latest.reshape(-1)  # at checkpoints only: the rows in N order
+        done = latest["done"][rows]
         return {k: torch.where(done, torch.zeros_like(latest[k][rows]), latest[k][rows]).cpu() for k in KEYS}
 
     def load(self, shares: list[dict[str, Tensor] | None], device: torch.device) -> None:
