@@ -1,5 +1,5 @@
-"""The command-line programs: ``tb3rl-train``, ``tb3rl-evaluate``, ``tb3rl-export``, ``tb3rl-report`` (console scripts
-of an installed wheel) and ``launch/*.py`` in a checkout, which call these.
+"""The command-line programs: ``tb3rl-train``, ``tb3rl-evaluate``, ``tb3rl-export``, ``tb3rl-report``,
+``tb3rl-summary`` (console scripts of an installed wheel) and ``launch/*.py`` in a checkout, which call these.
 
 Hydra reads the configs from :func:`tb3rl.resources.conf_dir`, so an installed package needs no
 checkout; run folders go under the current directory's ``outputs/`` as before.
@@ -91,3 +91,34 @@ def report() -> None:
     print("\n".join(result["statements"]))
     if result["comparison"]:
         print(result["comparison"])
+
+
+def summary() -> None:
+    """``tb3rl-summary --set NAME REPORT [REPORT ...] [--set ...] --out DIR``: every set's Table 1 SR and
+    P(DDQN > DQN) per world and over worlds, from the reports' runs.csv."""
+    from tb3rl.summary import write_summary
+
+    parser = argparse.ArgumentParser(description="Published run sets side by side, from their runs.csv.")
+    parser.add_argument(
+        "--set",
+        dest="sets",
+        nargs="+",
+        action="append",
+        required=True,
+        metavar="NAME REPORT",
+        help="a set's name, then its report folders (or runs.csv files); repeat for each set",
+    )
+    parser.add_argument("--out", type=Path, required=True, help="output folder (summary.md, summary.csv)")
+    args = parser.parse_args()
+    named: dict[str, list[Path]] = {}
+    for name, *paths in args.sets:
+        if not paths or name in named:
+            why = "needs at least one report after its name" if not paths else "is given twice"
+            parser.error(f"--set {name} {why}")
+        named[name] = [Path(p) for p in paths]
+    try:
+        result = write_summary(named, args.out)
+    except UserInputError as error:
+        print(f"error: {error}", file=sys.stderr)
+        raise SystemExit(2) from None
+    print(result["text"])

@@ -151,7 +151,7 @@ def sign_test_p(wins: int, losses: int) -> float:
     return float(stats.binomtest(wins, wins + losses, 0.5).pvalue)
 
 
-def _fmt(mean: float | None, half: float | None, digits: int = 2) -> str:
+def mean_text(mean: float | None, half: float | None, digits: int = 2) -> str:
     if mean is None or (isinstance(mean, float) and math.isnan(mean)):
         return "-"
     return f"{mean:.{digits}f}" + (f" +- {half:.{digits}f}" if half is not None else "")
@@ -225,12 +225,12 @@ def write_tables(rows: list[dict[str, Any]], out_dir: Path) -> tuple[Path, Path]
             row["algo"],
             str(len(row["seeds"])),
             "/".join(str(e) for e in sorted(set(row["episodes"]))),
-            _fmt(*row["et_all"]),
+            mean_text(*row["et_all"]),
             f"{row['et_std_all']:.2f}",
-            _fmt(*row["et_success"]),
-            _fmt(*row["sr"], digits=1),
+            mean_text(*row["et_success"]),
+            mean_text(*row["sr"], digits=1),
             " / ".join(f"{v:.0f}" for v in row["per_goal_sr"]),
-            _fmt(*row["sr_along_training"], digits=1),
+            mean_text(*row["sr_along_training"], digits=1),
             f"{paper[0]:.2f} +- {paper[1]:.2f}" if paper else "-",
             f"{paper[2]:.0f}" if paper else "-",
         ]
@@ -298,9 +298,9 @@ def compare_algorithms(rows: list[dict[str, Any]], runs: list[Run]) -> list[str]
         interval = "95 % t-interval over seeds" if sr_half is not None else "one seed: no interval"
         statements.append(
             f"- **{world}**: {verdict} ({len(seeds)} paired seed{'s' if len(seeds) != 1 else ''}). "
-            f"SR difference (DDQN - DQN) {_fmt(sr_mean, sr_half, 1)} points ({interval}); DDQN higher on "
+            f"SR difference (DDQN - DQN) {mean_text(sr_mean, sr_half, 1)} points ({interval}); DDQN higher on "
             f"{wins}, lower on {losses} seeds (exact two-sided sign test p = {sign_test_p(wins, losses):.3f}); "
-            f"ET difference {_fmt(et_mean, et_half)} s."
+            f"ET difference {mean_text(et_mean, et_half)} s."
         )
     return statements
 
@@ -344,7 +344,7 @@ def write_evaluations(runs: list[Run], out_dir: Path) -> Path | None:
             et = float(np.mean([e["time_mean_all"] for e in evals]))
             shape = (len(evals), evals[0]["trials"], evals[0]["epsilon"])
             writer.writerow([world, algo, label, *shape, sr, sr_half, et])
-            cells_text = [world, algo, label, *map(str, shape), _fmt(sr, sr_half, 1), f"{et:.2f}"]
+            cells_text = [world, algo, label, *map(str, shape), mean_text(sr, sr_half, 1), f"{et:.2f}"]
             lines.append("| " + " | ".join(cells_text) + " |")
     path = out_dir / "evaluations.md"
     path.write_text("\n".join(lines) + "\n")
@@ -435,9 +435,9 @@ def write_comparison(cells: list[dict[str, Any]], out_dir: Path, baseline_name: 
         )
         for c in cells:
             lines.append(
-                f"| {c['world']} | {c['algo']} | {_fmt(*c['sr'], 1)} ({_seeds(c['seeds'])}) "
-                f"| {_fmt(*c['baseline_sr'], 1)} ({_seeds(c['baseline_seeds'])}) | {_fmt(*c['et_all'])} "
-                f"| {_fmt(*c['baseline_et_all'])} | {c['mann_whitney_p']:.3f} |"
+                f"| {c['world']} | {c['algo']} | {mean_text(*c['sr'], 1)} ({_seeds(c['seeds'])}) "
+                f"| {mean_text(*c['baseline_sr'], 1)} ({_seeds(c['baseline_seeds'])}) | {mean_text(*c['et_all'])} "
+                f"| {mean_text(*c['baseline_et_all'])} | {c['mann_whitney_p']:.3f} |"
             )
             writer.writerow(
                 [
@@ -515,16 +515,17 @@ def write_improvement_comparison(mine: list[dict[str, Any]], theirs: list[dict[s
     for worlds, score in here:
         other = there.get((worlds, score))
         name = "final network" if score == "final" else "mean along training"
+        mine = here[(worlds, score)]
         lines.append(
-            f"| {worlds} | {name} | {interval_text(here[(worlds, score)], 2)} | {_verdict(here[(worlds, score)])} "
-            f"| {interval_text(other, 2)} | {_verdict(other)} |"
+            f"| {worlds} | {name} | {interval_text(mine, 2)} | {improvement_verdict(mine)} "
+            f"| {interval_text(other, 2)} | {improvement_verdict(other)} |"
         )
     path = out_dir / "improvement.md"
     path.write_text("\n".join(lines) + "\n")
     return path
 
 
-def _verdict(interval: tuple[float, float, float] | None) -> str:
+def improvement_verdict(interval: tuple[float, float, float] | None) -> str:
     if interval is None:
         return "-"
     _, low, high = interval
@@ -548,7 +549,7 @@ def write_aggregate(rows: list[dict[str, Any]], out_dir: Path) -> Path:
             score = "final network" if row["score"] == "final" else "mean along training"
             lines.append(
                 f"| {row['worlds']} | {score} | {interval_text(row['iqm_dqn'])} | {interval_text(row['iqm_ddqn'])} "
-                f"| {interval_text(row['p_ddqn_better'], 2)} | {_verdict(row['p_ddqn_better'])} |"
+                f"| {interval_text(row['p_ddqn_better'], 2)} | {improvement_verdict(row['p_ddqn_better'])} |"
             )
             for name, statistic in (("dqn", "iqm_sr"), ("ddqn", "iqm_sr"), ("ddqn>dqn", "p_improvement")):
                 value = row["p_ddqn_better"] if statistic == "p_improvement" else row[f"iqm_{name}"]

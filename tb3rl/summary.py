@@ -1,0 +1,133 @@
+"""All published run sets on one page: each set's Table 1 success rates next to the paper's, and
+whether DDQN beats DQN per world and over worlds in each set.
+
+A set is named on the command line (a threshold set, a trainer) and may span several reports, as a
+protocol run one world at a time does; the summary reads only their ``runs.csv`` (see
+``tb3rl.report.write_runs_csv``), so it needs no run folders and scores the final networks only.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+from typing import Any
+
+from tb3rl.errors import UserInputError
+from tb3rl.report import (
+    PAPER_TABLE,
+    aggregate_statistics,
+    improvement_verdict,
+    mean_ci,
+    mean_text,
+    read_runs_csv,
+)
+from tb3rl.statistics import interval_text
+from tb3rl.worlds import world_rank
+
+Cells = dict[tuple[str, str], dict[str, list[float]]]  # (world, algo) -> {"sr": [...], "et": [...]}
+
+
+def load_run_set(name: str, paths: list[Path]) -> Cells:
+    """One set's cells from its reports (folders holding runs.csv, or runs.csv files); a cell may
+    come from only one of them, so a set never counts a run twice."""
+    cells: Cells = {}
+    origin: dict[tuple[str, str], Path] = {}
+    for path in paths:
+        csv_path = path / "runs.csv" if path.is_dir() else path
+        if not csv_path.is_file():
+            raise UserInputError(f"set '{name}': {csv_path} not found (expected a report folder or its runs.csv)")
+        for key, cell in read_runs_csv(csv_path).items():
+            if key in cells:
+                raise UserInputError(f"set '{name}': cell {key[0]}/{key[1]} is in both {origin[key]} and {csv_path}")
+            cells[key], origin[key] = cell, csv_path
+    return cells
+
+
+def _cell_order(sets: dict[str, Cells]) -> list[tuple[str, str]]:
+    keys = {key for cells in sets.values() for key in cells}
+    return sorted(keys, key=lambda k: (world_rank(k[0]), k[1] != "dqn", k[1]))
+
+
+def _sr_text(cell: dict[str, list[float]] | None) -> str:
+    if not cell:
+        return "not run"
+    return f"{mean_text(*mean_ci(cell['sr']), 1)} ({len(cell['sr'])})"
+
+
+def success_table(sets: dict[str, Cells]) -> list[str]:
+    """Markdown rows: per (world, algo), each set's mean SR +- 95 % t-interval (seeds), the paper's SR."""
+    lines = [
+        "| world | algo | " + " | ".join(sets) + " | paper |",
+        "|---|---|" + "---|" * (len(sets) + 1),
+    ]
+    for world, algo in _cell_order(sets):
+        paper = PAPER_TABLE.get((world, algo))
+        row = [_sr_text(cells.get((world, algo))) for cells in sets.values()]
+        paper_sr = f"{paper[2]:.0f}" if paper else "-"
+        lines.append(f"| {world} | {algo.upper()} | " + " | ".join(row) + f" | {paper_sr} |")
+    return lines
+
+
+def improvement_rows(sets: dict[str, Cells]) -> list[dict[str, Any]]:
+    """Per set, per world and over all its worlds: P(DDQN > DQN) of the final networks, with its
+    95 % stratified bootstrap interval (tb3rl.report.aggregate_statistics)."""
+    rows = []
+    for name, cells in sets.items():
+        scores = {"final": {key: cell["sr"] for key, cell in cells.items()}, "along": {}}
+        for row in aggregate_statistics(scores):
+            rows.append({"set": name, **row})
+    return rows
+
+
+def improvement_table(rows: list[dict[str, Any]]) -> list[str]:
+    lines = [
+        "| set | worlds | IQM SR DQN (%) | IQM SR DDQN (%) | P(DDQN > DQN) | what it says |",
+        "|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        lines.append(
+            f"| {row['set']} | {row['worlds']} | {interval_text(row['iqm_dqn'])} | {interval_text(row['iqm_ddqn'])} "
+            f"| {interval_text(row['p_ddqn_better'], 2)} | {improvement_verdict(row['p_ddqn_better'])} |"
+        )
+    return lines
+
+
+def write_summary_csv(sets: dict[str, Cells], rows: list[dict[str, Any]], out_dir: Path) -> Path:
+    """summary.csv: one row per (set, world, algo) cell and per (set, worlds) improvement."""
+    path = out_dir / "summary.csv"
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["set", "worlds", "algo_or_pair", "statistic", "point", "ci95_low", "ci95_high", "runs"])
+        for name, cells in sets.items():
+            for world, algo in _cell_order({name: cells}):
+                values = cells[(world, algo)]["sr"]
+                mean, half = mean_ci(values)
+                low, high = (mean - half, mean + half) if half is not None else (mean, mean)
+                writer.writerow([name, world, algo, "mean_sr_t95", mean, low, high, len(values)])
+        for row in rows:
+            if row["p_ddqn_better"] is not None:
+                writer.writerow([row["set"], row["worlds"], "ddqn>dqn", "p_improvement", *row["p_ddqn_better"], ""])
+    return path
+
+
+def write_summary(named_paths: dict[str, list[Path]], out_dir: Path) -> dict[str, Any]:
+    """summary.md and summary.csv for the named run sets, in the order given."""
+    if not named_paths:
+        raise UserInputError("no run sets given (expected --set NAME REPORT [REPORT ...])")
+    sets = {name: load_run_set(name, paths) for name, paths in named_paths.items()}
+    rows = improvement_rows(sets)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    sources = "\n".join(f"- {name}: " + ", ".join(f"`{p}`" for p in paths) for name, paths in named_paths.items())
+    text = (
+        "# Results across run sets\n\n"
+        f"Sets (each read from its reports' runs.csv):\n\n{sources}\n\n"
+        "Success rate (%) of the final networks by the paper's test protocol (100 trials, epsilon 0.1), "
+        "mean +- 95 % t-interval over seeds (number of seeds), against the paper's Table 1:\n\n"
+        + "\n".join(success_table(sets))
+        + "\n\nInterquartile mean of the runs' success rates and the probability that a DDQN run beats a DQN "
+        "run (ties count half; 'all worlds' averages the worlds), with 95 % stratified bootstrap intervals "
+        "(Agarwal et al., NeurIPS 2021); final networks:\n\n" + "\n".join(improvement_table(rows)) + "\n"
+    )
+    markdown = out_dir / "summary.md"
+    markdown.write_text(text)
+    return {"markdown": markdown, "csv": write_summary_csv(sets, rows, out_dir), "rows": rows, "text": text}

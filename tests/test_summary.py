@@ -1,0 +1,71 @@
+"""The cross-set summary on hand-written runs.csv files: its numbers, and its one-line errors."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tb3rl.errors import UserInputError
+from tb3rl.report import RUNS_CSV_FIELDS
+from tb3rl.statistics import probability_of_improvement
+from tb3rl.summary import write_summary
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# (world, algo) -> per-seed SR; every DDQN run of the second world beats every DQN run
+FIRST_REPORT = {("first", "dqn"): [100.0, 98.0, 100.0], ("first", "ddqn"): [100.0, 100.0, 99.0]}
+SECOND_REPORT = {("second", "dqn"): [80.0, 85.0, 90.0], ("second", "ddqn"): [95.0, 96.0, 97.0]}
+
+
+def write_runs(folder: Path, cells: dict[tuple[str, str], list[float]]) -> Path:
+    folder.mkdir(parents=True)
+    with (folder / "runs.csv").open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(RUNS_CSV_FIELDS)
+        for (world, algo), rates in cells.items():
+            for seed, rate in enumerate(rates, start=1):
+                writer.writerow([world, algo, seed, 3000, rate, 15.0])
+    return folder
+
+
+def test_a_set_spanning_two_reports_is_summarised_per_world_and_over_worlds(tmp_path: Path) -> None:
+    first, second = write_runs(tmp_path / "a", FIRST_REPORT), write_runs(tmp_path / "b", SECOND_REPORT)
+    only_first = write_runs(tmp_path / "c", {("first", "dqn"): [90.0, 100.0]})
+    result = write_summary({"authors": [first, second], "other": [only_first]}, tmp_path / "out")
+    text = result["markdown"].read_text()
+    assert "| second | DDQN | 96.0 +- 2.5 (3) | not run | 100 |" in text  # t(0.975, 2) * 1 / sqrt(3) = 2.48
+    assert "| first | DQN | 99.3 +- 2.9 (3) | 95.0 +- 63.5 (2) | 100 |" in text
+    by_worlds = {(r["set"], r["worlds"]): r["p_ddqn_better"] for r in result["rows"]}
+    assert by_worlds[("authors", "second")] == (1.0, 1.0, 1.0)  # no resample can reverse a complete win
+    expected_first = probability_of_improvement(FIRST_REPORT[("first", "ddqn")], FIRST_REPORT[("first", "dqn")])
+    point, low, high = by_worlds[("authors", "all worlds")]
+    assert point == pytest.approx((expected_first + 1.0) / 2) and low <= point <= high
+    assert by_worlds[("other", "first")] is None  # one algorithm only: nothing to compare
+    rows = list(csv.DictReader(result["csv"].open()))
+    assert {"authors", "other"} == {r["set"] for r in rows}
+    assert any(r["worlds"] == "all worlds" and r["statistic"] == "p_improvement" for r in rows)
+
+
+def test_a_cell_in_two_reports_of_one_set_is_refused(tmp_path: Path) -> None:
+    first, again = write_runs(tmp_path / "a", FIRST_REPORT), write_runs(tmp_path / "b", FIRST_REPORT)
+    with pytest.raises(UserInputError, match="cell first/dqn is in both"):
+        write_summary({"twice": [first, again]}, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def test_summary_launcher_errors_name_the_bad_argument(tmp_path: Path) -> None:
+    def run(*args: str) -> subprocess.CompletedProcess:
+        command = [sys.executable, str(ROOT / "launch" / "summary.py"), *args, "--out", str(tmp_path / "out")]
+        return subprocess.run(command, capture_output=True, text=True, timeout=120)
+
+    missing = run("--set", "mine", str(tmp_path / "nowhere"))
+    assert missing.returncode == 2 and missing.stderr.startswith("error: set 'mine':")
+    assert "nowhere" in missing.stderr and len(missing.stderr.strip().splitlines()) == 1
+    empty = run("--set", "mine")
+    assert empty.returncode == 2 and "--set mine needs at least one report" in empty.stderr
+    good = run("--set", "mine", str(write_runs(tmp_path / "a", FIRST_REPORT)))
+    assert good.returncode == 0 and "| first | DDQN | 99.7 +- 1.4 (3) | 100 |" in good.stdout
