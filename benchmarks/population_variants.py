@@ -19,6 +19,7 @@ VARIANTS = {
     "prioritised replay": ["replay_buffer=prioritized"],
     "dueling head": ["network=dueling"],
     "ddqn_dueling_per": ["algo=ddqn_dueling_per"],
+    "noisy layers (network=noisy)": ["network=noisy"],
 }
 
 

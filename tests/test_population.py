@@ -54,6 +54,10 @@ def _random_batches(members: int, count: int, seed: int = 0) -> list[TensorDict]
         ("dueling", True, 1, False),
         ("mlp3x256", True, 3, False),
         ("mlp3x256", True, 1, True),
+        ("noisy", True, 1, False),
+        ("noisy", False, 1, False),
+        ("noisy algo.target_update.kind=soft", True, 1, False),
+        ("noisy network.head=dueling algo.target_update.kind=soft", False, 1, False),
     ],
 )
 def test_stacked_update_equals_separate_torchrl_updates(
@@ -61,16 +65,22 @@ def test_stacked_update_equals_separate_torchrl_updates(
 ) -> None:
     """P members updated together = P TorchRL DQNLoss + Adam updates of the same networks on the same
     batches (n-step batches: transitions of 1 to n steps, discounted by TorchRL's gamma^m; prioritised
-    ones: importance weights, and the squared TD errors TorchRL writes back as priorities)."""
+    ones: importance weights, and the squared TD errors TorchRL writes back as priorities; noisy
+    layers: the references get each member's new noise after every update; targets copy it only at
+    the authors' episode-end copy, as TorchRL's updaters move parameters only)."""
     algo = "ddqn" if double else "dqn"
-    cfg = compose_run([f"network={network}", f"algo={algo}", "algo.target_update.period=3", f"algo.n_step={n_step}"])
+    name, *network_overrides = network.split()
+    overrides = [f"network={name}", f"algo={algo}", "algo.target_update.period=3", f"algo.n_step={n_step}"]
+    cfg = compose_run([*overrides, *network_overrides])
     members, steps = 3, 6
     networks = []
     for seed in range(members):
         torch.manual_seed(seed)
         networks.append(factories.make_q_network(cfg.network, 26, 5))
     stacked = StackedQNetwork(networks, torch.nn.ReLU, 0.0, cfg.network.head)
-    learner = StackedLearner(stacked, torch.tensor([double] * members), cfg.algo, cfg.optim, cfg.exploration)
+    streams = [torch.Generator().manual_seed(10 + p) for p in range(members)] if cfg.network.noisy else ()
+    double_dqn = torch.tensor([double] * members)
+    learner = StackedLearner(stacked, double_dqn, cfg.algo, cfg.optim, cfg.exploration, streams)
     references = []
     for network in networks:
         actor = factories.make_actor(cfg.network, _spec_env(), torch.device("cpu"))
@@ -79,7 +89,11 @@ def test_stacked_update_equals_separate_torchrl_updates(
         updater, optimizer = factories.make_target_updater(cfg.algo, loss), factories.make_optimizer(cfg.optim, loss)
         references.append((actor, loss, updater, optimizer))
     lengths = torch.Generator().manual_seed(1)
-    for batch in _random_batches(members, steps):
+    for step, batch in enumerate(_random_batches(members, steps)):
+        if step == 2:  # the authors' episode-end copy, for members 0 and 2 (noisy: their noise too)
+            learner.copy_targets(torch.tensor([0, 2]))
+            for p in (0, 2):
+                factories.copy_target(references[p][1])
         if n_step > 1:
             batch[STEPS_KEY] = torch.randint(1, n_step + 1, (members, 64, 1), generator=lengths).float()
         weights = torch.rand(members, 64, generator=lengths) + 0.1 if prioritized else None
@@ -95,6 +109,11 @@ def test_stacked_update_equals_separate_torchrl_updates(
             updater.step()
             if prioritized:
                 assert torch.allclose(learner.priorities[p], sample["td_error"].flatten(), rtol=1e-4, atol=1e-5)
+        for p, (actor, *_rest) in enumerate(references if cfg.network.noisy else ()):
+            drawn = stacked.member_state(p, factories.make_actor(cfg.network, _spec_env(), torch.device("cpu")))
+            noise = {k: v for k, v in drawn.items() if k.endswith("_epsilon")}
+            assert all(not torch.equal(v, actor.state_dict()[k]) for k, v in noise.items())  # new after the update
+            actor.load_state_dict(noise, strict=False)
     for p, (actor, *_rest) in enumerate(references):
         mine = stacked.member_state(p, factories.make_actor(cfg.network, _spec_env(), torch.device("cpu")))
         for key, value in actor.state_dict().items():
@@ -308,14 +327,14 @@ def test_a_population_whose_replay_does_not_fit_is_one_line_and_the_launcher_spl
     assert PopulationLauncher(n_jobs=1, max_members=2)._population_size(cfgs[0], jobs=3, all_jobs=3) == 2
 
 
-@pytest.mark.parametrize("variant", ["algo.n_step=3", "replay_buffer=prioritized"])
+@pytest.mark.parametrize("variant", ["algo.n_step=3", "replay_buffer=prioritized", "network=noisy"])
 def test_a_rainbow_part_in_a_population_is_independent_and_resumes_exactly(
     variant: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """n-step returns or prioritised replay in a population: seed 2 beside a DQN mate and alone is one
-    run, and a population killed right after a checkpoint and resumed finishes as the uninterrupted
-    one (each member's checkpoint holds its n-step window or its priorities, and the episode it was
-    in the middle of)."""
+    """n-step returns, prioritised replay or noisy layers in a population: seed 2 beside a DQN mate and
+    alone is one run, and a population killed right after a checkpoint and resumed finishes as the
+    uninterrupted one (each member's checkpoint holds its n-step window, its priorities or its noise,
+    and the episode it was in the middle of)."""
     from tb3rl.population.trainer import Population
 
     n_step = [variant, "train.checkpoint_every_episodes=4"]
@@ -325,15 +344,20 @@ def test_a_rainbow_part_in_a_population_is_independent_and_resumes_exactly(
     state = torch.load(whole / "ddqn_2" / "checkpoint.pt", weights_only=True)
     if variant.startswith("algo.n_step"):
         assert len(state["n_step"]) == 3
-    else:
+    elif variant.startswith("replay_buffer"):
         assert state["buffer"]["priorities"]["sum"].std() > 0  # the updates rewrote them
+    else:  # the noise of the online network was redrawn since the target's last copy
+        assert len(state["noise"]) == 3 and not torch.equal(state["noise"][0], state["target_noise"][0])
     save, saves = Population.save, []
+    # the tiny run's noisy greedy robots all time out together: no checkpoint falls inside an episode
+    mid_episode = variant != "network=noisy"
 
     def save_then_die(self: Population, members: list) -> None:
         save(self, members)
         saves.append(len(members))
-        if len(saves) == 2:
-            raise KeyboardInterrupt  # killed right after its second checkpoint round
+        in_flight = torch.load(self.members[1].checkpoint_path, weights_only=True)["episodes_in_flight"]
+        if len(saves) >= 2 and (in_flight["step_count"].item() > 0 or not mid_episode):
+            raise KeyboardInterrupt  # killed right after a checkpoint round (not the first) inside seed 2's episode
 
     monkeypatch.setattr(Population, "save", save_then_die)
     with pytest.raises(KeyboardInterrupt):
@@ -341,7 +365,7 @@ def test_a_rainbow_part_in_a_population_is_independent_and_resumes_exactly(
     monkeypatch.setattr(Population, "save", save)
     assert not list((tmp_path / "killed").glob("*/results.json"))
     cut = torch.load(tmp_path / "killed" / "ddqn_2" / "checkpoint.pt", weights_only=True)["episodes_in_flight"]
-    assert cut["step_count"].item() > 0  # the checkpoint came at its mate's episode end, in the middle of its own
+    assert cut["step_count"].item() > 0 or not mid_episode  # at its mate's episode end, in the middle of its own
     resumed = _population(tmp_path / "killed", [1, 2], ["dqn", "ddqn"], extra=[*n_step, "resume=true"])
     for name in ("dqn_1", "ddqn_2"):
         same_run(whole / name, resumed / name)

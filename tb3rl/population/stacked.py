@@ -16,6 +16,7 @@ from collections.abc import Sequence
 import torch
 from tensordict import TensorDictBase
 from torch import Tensor, nn
+from torchrl.modules import NoisyLinear
 from torchrl.modules.models import DuelingMlpDQNet
 from torchrl.objectives.utils import distance_loss
 from torchrl.objectives.value.functional import td0_return_estimate
@@ -36,6 +37,11 @@ class StackedQNetwork(nn.Module):
       differently); the padding has zero gradient and stays zero.
     ``forward(x [P, B, in], keep [P, B, H] or None)``: ``keep`` is the dropout mask before the output
     layer, drawn by the caller from each member's own generator.
+
+    Noisy layers (TorchRL's ``NoisyLinear``) stack as means ``weights``, deviations ``sigmas`` and
+    factorised noise buffers ``noise`` in the same layout (the bias row's noise is the outputs' noise),
+    and multiply by ``mu + sigma * noise``; each member redraws its noise from its own generator
+    (``resample_noise``), and an explicit ``weights`` argument (the test protocol's means) bypasses it.
     """
 
     ALIGN = 64  # numbers: a multiple of every CPU vector width and unroll torch's kernels use
@@ -45,11 +51,21 @@ class StackedQNetwork(nn.Module):
     ) -> None:
         super().__init__()
         layers = [self._linears(net, head) for net in networks]
-        self.in_rows = [(layer[0] if isinstance(layer, tuple) else layer).in_features + 1 for layer in layers[0]]
-        self.weights = nn.ParameterList(
-            nn.Parameter(torch.stack([self._padded(*self._weight_and_bias(m[i])) for m in layers]))
-            for i in range(len(layers[0]))
-        )
+        self.layer_parts = layers[0]  # member 0's layers: their sizes, for resample_noise
+        self.in_rows = [layer[0].in_features + 1 for layer in layers[0]]
+        self.noisy = isinstance(layers[0][0][0], NoisyLinear)
+
+        def stacked(part: str) -> list[Tensor]:
+            return [
+                torch.stack([self._padded(*self._weight_and_bias(m[i], part)) for m in layers])
+                for i in range(len(layers[0]))
+            ]
+
+        self.weights = nn.ParameterList(nn.Parameter(w) for w in stacked("mu" if self.noisy else ""))
+        if self.noisy:
+            self.sigmas = nn.ParameterList(nn.Parameter(w) for w in stacked("sigma"))
+            for i, noise in enumerate(stacked("epsilon")):
+                self.register_buffer(f"noise_{i}", noise)
         self.activation = activation()
         self.dropout = dropout
         self.head = head
@@ -62,15 +78,16 @@ class StackedQNetwork(nn.Module):
         if head == "dueling":
             dueling = next(m for m in network.modules() if isinstance(m, DuelingMlpDQNet))
             hidden = [m for m in dueling.features.modules() if isinstance(m, nn.Linear)]
-            return [*hidden, (dueling.advantage[0], dueling.value[0])]
-        linears = [m for m in network.modules() if isinstance(m, nn.Linear)]
-        return [*linears[:-1], (linears[-1],)]
+            return [*((m,) for m in hidden), (dueling.advantage[0], dueling.value[0])]
+        return [(m,) for m in network.modules() if isinstance(m, nn.Linear)]  # NoisyLinear is one too
 
     @staticmethod
-    def _weight_and_bias(layer: nn.Linear | tuple[nn.Linear, ...]) -> tuple[Tensor, Tensor]:
-        parts = layer if isinstance(layer, tuple) else (layer,)
-        weight = torch.cat([part.weight.detach().T for part in parts], -1)
-        return weight, torch.cat([part.bias.detach() for part in parts], -1)
+    def _weight_and_bias(parts: tuple[nn.Linear, ...], part: str) -> tuple[Tensor, Tensor]:
+        """The layer's weight (transposed) and bias: ``part`` "" for nn.Linear, "mu", "sigma" or
+        "epsilon" for NoisyLinear's ``weight_<part>`` and ``bias_<part>``."""
+        suffix = f"_{part}" if part else ""
+        weight = torch.cat([getattr(linear, "weight" + suffix).detach().T for linear in parts], -1)
+        return weight, torch.cat([getattr(linear, "bias" + suffix).detach() for linear in parts], -1)
 
     @classmethod
     def _padded(cls, weight: Tensor, bias: Tensor) -> Tensor:
@@ -88,10 +105,44 @@ class StackedQNetwork(nn.Module):
     def last_hidden(self) -> int:
         return self.in_rows[-1] - 1
 
+    @property
+    def noise(self) -> list[Tensor]:
+        return [getattr(self, f"noise_{i}") for i in range(len(self.in_rows))] if self.noisy else []
+
+    def layer_weights(self, params: Sequence[Tensor] | None = None, noise: Sequence[Tensor] | None = None) -> list:
+        """What each layer multiplies by: the weights, or ``mu + sigma * noise`` for noisy layers.
+        ``params`` (in ``parameters()`` order) and ``noise`` replace the network's own (a target copy)."""
+        params = list(self.parameters()) if params is None else list(params)
+        if not self.noisy:
+            return params
+        count, noise = len(self.in_rows), self.noise if noise is None else noise
+        return [mu + sigma * eps for mu, sigma, eps in zip(params[:count], params[count:], noise, strict=True)]
+
+    @torch.no_grad()
+    def resample_noise(self, streams: Sequence[torch.Generator]) -> None:
+        """New factorised Gaussian noise, each member from its own stream, as NoisyLinear.reset_noise
+        draws it: f(x) = sign(x) sqrt(|x|) of standard normals for the inputs and for the outputs of
+        each layer (a dueling head's advantage and value layers each their own)."""
+        sizes = [(linear.in_features, linear.out_features) for layer in self.layer_parts for linear in layer]
+        draws = torch.stack([torch.randn(sum(i + o for i, o in sizes), generator=g, device=g.device) for g in streams])
+        scaled, offset = draws.sign() * draws.abs().sqrt(), 0
+        ones = scaled.new_ones((scaled.shape[0], 1))
+        for layer, noise, rows in zip(self.layer_parts, self.noise, self.in_rows, strict=True):
+            column = 0
+            for linear in layer:
+                inputs = torch.cat((scaled[:, offset : offset + linear.in_features], ones), -1)  # the bias row: 1
+                offset += linear.in_features
+                outputs = scaled[:, offset : offset + linear.out_features]
+                offset += linear.out_features
+                noise[:, :rows, column : column + linear.out_features] = inputs[:, :, None] * outputs[:, None, :]
+                column += linear.out_features
+
     def forward(self, x: Tensor, keep: Tensor | None = None, weights: Sequence[Tensor] | None = None) -> Tensor:
-        """Q-values [P, B, actions]; ``weights`` replaces the parameters (a target copy, a subset)."""
+        """Q-values [P, B, actions]; ``weights`` replaces what the layers multiply by (a target copy, a
+        subset of members, the noisy layers' means)."""
         weights = [
-            w[:, :rows] for w, rows in zip(self.weights if weights is None else weights, self.in_rows, strict=True)
+            w[:, :rows]
+            for w, rows in zip(self.layer_weights() if weights is None else weights, self.in_rows, strict=True)
         ]
         single = weights[0].shape[0] == 1
         if single:
@@ -113,15 +164,19 @@ class StackedQNetwork(nn.Module):
         return x[:1] if single else x
 
     def member_state(self, member: int, template: nn.Module) -> dict[str, Tensor]:
-        """Member ``member``'s weights as ``template``'s state dict (a single network of the same layout)."""
+        """Member ``member``'s weights (noisy: means, deviations and noise) as ``template``'s state dict
+        (a single network of the same layout)."""
+        parts = [("_mu", self.weights), ("_sigma", self.sigmas), ("_epsilon", self.noise)] if self.noisy else []
         with torch.no_grad():
-            for layer, weight, rows in zip(self._linears(template, self.head), self.weights, self.in_rows, strict=True):
-                column = 0
-                for linear in layer if isinstance(layer, tuple) else (layer,):
-                    columns = slice(column, column + linear.out_features)
-                    linear.weight.copy_(weight[member, : rows - 1, columns].T)
-                    linear.bias.copy_(weight[member, rows - 1, columns])
-                    column += linear.out_features
+            for suffix, stacked in parts or [("", self.weights)]:
+                layers = zip(self._linears(template, self.head), stacked, self.in_rows, strict=True)
+                for layer, weight, rows in layers:
+                    column = 0
+                    for linear in layer:
+                        columns = slice(column, column + linear.out_features)
+                        getattr(linear, "weight" + suffix).copy_(weight[member, : rows - 1, columns].T)
+                        getattr(linear, "bias" + suffix).copy_(weight[member, rows - 1, columns])
+                        column += linear.out_features
         return {k: v.detach().clone() for k, v in template.state_dict().items()}
 
 
@@ -139,7 +194,12 @@ def _per_member(tensor: Tensor, values: Tensor) -> Tensor:
 
 
 class StackedLearner:
-    """Online and target weights, Adam, epsilon and the update rule of P members at equal progress."""
+    """Online and target weights, Adam, epsilon and the update rule of P members at equal progress.
+
+    Noisy layers as the single trainer has them through TorchRL: every member draws new noise from
+    its ``noise_streams`` generator after every update (Fortunato et al. 2018); the target keeps the
+    noise it was built with, because TorchRL's Hard/SoftUpdate move parameters only (not buffers),
+    until the authors' episode-end copy, which copies the noise with the weights (factories.copy_target)."""
 
     def __init__(
         self,
@@ -148,13 +208,17 @@ class StackedLearner:
         algo: AlgoConfig,
         optim: OptimConfig,
         exploration: ExplorationConfig,
+        noise_streams: Sequence[torch.Generator] = (),
     ) -> None:
-        self.network = network
+        if network.noisy and len(noise_streams) != network.members:
+            raise ValueError(f"noisy layers need one noise generator a member ({network.members})")
+        self.network, self.noise_streams = network, noise_streams
         self.double_dqn = double_dqn  # [P] bool
         self.any_double = bool(double_dqn.any())  # read once: a device tensor's truth value syncs the host
         self.algo, self.optim_cfg, self.exploration = algo, optim, exploration
         self.params = list(network.parameters())
         self.target = [p.detach().clone() for p in self.params]
+        self.target_noise = [n.clone() for n in network.noise]
         self.optimizer = torch.optim.Adam(self.params, lr=optim.lr, fused=optim.fused)
         self.epsilon = torch.full((network.members,), float(exploration.eps_init), device=self.params[0].device)
         self.updates = 0
@@ -166,7 +230,7 @@ class StackedLearner:
         return self.network(observation, keep)
 
     def target_q_values(self, observation: Tensor, keep: Tensor | None) -> Tensor:
-        return self.network(observation, keep, self.target)
+        return self.network(observation, keep, self.network.layer_weights(self.target, self.target_noise))
 
     # ------------------------------------------------------------------ learning
 
@@ -203,6 +267,8 @@ class StackedLearner:
         self.optimizer.step()
         self.updates += 1
         self._follow_target()
+        if self.network.noisy:
+            self.network.resample_noise(self.noise_streams)
         return loss.detach()
 
     def _clip_per_member(self, max_norm: float) -> None:
@@ -226,7 +292,8 @@ class StackedLearner:
         if members.numel() == 0:
             return
         with torch.no_grad():
-            for target, online in zip(self.target, self.params, strict=True):
+            targets, sources = [*self.target, *self.target_noise], [*self.params, *self.network.noise]
+            for target, online in zip(targets, sources, strict=True):
                 target.index_copy_(0, members, online.index_select(0, members))
 
     def step_epsilon(self, count: int) -> None:

@@ -101,8 +101,6 @@ def unsupported_reason(cfg: DictConfig) -> str | None:
         return f"env.sim={cfg.env.sim}: populations step the torch backend"
     if cfg.algo.loss.distributional:
         return "algo.loss.distributional=true: the stacked update is DQN/DDQN"
-    if cfg.network.noisy:
-        return "network.noisy=true: stacked networks have plain linear layers"
     if cfg.train.frames_per_batch not in (None, cfg.train.num_envs):
         return "train.frames_per_batch: populations collect one step of every environment at a time"
     return None
@@ -235,11 +233,11 @@ class Population:
         self.dropout = self.network.dropout > 0
         double = torch.tensor([bool(m.cfg.algo.loss.double_dqn) for m in members], device=self.device)
         self.double = double.tolist()
-        self.learner = StackedLearner(
-            self.network, double, self.algo, OmegaConf.to_object(cfg.optim), OmegaConf.to_object(cfg.exploration)
-        )
-        self.batch_size = cfg.replay_buffer.batch_size
         self.agent_streams = generators(seeds, AGENT_STREAM, self.device)
+        optim, exploration = OmegaConf.to_object(cfg.optim), OmegaConf.to_object(cfg.exploration)
+        noise = self.agent_streams if self.network.noisy else ()
+        self.learner = StackedLearner(self.network, double, self.algo, optim, exploration, noise)
+        self.batch_size = cfg.replay_buffer.batch_size
         replay = cfg.replay_buffer
         self.replay = (
             StackedPrioritizedReplay(replay.capacity, self.device, replay.alpha, replay.beta, self.agent_streams)
@@ -515,6 +513,8 @@ class Population:
             "actor": self.network.member_state(p, self.template),  # what launch/evaluate.py loads
             "network": [param.detach()[p].clone() for param in learner.params],
             "target": [target[p].clone() for target in learner.target],
+            "noise": [noise[p].clone() for noise in self.network.noise],  # noisy layers' draws: online, target
+            "target_noise": [noise[p].clone() for noise in learner.target_noise],
             "optimizer": {
                 "step": [float(s["step"]) if s else 0.0 for s in adam],
                 "exp_avg": [s["exp_avg"][p].clone() if s else None for s in adam],
@@ -567,6 +567,9 @@ class Population:
             for i, (param, target) in enumerate(zip(learner.params, learner.target, strict=True)):
                 param.copy_(torch.stack([s["network"][i] for s in states]))
                 target.copy_(torch.stack([s["target"][i] for s in states]))
+            for key, buffers in (("noise", self.network.noise), ("target_noise", learner.target_noise)):
+                for i, buffer in enumerate(buffers):
+                    buffer.copy_(torch.stack([s[key][i] for s in states]))
         if states[0]["optimizer"]["exp_avg"][0] is not None:
             saved = learner.optimizer.state_dict()
             saved["state"] = {
