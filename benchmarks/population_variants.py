@@ -2,7 +2,7 @@
 population (benchmarks/population.py's measurement, each in its own process, side by side in one
 run) with the plain uniform one-step update and with each part the population trainer stacks.
 
-    python benchmarks/population_variants.py [--members 10] [--frames 2000] [--warmup 600]
+    python benchmarks/population_variants.py [--members 10] [--frames 2000] [--warmup 600] [--only c51 rainbow]
 """
 
 from __future__ import annotations
@@ -20,6 +20,8 @@ VARIANTS = {
     "dueling head": ["network=dueling"],
     "ddqn_dueling_per": ["algo=ddqn_dueling_per"],
     "noisy layers (network=noisy)": ["network=noisy"],
+    "C51 (algo=c51)": ["algo=c51"],
+    "rainbow (algo=rainbow)": ["algo=rainbow"],
 }
 
 
@@ -35,8 +37,14 @@ def main() -> None:
     parser.add_argument("--members", type=int, default=10)
     parser.add_argument("--frames", type=int, default=2000, help="frames per member, measured after the warm-up")
     parser.add_argument("--warmup", type=int, default=600)
+    parser.add_argument("--only", nargs="+", default=None, help="variants whose name contains one of these (and plain)")
     args = parser.parse_args()
-    results = {name: rate(args.members, args.frames, args.warmup, o) for name, o in VARIANTS.items()}
+    chosen = {
+        name: overrides
+        for i, (name, overrides) in enumerate(VARIANTS.items())
+        if i == 0 or args.only is None or any(word in name for word in args.only)
+    }
+    results = {name: rate(args.members, args.frames, args.warmup, o) for name, o in chosen.items()}
     base = next(iter(results.values()))["agent_steps_per_second"]
     print(f"P={args.members}, first world, one thread")
     print(f"{'variant':<38}{'agent-steps/s':>15}{'x plain':>9}{'peak MiB':>10}")

@@ -210,7 +210,8 @@ def check_distributional(algo: Any, network: Any) -> None:
         raise ConfigError(f"algo.support: v_min {algo.support.v_min} must be below v_max {algo.support.v_max}")
     if algo.loss.double_dqn:
         raise ConfigError(
-            "algo.loss.double_dqn: TorchRL's DistributionalDQNLoss has no double-DQN target; expected false"
+            "algo.loss.double_dqn: TorchRL's DistributionalDQNLoss is always double (the online network picks "
+            "the next action, the target scores it); the flag does not apply, expected false"
         )
     if network.head != "q":
         raise ConfigError(

@@ -58,6 +58,9 @@ def _random_batches(members: int, count: int, seed: int = 0) -> list[TensorDict]
         ("noisy", False, 1, False),
         ("noisy algo.target_update.kind=soft", True, 1, False),
         ("noisy network.head=dueling algo.target_update.kind=soft", False, 1, False),
+        ("mlp3x256 algo=c51", False, 1, False),
+        ("mlp3x256 algo=c51", False, 3, True),
+        ("noisy algo=rainbow", False, 3, True),
     ],
 )
 def test_stacked_update_equals_separate_torchrl_updates(
@@ -67,24 +70,24 @@ def test_stacked_update_equals_separate_torchrl_updates(
     batches (n-step batches: transitions of 1 to n steps, discounted by TorchRL's gamma^m; prioritised
     ones: importance weights, and the squared TD errors TorchRL writes back as priorities; noisy
     layers: the references get each member's new noise after every update; targets copy it only at
-    the authors' episode-end copy, as TorchRL's updaters move parameters only)."""
-    algo = "ddqn" if double else "dqn"
-    name, *network_overrides = network.split()
-    overrides = [f"network={name}", f"algo={algo}", "algo.target_update.period=3", f"algo.n_step={n_step}"]
-    cfg = compose_run([*overrides, *network_overrides])
+    the authors' episode-end copy, as TorchRL's updaters move parameters only; C51 and Rainbow:
+    TorchRL's DistributionalDQNLoss, whose per-sample cross-entropy is the priority)."""
+    name, *extra = network.split()
+    algo = [] if any(o.startswith("algo=") for o in extra) else [f"algo={'ddqn' if double else 'dqn'}"]
+    cfg = compose_run([f"network={name}", *algo, *extra, "algo.target_update.period=3", f"algo.n_step={n_step}"])
     members, steps = 3, 6
-    networks = []
+    actors = []
     for seed in range(members):
         torch.manual_seed(seed)
-        networks.append(factories.make_q_network(cfg.network, 26, 5))
-    stacked = StackedQNetwork(networks, torch.nn.ReLU, 0.0, cfg.network.head)
+        actors.append(factories.make_actor(cfg.network, _spec_env(), torch.device("cpu"), cfg.algo))
+    stacked = StackedQNetwork(actors, torch.nn.ReLU, 0.0, cfg.network.head)  # copies the actors' weights
     streams = [torch.Generator().manual_seed(10 + p) for p in range(members)] if cfg.network.noisy else ()
+    atoms = cfg.algo.support
+    support = torch.linspace(atoms.v_min, atoms.v_max, atoms.atoms) if cfg.algo.loss.distributional else None
     double_dqn = torch.tensor([double] * members)
-    learner = StackedLearner(stacked, double_dqn, cfg.algo, cfg.optim, cfg.exploration, streams)
+    learner = StackedLearner(stacked, double_dqn, cfg.algo, cfg.optim, cfg.exploration, streams, support)
     references = []
-    for network in networks:
-        actor = factories.make_actor(cfg.network, _spec_env(), torch.device("cpu"))
-        actor.load_state_dict({f"module.0.module.{k}": v for k, v in network.state_dict().items()})
+    for actor in actors:
         loss = factories.make_loss(cfg.algo, actor)
         updater, optimizer = factories.make_target_updater(cfg.algo, loss), factories.make_optimizer(cfg.optim, loss)
         references.append((actor, loss, updater, optimizer))
@@ -109,13 +112,16 @@ def test_stacked_update_equals_separate_torchrl_updates(
             updater.step()
             if prioritized:
                 assert torch.allclose(learner.priorities[p], sample["td_error"].flatten(), rtol=1e-4, atol=1e-5)
+                assert sample["td_error"].std() > 0
         for p, (actor, *_rest) in enumerate(references if cfg.network.noisy else ()):
-            drawn = stacked.member_state(p, factories.make_actor(cfg.network, _spec_env(), torch.device("cpu")))
+            template = factories.make_actor(cfg.network, _spec_env(), torch.device("cpu"), cfg.algo)
+            drawn = stacked.member_state(p, template)
             noise = {k: v for k, v in drawn.items() if k.endswith("_epsilon")}
             assert all(not torch.equal(v, actor.state_dict()[k]) for k, v in noise.items())  # new after the update
             actor.load_state_dict(noise, strict=False)
     for p, (actor, *_rest) in enumerate(references):
-        mine = stacked.member_state(p, factories.make_actor(cfg.network, _spec_env(), torch.device("cpu")))
+        template = factories.make_actor(cfg.network, _spec_env(), torch.device("cpu"), cfg.algo)
+        mine = stacked.member_state(p, template)
         for key, value in actor.state_dict().items():
             assert torch.allclose(mine[key], value, atol=1e-5), (p, key)
 
@@ -327,30 +333,40 @@ def test_a_population_whose_replay_does_not_fit_is_one_line_and_the_launcher_spl
     assert PopulationLauncher(n_jobs=1, max_members=2)._population_size(cfgs[0], jobs=3, all_jobs=3) == 2
 
 
-@pytest.mark.parametrize("variant", ["algo.n_step=3", "replay_buffer=prioritized", "network=noisy"])
+@pytest.mark.parametrize(
+    ("variant", "algos"),
+    [
+        ("algo.n_step=3", ("dqn", "ddqn")),
+        ("replay_buffer=prioritized", ("dqn", "ddqn")),
+        pytest.param("network=noisy", ("dqn", "ddqn"), marks=pytest.mark.slow),
+        pytest.param("", ("c51", "c51"), marks=pytest.mark.slow),
+        ("", ("rainbow", "rainbow")),  # C51, noisy layers, 3-step returns and prioritised replay at once
+    ],
+)
 def test_a_rainbow_part_in_a_population_is_independent_and_resumes_exactly(
-    variant: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    variant: str, algos: tuple[str, str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """n-step returns, prioritised replay or noisy layers in a population: seed 2 beside a DQN mate and
-    alone is one run, and a population killed right after a checkpoint and resumed finishes as the
-    uninterrupted one (each member's checkpoint holds its n-step window, its priorities or its noise,
-    and the episode it was in the middle of)."""
+    """n-step returns, prioritised replay, noisy layers, C51 or all of Rainbow in a population: seed 2
+    beside a mate and alone is one run, and a population killed right after a checkpoint and resumed
+    finishes as the uninterrupted one (each member's checkpoint holds its n-step window, its
+    priorities or its noise, and the episode it was in the middle of)."""
     from tb3rl.population.trainer import Population
 
-    n_step = [variant, "train.checkpoint_every_episodes=4"]
-    whole = _population(tmp_path / "whole", [1, 2], ["dqn", "ddqn"], extra=n_step)
-    alone = _population(tmp_path / "alone", [2], ["ddqn"], extra=n_step)
-    same_run(whole / "ddqn_2", alone / "ddqn_2")
-    state = torch.load(whole / "ddqn_2" / "checkpoint.pt", weights_only=True)
-    if variant.startswith("algo.n_step"):
-        assert len(state["n_step"]) == 3
-    elif variant.startswith("replay_buffer"):
+    extra = [*([variant] if variant else []), "train.checkpoint_every_episodes=4"]
+    first, second = f"{algos[0]}_1", f"{algos[1]}_2"
+    whole = _population(tmp_path / "whole", [1, 2], list(algos), extra=extra)
+    alone = _population(tmp_path / "alone", [2], [algos[1]], extra=extra)
+    same_run(whole / second, alone / second)
+    state = torch.load(whole / second / "checkpoint.pt", weights_only=True)
+    cfg = compose_run([f"algo={algos[1]}", *extra])
+    assert state["n_step"] is None if cfg.algo.n_step == 1 else len(state["n_step"]) == cfg.algo.n_step
+    if cfg.replay_buffer.prioritized:
         assert state["buffer"]["priorities"]["sum"].std() > 0  # the updates rewrote them
-    else:  # the noise of the online network was redrawn since the target's last copy
+    if cfg.network.noisy:  # the noise of the online network was redrawn since the target's last copy
         assert len(state["noise"]) == 3 and not torch.equal(state["noise"][0], state["target_noise"][0])
     save, saves = Population.save, []
     # the tiny run's noisy greedy robots all time out together: no checkpoint falls inside an episode
-    mid_episode = variant != "network=noisy"
+    mid_episode = not cfg.network.noisy
 
     def save_then_die(self: Population, members: list) -> None:
         save(self, members)
@@ -361,11 +377,11 @@ def test_a_rainbow_part_in_a_population_is_independent_and_resumes_exactly(
 
     monkeypatch.setattr(Population, "save", save_then_die)
     with pytest.raises(KeyboardInterrupt):
-        _population(tmp_path / "killed", [1, 2], ["dqn", "ddqn"], extra=n_step)
+        _population(tmp_path / "killed", [1, 2], list(algos), extra=extra)
     monkeypatch.setattr(Population, "save", save)
     assert not list((tmp_path / "killed").glob("*/results.json"))
-    cut = torch.load(tmp_path / "killed" / "ddqn_2" / "checkpoint.pt", weights_only=True)["episodes_in_flight"]
+    cut = torch.load(tmp_path / "killed" / second / "checkpoint.pt", weights_only=True)["episodes_in_flight"]
     assert cut["step_count"].item() > 0 or not mid_episode  # at its mate's episode end, in the middle of its own
-    resumed = _population(tmp_path / "killed", [1, 2], ["dqn", "ddqn"], extra=[*n_step, "resume=true"])
-    for name in ("dqn_1", "ddqn_2"):
+    resumed = _population(tmp_path / "killed", [1, 2], list(algos), extra=[*extra, "resume=true"])
+    for name in (first, second):
         same_run(whole / name, resumed / name)

@@ -355,6 +355,6 @@ def test_the_variant_study_is_one_experiment_and_its_population_variants_train_t
     assert {"dqn", "ddqn", "ddqn_soft", "ddqn_huber", "ddqn_dueling_per", "c51", "rainbow"} == set(algos)
     jobs = {algo: compose_run(["+experiment=variants", f"algo={algo}", "world=second"]) for algo in algos}
     alone = {algo for algo, cfg in jobs.items() if unsupported_reason(cfg) is not None}
-    assert alone == {"c51", "rainbow"}  # C51's loss: one process per seed
+    assert alone == set()  # every named variant stacks
     assert population_key(jobs["dqn"]) == population_key(jobs["ddqn"]) != population_key(jobs["ddqn_dueling_per"])
     assert all(cfg.train.episodes == 5000 and cfg.algo.name == algo for algo, cfg in jobs.items())

@@ -1,11 +1,11 @@
-"""P independent Q-networks as stacked weights, and their DQN / Double DQN update.
+"""P independent Q-networks as stacked weights, and their DQN / Double DQN / C51 update.
 
 TorchRL's ``DQNLoss`` holds one ``double_dqn`` flag and one target copy for its whole value
 network, and its hard/soft updaters copy everything at once; a population needs each per member
 (the authors copy a member's target at that member's episode ends), so the update is written here
 with TorchRL's TD(0) estimator (n-step transitions: with their gamma^m bootstrap) and distance
-loss. Adam is elementwise, so one (fused) Adam over the stacked tensors is P independent optimisers;
-gradient clipping is done per member.
+loss, and C51's as TorchRL's ``DistributionalDQNLoss`` computes it. Adam is elementwise, so one
+(fused) Adam over the stacked tensors is P independent optimisers; gradient clipping is done per member.
 """
 
 from __future__ import annotations
@@ -209,10 +209,14 @@ class StackedLearner:
         optim: OptimConfig,
         exploration: ExplorationConfig,
         noise_streams: Sequence[torch.Generator] = (),
+        support: Tensor | None = None,
     ) -> None:
+        """``support``: C51's atoms (algo.support, as factories.make_actor lays them), None for Q-values."""
         if network.noisy and len(noise_streams) != network.members:
             raise ValueError(f"noisy layers need one noise generator a member ({network.members})")
-        self.network, self.noise_streams = network, noise_streams
+        self.network, self.noise_streams, self.support = network, noise_streams, support
+        if support is not None:  # read once: a device tensor's values sync the host
+            self.v_min, self.v_max = float(support[0]), float(support[-1])
         self.double_dqn = double_dqn  # [P] bool
         self.any_double = bool(double_dqn.any())  # read once: a device tensor's truth value syncs the host
         self.algo, self.optim_cfg, self.exploration = algo, optim, exploration
@@ -232,12 +236,30 @@ class StackedLearner:
     def target_q_values(self, observation: Tensor, keep: Tensor | None) -> Tensor:
         return self.network(observation, keep, self.network.layer_weights(self.target, self.target_noise))
 
+    def log_probabilities(self, outputs: Tensor) -> Tensor:
+        """C51's log p [P, B, atoms, actions] from the network's outputs, as the C51 network unflattens
+        them and TorchRL's DistributionalQValueActor normalises them over the atoms."""
+        return outputs.unflatten(-1, (self.support.numel(), -1)).log_softmax(-2)
+
+    def expected(self, log_probabilities: Tensor) -> Tensor:
+        """[..., actions] expected returns over the support (DistributionalQValueModule's)."""
+        return (log_probabilities.exp() * self.support[:, None]).sum(-2)
+
+    def action_values(
+        self, observation: Tensor, keep: Tensor | None = None, weights: Sequence[Tensor] | None = None
+    ) -> Tensor:
+        """[P, B, actions] values to act on: the Q-values, or C51's expected returns."""
+        outputs = self.network(observation, keep, weights)
+        return outputs if self.support is None else self.expected(self.log_probabilities(outputs))
+
     # ------------------------------------------------------------------ learning
 
     def td_loss(self, batch: TensorDictBase, keep: Tensor | None, weights: Tensor | None = None) -> Tensor:
         """[P]: each member's mean TD loss over its batch; with prioritised replay's importance ``weights``
         [P, B], TorchRL's weighted mean sum(w l) / sum(w). Sets ``priorities``: the squared TD errors
         [P, B] (what TorchRL's DQNLoss writes as the new priorities)."""
+        if self.support is not None:
+            return self.distributional_loss(batch, keep, weights)
         drop = (lambda k: None) if keep is None else (lambda k: keep[k])
         action = batch["action"].long()
         q = self.q_values(batch["observation"], drop(0)).gather(-1, action[..., None])
@@ -255,6 +277,35 @@ class StackedLearner:
             target = td0_return_estimate(gamma, value, nxt["reward"], nxt["terminated"])
         self.priorities = (q - target).detach().pow(2).flatten(1)
         loss = distance_loss(q, target, self.algo.loss.loss_function).flatten(1)
+        return loss.mean(1) if weights is None else (loss * weights).sum(1) / weights.sum(1)
+
+    def distributional_loss(self, batch: TensorDictBase, keep: Tensor | None, weights: Tensor | None) -> Tensor:
+        """[P]: TorchRL's DistributionalDQNLoss for each member: the cross-entropy between the taken
+        action's distribution and the target network's distribution of the online network's greedy next
+        action (so double, as TorchRL's), its return shifted and projected onto the support. Sets
+        ``priorities``: that cross-entropy per sample (what TorchRL writes as the new priorities)."""
+        drop = (lambda k: None) if keep is None else (lambda k: keep[k])
+        atoms, v_min, v_max = self.support.numel(), self.v_min, self.v_max
+        action = batch["action"].long()[..., None, None].expand(*batch.batch_size, atoms, 1)
+        log_p = self.log_probabilities(self.q_values(batch["observation"], drop(0))).gather(-1, action).squeeze(-1)
+        nxt = batch["next"]
+        with torch.no_grad():
+            greedy = self.expected(self.log_probabilities(self.q_values(nxt["observation"], drop(2)))).argmax(-1)
+            target = self.log_probabilities(self.target_q_values(nxt["observation"], drop(1))).exp()
+            greedy = greedy[..., None, None].expand(*batch.batch_size, atoms, 1)
+            next_p = target.gather(-1, greedy).squeeze(-1)  # [P, B, atoms]
+            gamma = self.algo.gamma ** batch[STEPS_KEY] if self.algo.n_step > 1 else self.algo.gamma
+            reward = nxt["reward"]
+            shifted = reward + (1 - nxt["terminated"].to(reward.dtype)) * gamma * self.support
+            b = (shifted.clamp(min=v_min, max=v_max) - v_min) / ((v_max - v_min) / (atoms - 1))
+            low, up = b.floor().long(), b.ceil().long()
+            low[(up > 0) & (low == up)] -= 1  # no mass lost where b is a whole atom (TorchRL's fix)
+            up[(low < atoms - 1) & (low == up)] += 1
+            projected = torch.zeros_like(next_p)
+            projected.scatter_add_(-1, low, next_p * (up.to(b.dtype) - b))
+            projected.scatter_add_(-1, up, next_p * (b - low.to(b.dtype)))
+        loss = -(projected * log_p).sum(-1)  # [P, B]
+        self.priorities = loss.detach()
         return loss.mean(1) if weights is None else (loss * weights).sum(1) / weights.sum(1)
 
     def update(self, batch: TensorDictBase, keep: Tensor | None, weights: Tensor | None = None) -> Tensor:

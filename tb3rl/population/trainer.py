@@ -99,8 +99,6 @@ def unsupported_reason(cfg: DictConfig) -> str | None:
         return "train.trainer=single"
     if cfg.env.sim != "torch":
         return f"env.sim={cfg.env.sim}: populations step the torch backend"
-    if cfg.algo.loss.distributional:
-        return "algo.loss.distributional=true: the stacked update is DQN/DDQN"
     if cfg.train.frames_per_batch not in (None, cfg.train.num_envs):
         return "train.frames_per_batch: populations collect one step of every environment at a time"
     return None
@@ -196,7 +194,7 @@ class PopulationPolicy(TensorDictModuleBase):
         draws = uniform(pop.agent_streams, (pop.num_envs, hidden + 2), pop.device)
         keep = draws[..., :hidden] >= pop.network.dropout if hidden else None
         with torch.no_grad():
-            greedy = pop.learner.q_values(observation, keep).argmax(-1)
+            greedy = pop.learner.action_values(observation, keep).argmax(-1)
         explore = draws[..., hidden] < pop.learner.epsilon[:, None]
         random = (draws[..., hidden + 1] * pop.num_actions).long().clamp_max(pop.num_actions - 1)
         td.set("action", torch.where(explore, random, greedy).reshape(-1))
@@ -228,15 +226,17 @@ class Population:
         nav = NavEnv(self.world, self.env_config, self.size * self.num_envs, self.device, seeds, trace_keys=False)
         self.nav_env, self.env = nav, factories.with_episode_stats(nav)
         self.num_actions = nav.action_spec_unbatched.n
-        self.template = factories.make_actor(cfg.network, self.env, self.device)  # a single member's layout
+        self.template = factories.make_actor(cfg.network, self.env, self.device, cfg.algo)  # one member's layout
         self.network = self._stacked_network(nav.observation_spec["observation"].shape[-1])
         self.dropout = self.network.dropout > 0
-        double = torch.tensor([bool(m.cfg.algo.loss.double_dqn) for m in members], device=self.device)
+        # C51's loss selects the next action with the online network too: three forwards, as DDQN's
+        double = [bool(m.cfg.algo.loss.double_dqn or m.cfg.algo.loss.distributional) for m in members]
+        double = torch.tensor(double, device=self.device)
         self.double = double.tolist()
         self.agent_streams = generators(seeds, AGENT_STREAM, self.device)
         optim, exploration = OmegaConf.to_object(cfg.optim), OmegaConf.to_object(cfg.exploration)
         noise = self.agent_streams if self.network.noisy else ()
-        self.learner = StackedLearner(self.network, double, self.algo, optim, exploration, noise)
+        self.learner = StackedLearner(self.network, double, self.algo, optim, exploration, noise, self._support())
         self.batch_size = cfg.replay_buffer.batch_size
         replay = cfg.replay_buffer
         self.replay = (
@@ -262,12 +262,20 @@ class Population:
         for member in members:
             self._start_logging(member)
 
+    def _support(self) -> torch.Tensor | None:
+        """C51's atoms, as factories.make_actor lays them; None for Q-values."""
+        algo = self.cfg.algo
+        if not algo.loss.distributional:
+            return None
+        return torch.linspace(algo.support.v_min, algo.support.v_max, algo.support.atoms, device=self.device)
+
     def _stacked_network(self, num_inputs: int) -> StackedQNetwork:
         """Each member's initial weights are drawn as a single run draws them (global seed, then the MLP)."""
-        networks = []
+        algo, networks = self.cfg.algo, []
+        atoms = algo.support.atoms if algo.loss.distributional else 0
         for member in self.members:
             torch.manual_seed(member.cfg.seed)
-            networks.append(factories.make_q_network(self.cfg.network, num_inputs, self.num_actions))
+            networks.append(factories.make_q_network(self.cfg.network, num_inputs, self.num_actions, atoms))
         activation = factories.activation_class(self.cfg.network.activation)
         network = self.cfg.network
         return StackedQNetwork(networks, activation, network.dropout, network.head).to(self.device)
@@ -469,7 +477,7 @@ class Population:
 
         def policy(td: TensorDictBase) -> TensorDictBase:
             observation = td["observation"].view(len(members), trials, -1)
-            greedy = self.network(observation, None, weights).argmax(-1)
+            greedy = self.learner.action_values(observation, None, weights).argmax(-1)
             draws = uniform(streams, (trials, 2), self.device)
             random = (draws[..., 1] * self.num_actions).long().clamp_max(self.num_actions - 1)
             return td.set("action", torch.where(draws[..., 0] < ev.epsilon, random, greedy).reshape(-1))
