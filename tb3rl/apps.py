@@ -96,8 +96,6 @@ def report() -> None:
 def summary() -> None:
     """``tb3rl-summary --set NAME REPORT [REPORT ...] [--set ...] --out DIR``: every set's Table 1 SR and
     P(DDQN > DQN) per world and over worlds, from the reports' runs.csv."""
-    from tb3rl.summary import write_summary
-
     parser = argparse.ArgumentParser(description="Published run sets side by side, from their runs.csv.")
     parser.add_argument(
         "--set",
@@ -116,6 +114,8 @@ def summary() -> None:
             why = "needs at least one report after its name" if not paths else "is given twice"
             parser.error(f"--set {name} {why}")
         named[name] = [Path(p) for p in paths]
+    from tb3rl.summary import write_summary  # after parsing: a usage error needs no statistics stack
+
     try:
         result = write_summary(named, args.out)
     except UserInputError as error:
