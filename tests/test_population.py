@@ -55,10 +55,10 @@ def _random_batches(members: int, count: int, seed: int = 0) -> list[TensorDict]
         ("mlp3x256", True, 3, False),
         ("mlp3x256", True, 1, True),
         ("noisy", True, 1, False),
-        ("noisy", False, 1, False),
-        ("noisy algo.target_update.kind=soft", True, 1, False),
+        pytest.param("noisy", False, 1, False, marks=pytest.mark.slow),
+        pytest.param("noisy algo.target_update.kind=soft", True, 1, False, marks=pytest.mark.slow),
         ("noisy network.head=dueling algo.target_update.kind=soft", False, 1, False),
-        ("mlp3x256 algo=c51", False, 1, False),
+        pytest.param("mlp3x256 algo=c51", False, 1, False, marks=pytest.mark.slow),
         ("mlp3x256 algo=c51", False, 3, True),
         ("noisy algo=rainbow", False, 3, True),
     ],
@@ -340,7 +340,9 @@ def test_a_population_whose_replay_does_not_fit_is_one_line_and_the_launcher_spl
         ("replay_buffer=prioritized", ("dqn", "ddqn")),
         pytest.param("network=noisy", ("dqn", "ddqn"), marks=pytest.mark.slow),
         pytest.param("", ("c51", "c51"), marks=pytest.mark.slow),
-        ("", ("rainbow", "rainbow")),  # C51, noisy layers, 3-step returns and prioritised replay at once
+        # C51, noisy layers, 3-step returns and prioritised replay at once; a population of one of it
+        # repeats and resumes in the default suite (tests/test_variants.py)
+        pytest.param("", ("rainbow", "rainbow"), marks=pytest.mark.slow),
     ],
 )
 def test_a_rainbow_part_in_a_population_is_independent_and_resumes_exactly(
