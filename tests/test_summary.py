@@ -67,5 +67,4 @@ def test_summary_launcher_errors_name_the_bad_argument(tmp_path: Path) -> None:
     assert "nowhere" in missing.stderr and len(missing.stderr.strip().splitlines()) == 1
     empty = run("--set", "mine")
     assert empty.returncode == 2 and "--set mine needs at least one report" in empty.stderr
-    good = run("--set", "mine", str(write_runs(tmp_path / "a", FIRST_REPORT)))
-    assert good.returncode == 0 and "| first | DDQN | 99.7 +- 1.4 (3) | 100 |" in good.stdout
+    # a good run of the console script is in the wheel check (.ci/wheel-check)
