@@ -356,18 +356,22 @@ def cell_values(rows: list[dict[str, Any]]) -> dict[tuple[str, str], dict[str, l
     return {(r["world"], r["algo"]): {"sr": r["per_seed_sr"], "et": r["per_seed_et_all"]} for r in rows}
 
 
-def read_runs_csv(path: Path) -> dict[tuple[str, str], dict[str, list[float]]]:
-    """A published run set's runs.csv (see write_runs_csv) as cell_values gives it."""
+def read_runs_csv(path: Path, role: str = "baseline") -> dict[tuple[str, str], dict[str, list[float]]]:
+    """A published run set's runs.csv (see write_runs_csv) as cell_values gives it; ``role`` names it
+    in the error (the report's baseline, a summary's set)."""
     cells: dict[tuple[str, str], dict[str, list[float]]] = defaultdict(lambda: {"sr": [], "et": []})
     try:
         with path.open(newline="") as handle:
-            for row in csv.DictReader(handle):
+            for line, row in enumerate(csv.DictReader(handle), start=2):
+                sr, et = float(row["sr"]), float(row["et_all"])
+                if not (0 <= sr <= 100 and 0 <= et < math.inf):
+                    raise ValueError(f"line {line}: sr {row['sr']} (expected 0-100), et_all {row['et_all']} (>= 0)")
                 cell = cells[(row["world"], row["algo"])]
-                cell["sr"].append(float(row["sr"]))
-                cell["et"].append(float(row["et_all"]))
+                cell["sr"].append(sr)
+                cell["et"].append(et)
     except (OSError, KeyError, ValueError, UnicodeDecodeError) as error:
         expected = f"expected a runs.csv with columns {list(RUNS_CSV_FIELDS)}"
-        raise UserInputError(f"baseline '{path}': {expected} ({error})") from None
+        raise UserInputError(f"{role} '{path}': {expected} ({error})") from None
     return dict(cells)
 
 

@@ -36,7 +36,7 @@ def load_run_set(name: str, paths: list[Path]) -> Cells:
         csv_path = path / "runs.csv" if path.is_dir() else path
         if not csv_path.is_file():
             raise UserInputError(f"set '{name}': {csv_path} not found (expected a report folder or its runs.csv)")
-        for key, cell in read_runs_csv(csv_path).items():
+        for key, cell in read_runs_csv(csv_path, f"set '{name}'").items():
             if key in cells:
                 raise UserInputError(f"set '{name}': cell {key[0]}/{key[1]} is in both {origin[key]} and {csv_path}")
             cells[key], origin[key] = cell, csv_path

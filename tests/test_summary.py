@@ -68,3 +68,14 @@ def test_summary_launcher_errors_name_the_bad_argument(tmp_path: Path) -> None:
     empty = run("--set", "mine")
     assert empty.returncode == 2 and "--set mine needs at least one report" in empty.stderr
     # a good run of the console script is in the wheel check (.ci/wheel-check)
+
+
+@pytest.mark.parametrize("rate", ["nan", "-1", "250", "ninety"])
+def test_a_meaningless_success_rate_is_refused_with_its_line(rate: str, tmp_path: Path) -> None:
+    folder = write_runs(tmp_path / "a", FIRST_REPORT)
+    rows = (folder / "runs.csv").read_text().splitlines()
+    rows[1] = rows[1].replace(",100.0,", f",{rate},")  # seed 1 of DQN
+    (folder / "runs.csv").write_text("\n".join(rows) + "\n")
+    with pytest.raises(UserInputError, match=r"runs\.csv") as error:
+        write_summary({"bad": [folder]}, tmp_path / "out")
+    assert "\n" not in str(error.value) and (rate in str(error.value))
