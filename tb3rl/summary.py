@@ -114,6 +114,8 @@ def write_summary(named_paths: dict[str, list[Path]], out_dir: Path) -> dict[str
     """summary.md and summary.csv for the named run sets, in the order given."""
     if not named_paths:
         raise UserInputError("no run sets given (expected --set NAME REPORT [REPORT ...])")
+    if out_dir.exists() and not out_dir.is_dir():
+        raise UserInputError(f"--out {out_dir}: is a file (expected a folder for summary.md and summary.csv)")
     sets = {name: load_run_set(name, paths) for name, paths in named_paths.items()}
     rows = improvement_rows(sets)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -55,6 +55,10 @@ def test_a_cell_in_two_reports_of_one_set_is_refused(tmp_path: Path) -> None:
     with pytest.raises(UserInputError, match="cell first/dqn is in both"):
         write_summary({"twice": [first, again]}, tmp_path / "out")
     assert not (tmp_path / "out").exists()
+    (tmp_path / "file").write_text("mine")
+    with pytest.raises(UserInputError, match="is a file"):
+        write_summary({"once": [first]}, tmp_path / "file")
+    assert (tmp_path / "file").read_text() == "mine"
 
 
 def test_summary_launcher_errors_name_the_bad_argument(tmp_path: Path) -> None:
