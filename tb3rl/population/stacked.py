@@ -226,7 +226,7 @@ class StackedLearner:
         self.optimizer = torch.optim.Adam(self.params, lr=optim.lr, fused=optim.fused)
         self.epsilon = torch.full((network.members,), float(exploration.eps_init), device=self.params[0].device)
         self.updates = 0
-        self.priorities: Tensor | None = None  # the last update's squared TD errors [P, B]
+        self.priorities: Tensor | None = None  # the last update's new priorities [P, B]: squared TD errors, C51 losses
 
     # ------------------------------------------------------------------ acting
 
