@@ -109,12 +109,14 @@ class StackedQNetwork(nn.Module):
     def noise(self) -> list[Tensor]:
         return [getattr(self, f"noise_{i}") for i in range(len(self.in_rows))] if self.noisy else []
 
-    def layer_weights(self, params: Sequence[Tensor] | None = None, noise: Sequence[Tensor] | None = None) -> list:
+    def layer_weights(
+        self, params: Sequence[Tensor] | None = None, noise: Sequence[Tensor] | None = None
+    ) -> Sequence[Tensor]:
         """What each layer multiplies by: the weights, or ``mu + sigma * noise`` for noisy layers.
         ``params`` (in ``parameters()`` order) and ``noise`` replace the network's own (a target copy)."""
+        if not self.noisy:  # the hot path: no list built
+            return self.weights if params is None else params
         params = list(self.parameters()) if params is None else list(params)
-        if not self.noisy:
-            return params
         count, noise = len(self.in_rows), self.noise if noise is None else noise
         return [mu + sigma * eps for mu, sigma, eps in zip(params[:count], params[count:], noise, strict=True)]
 
