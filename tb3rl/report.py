@@ -403,12 +403,17 @@ def compare_run_sets(
     return cells
 
 
+def csv_scores(cells: dict[tuple[str, str], dict[str, list[float]]]) -> Scores:
+    """The scores of a run set read from runs.csv: final SR only (it keeps no along-training scores)."""
+    return {"final": {key: cell["sr"] for key, cell in cells.items()}, "along": {}}
+
+
 def load_baseline(paths: list[Path]) -> tuple[dict[tuple[str, str], dict[str, list[float]]], Scores]:
     """A baseline's cells and scores: from its run folders, or from a published runs.csv (a run set
     whose folders are not kept; final SR only, no along-training scores)."""
     if len(paths) == 1 and paths[0].suffix == ".csv":
         cells = read_runs_csv(paths[0])
-        return cells, {"final": {key: cell["sr"] for key, cell in cells.items()}, "along": {}}
+        return cells, csv_scores(cells)
     runs = find_runs(paths)
     return cell_values(summarise(runs)), run_scores(runs)
 

@@ -16,6 +16,7 @@ from tb3rl.errors import UserInputError
 from tb3rl.report import (
     PAPER_TABLE,
     aggregate_statistics,
+    csv_scores,
     improvement_verdict,
     mean_ci,
     mean_text,
@@ -73,8 +74,7 @@ def improvement_rows(sets: dict[str, Cells]) -> list[dict[str, Any]]:
     95 % stratified bootstrap interval (tb3rl.report.aggregate_statistics)."""
     rows = []
     for name, cells in sets.items():
-        scores = {"final": {key: cell["sr"] for key, cell in cells.items()}, "along": {}}
-        for row in aggregate_statistics(scores):
+        for row in aggregate_statistics(csv_scores(cells)):
             rows.append({"set": name, **row})
     return rows
 
