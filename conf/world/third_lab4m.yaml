@@ -1,7 +1,7 @@
 # The first reconstruction of the paper's unpublished third world (paper-facts section 5), from
 # the same lab's 4 m worlds: thin walls, five white boxes, start near a corner. The default
 # `third` (third.yaml) replaced it; this file keeps the runs published on it reproducible
-# (docs/results/full/ and docs/results/report.md were trained here, under the name `third`).
+# (docs/results/full/ and docs/results/paper_short/report.md were trained here, under the name `third`).
 name: third_lab4m
 description: "4.1 m arena with five boxes in the middle; the robot starts near the (0, 0) corner."
 arena: {x: [0.0, 4.1], y: [-4.1, 0.0]}
