@@ -69,6 +69,7 @@ class StackedQNetwork(nn.Module):
         self.activation = activation()
         self.dropout = dropout
         self.head = head
+        self._noisy_weights: list[Tensor] | None = None  # mu + sigma * noise: several forwards share one build
 
     @staticmethod
     def _linears(network: nn.Module, head: str) -> list:
@@ -116,9 +117,23 @@ class StackedQNetwork(nn.Module):
         ``params`` (in ``parameters()`` order) and ``noise`` replace the network's own (a target copy)."""
         if not self.noisy:  # the hot path: no list built
             return self.weights if params is None else params
+        if params is None and noise is None:
+            if self._noisy_weights is None:
+                with torch.enable_grad():  # built while acting too, it must still carry the update's gradient
+                    self._noisy_weights = self.combine(list(self.parameters()), self.noise)
+            return self._noisy_weights
         params = list(self.parameters()) if params is None else list(params)
-        count, noise = len(self.in_rows), self.noise if noise is None else noise
+        return self.combine(params, self.noise if noise is None else noise)
+
+    def combine(self, params: Sequence[Tensor], noise: Sequence[Tensor]) -> list[Tensor]:
+        """Noisy layers' ``mu + sigma * noise`` from ``params`` (means, then deviations) and ``noise``."""
+        count = len(self.in_rows)
         return [mu + sigma * eps for mu, sigma, eps in zip(params[:count], params[count:], noise, strict=True)]
+
+    def weights_changed(self) -> None:
+        """Forget the built noisy weights: call after the means, deviations or noise change in place
+        (an optimiser step, a new noise draw, a loaded checkpoint)."""
+        self._noisy_weights = None
 
     @torch.no_grad()
     def resample_noise(self, streams: Sequence[torch.Generator]) -> None:
@@ -138,6 +153,7 @@ class StackedQNetwork(nn.Module):
                 offset += linear.out_features
                 noise[:, :rows, column : column + linear.out_features] = inputs[:, :, None] * outputs[:, None, :]
                 column += linear.out_features
+        self.weights_changed()
 
     def forward(self, x: Tensor, keep: Tensor | None = None, weights: Sequence[Tensor] | None = None) -> Tensor:
         """Q-values [P, B, actions]; ``weights`` replaces what the layers multiply by (a target copy, a
@@ -225,6 +241,7 @@ class StackedLearner:
         self.params = list(network.parameters())
         self.target = [p.detach().clone() for p in self.params]
         self.target_noise = [n.clone() for n in network.noise]
+        self._target_weights: Sequence[Tensor] | None = None  # built once per target change (noisy layers)
         self.optimizer = torch.optim.Adam(self.params, lr=optim.lr, fused=optim.fused)
         self.epsilon = torch.full((network.members,), float(exploration.eps_init), device=self.params[0].device)
         self.updates = 0
@@ -236,7 +253,14 @@ class StackedLearner:
         return self.network(observation, keep)
 
     def target_q_values(self, observation: Tensor, keep: Tensor | None) -> Tensor:
-        return self.network(observation, keep, self.network.layer_weights(self.target, self.target_noise))
+        if self._target_weights is None:
+            self._target_weights = self.network.layer_weights(self.target, self.target_noise)
+        return self.network(observation, keep, self._target_weights)
+
+    def weights_changed(self) -> None:
+        """Forget the built online and target weights: call after changing either in place."""
+        self._target_weights = None
+        self.network.weights_changed()
 
     def log_probabilities(self, outputs: Tensor) -> Tensor:
         """C51's log p [P, B, atoms, actions] from the network's outputs, as the C51 network unflattens
@@ -318,6 +342,7 @@ class StackedLearner:
         if self.optim_cfg.max_grad_norm is not None:
             self._clip_per_member(self.optim_cfg.max_grad_norm)
         self.optimizer.step()
+        self.network.weights_changed()
         self.updates += 1
         self._follow_target()
         if self.network.noisy:
@@ -337,8 +362,10 @@ class StackedLearner:
         with torch.no_grad():
             if target.kind == "soft":
                 torch._foreach_lerp_(self.target, self.params, target.tau)
+                self._target_weights = None
             elif self.updates % target.period == 0:  # torchrl HardUpdate: every period-th step
                 torch._foreach_copy_(self.target, self.params)
+                self._target_weights = None
 
     def copy_targets(self, members: Tensor) -> None:
         """The authors' copy at an episode end, for the members (indices) whose episode ended."""
@@ -348,6 +375,7 @@ class StackedLearner:
             targets, sources = [*self.target, *self.target_noise], [*self.params, *self.network.noise]
             for target, online in zip(targets, sources, strict=True):
                 target.index_copy_(0, members, online.index_select(0, members))
+        self._target_weights = None
 
     def step_epsilon(self, count: int) -> None:
         """The exploration schedule after ``count`` learning steps (tb3rl.training.exploration and

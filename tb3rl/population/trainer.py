@@ -578,6 +578,7 @@ class Population:
             for key, buffers in (("noise", self.network.noise), ("target_noise", learner.target_noise)):
                 for i, buffer in enumerate(buffers):
                     buffer.copy_(torch.stack([s[key][i] for s in states]))
+        learner.weights_changed()
         if states[0]["optimizer"]["exp_avg"][0] is not None:
             saved = learner.optimizer.state_dict()
             saved["state"] = {
