@@ -151,7 +151,8 @@ class StackedQNetwork(nn.Module):
                 offset += linear.in_features
                 outputs = scaled[:, offset : offset + linear.out_features]
                 offset += linear.out_features
-                noise[:, :rows, column : column + linear.out_features] = inputs[:, :, None] * outputs[:, None, :]
+                block = noise[:, :rows, column : column + linear.out_features]
+                torch.mul(inputs[:, :, None], outputs[:, None, :], out=block)  # in place: one pass, not two
                 column += linear.out_features
         self.weights_changed()
 
