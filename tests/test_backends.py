@@ -146,12 +146,14 @@ def test_lidar_keeps_every_face_when_the_walls_leave_a_gap() -> None:
     assert int(TorchSimulator(parse_world(data), 1).ray_geometry.hidden.sum()) == 12
 
 
+@pytest.mark.slow  # compiles (env.sim_compile is a switch, not the default)
 def test_written_out_running_sum_equals_cumsum() -> None:
     """The compiled kinematics' sub-step sums are the eager ones, to the bit."""
     values = torch.randn(10, 4096, generator=torch.Generator().manual_seed(0)) * 0.01
     assert torch.equal(torch.compile(_running_sum, dynamic=False)(values), torch.cumsum(values, 0))
 
 
+@pytest.mark.slow  # compiles (env.sim_compile is a switch, not the default)
 def test_compiled_torch_backend_matches_eager() -> None:
     world = load_world("second")
     results = {}

@@ -62,7 +62,9 @@ def test_results_are_written_after_everything_else(tmp_path: Path) -> None:
         assert (tmp_path / name).stat().st_mtime_ns <= results, name
 
 
-@pytest.mark.parametrize("device", ["mps", "tpu", "cuda:x"])
+@pytest.mark.parametrize(
+    "device", [pytest.param("mps", marks=pytest.mark.slow), pytest.param("tpu", marks=pytest.mark.slow), "cuda:x"]
+)
 def test_an_unsupported_device_is_one_line(tmp_path: Path, device: str) -> None:
     result = run_launcher([*TINY_RUN, f"device={device}", f"run_dir={tmp_path}"], cwd=tmp_path)
     assert result.returncode != 0

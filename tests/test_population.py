@@ -336,12 +336,12 @@ def test_a_population_whose_replay_does_not_fit_is_one_line_and_the_launcher_spl
 @pytest.mark.parametrize(
     ("variant", "algos"),
     [
-        ("algo.n_step=3", ("dqn", "ddqn")),
-        ("replay_buffer=prioritized", ("dqn", "ddqn")),
+        # all slow: C51, noisy layers, 3-step returns and prioritised replay at once, a population of
+        # one, repeats and resumes in the default suite (tests/test_variants.py)
+        pytest.param("algo.n_step=3", ("dqn", "ddqn"), marks=pytest.mark.slow),
+        pytest.param("replay_buffer=prioritized", ("dqn", "ddqn"), marks=pytest.mark.slow),
         pytest.param("network=noisy", ("dqn", "ddqn"), marks=pytest.mark.slow),
         pytest.param("", ("c51", "c51"), marks=pytest.mark.slow),
-        # C51, noisy layers, 3-step returns and prioritised replay at once; a population of one of it
-        # repeats and resumes in the default suite (tests/test_variants.py)
         pytest.param("", ("rainbow", "rainbow"), marks=pytest.mark.slow),
     ],
 )
