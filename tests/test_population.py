@@ -336,8 +336,8 @@ def test_a_population_whose_replay_does_not_fit_is_one_line_and_the_launcher_spl
 @pytest.mark.parametrize(
     ("variant", "algos"),
     [
-        # all slow: C51, noisy layers, 3-step returns and prioritised replay at once, a population of
-        # one, repeats and resumes in the default suite (tests/test_variants.py)
+        # all slow; the default suite runs Rainbow (C51, noisy layers, 3-step returns and prioritised
+        # replay at once) as a population of one that repeats and resumes (tests/test_variants.py)
         pytest.param("algo.n_step=3", ("dqn", "ddqn"), marks=pytest.mark.slow),
         pytest.param("replay_buffer=prioritized", ("dqn", "ddqn"), marks=pytest.mark.slow),
         pytest.param("network=noisy", ("dqn", "ddqn"), marks=pytest.mark.slow),
