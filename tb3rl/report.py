@@ -201,59 +201,67 @@ def summarise(runs: list[Run]) -> list[dict[str, Any]]:
     return rows
 
 
-def write_tables(rows: list[dict[str, Any]], out_dir: Path) -> tuple[Path, Path]:
-    header = [
-        "world",
-        "algorithm",
-        "seeds",
-        "train episodes",
-        "ET all trials (s)",
-        "mean per-seed ET std (s)",
-        "ET successes (s)",
-        "SR (%)",
-        "SR per goal (%)",
-        "SR along training (%)",
-        "paper ET (s)",
-        "paper SR (%)",
+TABLE1_HEADER = [
+    "world",
+    "algorithm",
+    "seeds",
+    "train episodes",
+    "ET all trials (s)",
+    "mean per-seed ET std (s)",
+    "ET successes (s)",
+    "SR (%)",
+    "SR per goal (%)",
+    "SR along training (%)",
+    "paper ET (s)",
+    "paper SR (%)",
+]
+
+
+def table1_cells(row: dict[str, Any]) -> list[str]:
+    """One Markdown row of Table 1, in TABLE1_HEADER's order."""
+    paper = row["paper"]
+    return [
+        row["world"],
+        row["algo"],
+        str(len(row["seeds"])),
+        "/".join(str(e) for e in sorted(set(row["episodes"]))),
+        mean_text(*row["et_all"]),
+        f"{row['et_std_all']:.2f}",
+        mean_text(*row["et_success"]),
+        mean_text(*row["sr"], digits=1),
+        " / ".join(f"{v:.0f}" for v in row["per_goal_sr"]),
+        mean_text(*row["sr_along_training"], digits=1),
+        f"{paper[0]:.2f} +- {paper[1]:.2f}" if paper else "-",
+        f"{paper[2]:.0f}" if paper else "-",
     ]
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    csv_rows = []
-    for row in rows:
-        paper = row["paper"]
-        cells = [
-            row["world"],
-            row["algo"],
-            str(len(row["seeds"])),
-            "/".join(str(e) for e in sorted(set(row["episodes"]))),
-            mean_text(*row["et_all"]),
-            f"{row['et_std_all']:.2f}",
-            mean_text(*row["et_success"]),
-            mean_text(*row["sr"], digits=1),
-            " / ".join(f"{v:.0f}" for v in row["per_goal_sr"]),
-            mean_text(*row["sr_along_training"], digits=1),
-            f"{paper[0]:.2f} +- {paper[1]:.2f}" if paper else "-",
-            f"{paper[2]:.0f}" if paper else "-",
-        ]
-        lines.append("| " + " | ".join(cells) + " |")
-        csv_rows.append(
-            {
-                "world": row["world"],
-                "algo": row["algo"],
-                "seeds": len(row["seeds"]),
-                "et_all_mean": row["et_all"][0],
-                "et_all_ci95": row["et_all"][1],
-                "et_std_all_mean": row["et_std_all"],
-                "et_success_mean": row["et_success"][0],
-                "et_success_ci95": row["et_success"][1],
-                "sr_mean": row["sr"][0],
-                "sr_ci95": row["sr"][1],
-                "sr_along_training_mean": row["sr_along_training"][0],
-                "sr_along_training_ci95": row["sr_along_training"][1],
-                "paper_et_mean": paper[0] if paper else None,
-                "paper_et_std": paper[1] if paper else None,
-                "paper_sr": paper[2] if paper else None,
-            }
-        )
+
+
+def table1_csv_row(row: dict[str, Any]) -> dict[str, Any]:
+    """One row of table1.csv: the numbers of table1_cells, unformatted."""
+    paper = row["paper"]
+    return {
+        "world": row["world"],
+        "algo": row["algo"],
+        "seeds": len(row["seeds"]),
+        "et_all_mean": row["et_all"][0],
+        "et_all_ci95": row["et_all"][1],
+        "et_std_all_mean": row["et_std_all"],
+        "et_success_mean": row["et_success"][0],
+        "et_success_ci95": row["et_success"][1],
+        "sr_mean": row["sr"][0],
+        "sr_ci95": row["sr"][1],
+        "sr_along_training_mean": row["sr_along_training"][0],
+        "sr_along_training_ci95": row["sr_along_training"][1],
+        "paper_et_mean": paper[0] if paper else None,
+        "paper_et_std": paper[1] if paper else None,
+        "paper_sr": paper[2] if paper else None,
+    }
+
+
+def write_tables(rows: list[dict[str, Any]], out_dir: Path) -> tuple[Path, Path]:
+    """table1.md (with how to read it) and table1.csv from the per-cell rows."""
+    lines = ["| " + " | ".join(TABLE1_HEADER) + " |", "|" + "---|" * len(TABLE1_HEADER)]
+    lines += ["| " + " | ".join(table1_cells(row)) + " |" for row in rows]
     markdown = out_dir / "table1.md"
     markdown.write_text(
         "ET: episode time in simulated seconds, mean over seeds of each seed's mean over all 100 trials "
@@ -263,6 +271,7 @@ def write_tables(rows: list[dict[str, Any]], out_dir: Path) -> tuple[Path, Path]
         + "\n".join(lines)
         + "\n"
     )
+    csv_rows = [table1_csv_row(row) for row in rows]
     table_csv = out_dir / "table1.csv"
     with table_csv.open("w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(csv_rows[0]))
