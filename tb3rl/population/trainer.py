@@ -229,21 +229,10 @@ class Population:
         self.template = factories.make_actor(cfg.network, self.env, self.device, cfg.algo)  # one member's layout
         self.network = self._stacked_network(nav.observation_spec["observation"].shape[-1])
         self.dropout = self.network.dropout > 0
-        # C51's loss selects the next action with the online network too: three forwards, as DDQN's
-        double = [bool(m.cfg.algo.loss.double_dqn or m.cfg.algo.loss.distributional) for m in members]
-        double = torch.tensor(double, device=self.device)
-        self.double = double.tolist()
         self.agent_streams = generators(seeds, AGENT_STREAM, self.device)
-        optim, exploration = OmegaConf.to_object(cfg.optim), OmegaConf.to_object(cfg.exploration)
-        noise = self.agent_streams if self.network.noisy else ()
-        self.learner = StackedLearner(self.network, double, self.algo, optim, exploration, noise, self._support())
+        self.learner = self._stacked_learner()
         self.batch_size = cfg.replay_buffer.batch_size
-        replay = cfg.replay_buffer
-        self.replay = (
-            StackedPrioritizedReplay(replay.capacity, self.device, replay.alpha, replay.beta, self.agent_streams)
-            if replay.prioritized
-            else StackedReplay(replay.capacity, self.size, self.device)
-        )
+        self.replay = self._stacked_replay()
         n_step = cfg.algo.n_step
         self.n_step = LockstepNStepWindow(n_step, cfg.algo.gamma, factories.TRANSITION_KEYS) if n_step > 1 else None
         self.update_credit = 0.0
@@ -261,6 +250,23 @@ class Population:
                 stream.set_state(state)
         for member in members:
             self._start_logging(member)
+
+    def _stacked_learner(self) -> StackedLearner:
+        """The members' networks, targets, Adam and epsilon; each member's double flag its own."""
+        # C51's loss selects the next action with the online network too: three forwards, as DDQN's
+        double = [bool(m.cfg.algo.loss.double_dqn or m.cfg.algo.loss.distributional) for m in self.members]
+        double = torch.tensor(double, device=self.device)
+        self.double = double.tolist()
+        optim, exploration = OmegaConf.to_object(self.cfg.optim), OmegaConf.to_object(self.cfg.exploration)
+        noise = self.agent_streams if self.network.noisy else ()
+        return StackedLearner(self.network, double, self.algo, optim, exploration, noise, self._support())
+
+    def _stacked_replay(self) -> StackedReplay | StackedPrioritizedReplay:
+        """One replay per member, stored together: uniform, or prioritised with each member's sampler."""
+        replay = self.cfg.replay_buffer
+        if replay.prioritized:
+            return StackedPrioritizedReplay(replay.capacity, self.device, replay.alpha, replay.beta, self.agent_streams)
+        return StackedReplay(replay.capacity, self.size, self.device)
 
     def _support(self) -> torch.Tensor | None:
         """C51's atoms, as factories.make_actor lays them; None for Q-values."""
