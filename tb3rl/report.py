@@ -361,14 +361,24 @@ def write_evaluations(runs: list[Run], out_dir: Path) -> Path | None:
 
 
 def cell_values(rows: list[dict[str, Any]]) -> dict[tuple[str, str], dict[str, list[float]]]:
-    """(world, algo) -> per-seed SR and ET of a summarised run set."""
-    return {(r["world"], r["algo"]): {"sr": r["per_seed_sr"], "et": r["per_seed_et_all"]} for r in rows}
+    """(world, algo) -> the seeds and their SR, ET and training episodes in a summarised run set."""
+    return {
+        (r["world"], r["algo"]): {
+            "seed": r["seeds"],
+            "sr": r["per_seed_sr"],
+            "et": r["per_seed_et_all"],
+            "episodes": r["episodes"],
+        }
+        for r in rows
+    }
 
 
 def read_runs_csv(path: Path, role: str = "baseline") -> dict[tuple[str, str], dict[str, list[float]]]:
     """A published run set's runs.csv (see write_runs_csv) as cell_values gives it; ``role`` names it
     in the error (the report's baseline, a summary's set)."""
-    cells: dict[tuple[str, str], dict[str, list[float]]] = defaultdict(lambda: {"sr": [], "et": []})
+    cells: dict[tuple[str, str], dict[str, list[float]]] = defaultdict(
+        lambda: {"seed": [], "sr": [], "et": [], "episodes": []}
+    )
     try:
         with path.open(newline="") as handle:
             for line, row in enumerate(csv.DictReader(handle), start=2):
@@ -378,6 +388,8 @@ def read_runs_csv(path: Path, role: str = "baseline") -> dict[tuple[str, str], d
                 cell = cells[(row["world"], row["algo"])]
                 cell["sr"].append(sr)
                 cell["et"].append(et)
+                cell["seed"].append(int(row["seed"]))
+                cell["episodes"].append(int(row["episodes"]))
     except (OSError, KeyError, ValueError, UnicodeDecodeError) as error:
         expected = f"expected a runs.csv with columns {list(RUNS_CSV_FIELDS)}"
         raise UserInputError(f"{role} '{path}': {expected} ({error})") from None

@@ -29,8 +29,9 @@ Cells = dict[tuple[str, str], dict[str, list[float]]]  # (world, algo) -> {"sr":
 
 
 def load_run_set(name: str, paths: list[Path]) -> Cells:
-    """One set's cells from its reports (folders holding runs.csv, or runs.csv files); a cell may
-    come from only one of them, so a set never counts a run twice."""
+    """One set's cells from its reports (folders holding runs.csv, or runs.csv files). Reports may
+    share a cell when they hold other seeds of it at the same budget (a set extended by more seeds);
+    a seed in two reports, or one cell trained for different budgets, is refused."""
     cells: Cells = {}
     origin: dict[tuple[str, str], Path] = {}
     for path in paths:
@@ -39,9 +40,25 @@ def load_run_set(name: str, paths: list[Path]) -> Cells:
             raise UserInputError(f"set '{name}': {csv_path} not found (expected a report folder or its runs.csv)")
         for key, cell in read_runs_csv(csv_path, f"set '{name}'").items():
             if key in cells:
-                raise UserInputError(f"set '{name}': cell {key[0]}/{key[1]} is in both {origin[key]} and {csv_path}")
-            cells[key], origin[key] = cell, csv_path
+                _check_extension(f"set '{name}': cell {key[0]}/{key[1]}", cells[key], origin[key], cell, csv_path)
+                cells[key] = {column: cells[key][column] + cell[column] for column in cell}
+            else:
+                cells[key], origin[key] = cell, csv_path
     return cells
+
+
+def _check_extension(
+    where: str, have: dict[str, list[float]], first: Path, more: dict[str, list[float]], path: Path
+) -> None:
+    """More seeds of a cell: none of them already in it, trained for the same episodes."""
+    repeated = sorted(set(have["seed"]) & set(more["seed"]))
+    if repeated:
+        raise UserInputError(f"{where}: seed {repeated[0]} is in both {first} and {path}")
+    if set(have["episodes"]) != set(more["episodes"]):
+        raise UserInputError(
+            f"{where}: trained for {sorted(set(have['episodes']))} episodes in {first}, "
+            f"{sorted(set(more['episodes']))} in {path} (expected the same budget)"
+        )
 
 
 def _cell_order(sets: dict[str, Cells]) -> list[tuple[str, str]]:

@@ -21,14 +21,16 @@ FIRST_REPORT = {("first", "dqn"): [100.0, 98.0, 100.0], ("first", "ddqn"): [100.
 SECOND_REPORT = {("second", "dqn"): [80.0, 85.0, 90.0], ("second", "ddqn"): [95.0, 96.0, 97.0]}
 
 
-def write_runs(folder: Path, cells: dict[tuple[str, str], list[float]]) -> Path:
+def write_runs(
+    folder: Path, cells: dict[tuple[str, str], list[float]], first_seed: int = 1, episodes: int = 3000
+) -> Path:
     folder.mkdir(parents=True)
     with (folder / "runs.csv").open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(RUNS_CSV_FIELDS)
         for (world, algo), rates in cells.items():
-            for seed, rate in enumerate(rates, start=1):
-                writer.writerow([world, algo, seed, 3000, rate, 15.0])
+            for seed, rate in enumerate(rates, start=first_seed):
+                writer.writerow([world, algo, seed, episodes, rate, 15.0])
     return folder
 
 
@@ -50,10 +52,23 @@ def test_a_set_spanning_two_reports_is_summarised_per_world_and_over_worlds(tmp_
     assert any(r["worlds"] == "all worlds" and r["statistic"] == "p_improvement" for r in rows)
 
 
-def test_a_cell_in_two_reports_of_one_set_is_refused(tmp_path: Path) -> None:
+def test_more_seeds_of_a_cell_in_a_second_report_extend_the_set(tmp_path: Path) -> None:
+    first = write_runs(tmp_path / "a", FIRST_REPORT)
+    more = write_runs(tmp_path / "b", {("first", "dqn"): [90.0, 94.0]}, first_seed=4)
+    result = write_summary({"ten seeds": [first, more]}, tmp_path / "out")
+    text = result["markdown"].read_text()
+    # seeds 1-5: 100, 98, 100, 90, 94 -> mean 96.4; DDQN keeps its 3 seeds
+    assert "| first | DQN | 96.4 +- " in text and " (5) | 100 |" in text
+    assert "| first | DDQN | 99.7 +- 1.4 (3) | 100 |" in text
+
+
+def test_a_seed_in_two_reports_or_two_budgets_of_one_cell_are_refused(tmp_path: Path) -> None:
     first, again = write_runs(tmp_path / "a", FIRST_REPORT), write_runs(tmp_path / "b", FIRST_REPORT)
-    with pytest.raises(UserInputError, match="cell first/dqn is in both"):
+    with pytest.raises(UserInputError, match="cell first/dqn: seed 1 is in both"):
         write_summary({"twice": [first, again]}, tmp_path / "out")
+    longer = write_runs(tmp_path / "c", {("first", "dqn"): [90.0]}, first_seed=4, episodes=5000)
+    with pytest.raises(UserInputError, match=r"cell first/dqn: trained for \[3000\] episodes in .*, \[5000\] in"):
+        write_summary({"mixed": [first, longer]}, tmp_path / "out")
     assert not (tmp_path / "out").exists()
     (tmp_path / "file").write_text("mine")
     with pytest.raises(UserInputError, match="is a file"):
