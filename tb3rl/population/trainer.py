@@ -14,6 +14,7 @@ import time
 from collections import deque
 from contextlib import ExitStack
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +35,7 @@ from tb3rl.training.checkpoint import (
     POPULATION_FORMAT,
     CheckpointError,
     csv_row_counts,
-    save_checkpoint,
+    save_checkpoints,
     truncate_csv_files,
 )
 from tb3rl.training.episode_stats import EpisodeStatsAcrossResume
@@ -516,8 +517,9 @@ class Population:
     # ------------------------------------------------------------------ checkpoints: one file per member
 
     def save(self, members: list[Member]) -> None:
-        for member in members:
-            save_checkpoint(member.checkpoint_path, self.member_state(self.members.index(member)), POPULATION_FORMAT)
+        """The members' checkpoints as one set: a kill while writing keeps the previous set (equal progress)."""
+        states = [(m.checkpoint_path, partial(self.member_state, self.members.index(m))) for m in members]
+        save_checkpoints(states, POPULATION_FORMAT)
 
     def member_state(self, p: int) -> dict[str, Any]:
         member, learner = self.members[p], self.learner

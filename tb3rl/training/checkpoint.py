@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 import pickle
-from collections.abc import Mapping
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -38,13 +38,35 @@ class CheckpointError(UserInputError):
 
 def save_checkpoint(path: Path, state: Mapping[str, Any], format: str = FORMAT) -> None:
     """Write to a temporary file, fsync, then rename: a kill at any moment leaves a whole file."""
+    os.replace(_write_temporary(path, state, format), path)
+
+
+def save_checkpoints(states: Iterable[tuple[Path, Callable[[], Mapping[str, Any]]]], format: str = FORMAT) -> None:
+    """Checkpoints that belong together (a population's members, each state built when its turn comes):
+    every file written first, then all renamed, so a kill while writing leaves the previous set whole,
+    at one moment; only a kill among the renames splits it, and a resume then keeps members of unequal
+    progress apart (tb3rl.population.trainer.train_population)."""
+    written: list[tuple[Path, Path]] = []
+    try:
+        for path, state in states:
+            written.append((_write_temporary(path, state(), format), path))
+    except BaseException:
+        for tmp, _ in written:
+            tmp.unlink(missing_ok=True)
+        raise
+    for tmp, path in written:
+        os.replace(tmp, path)
+
+
+def _write_temporary(path: Path, state: Mapping[str, Any], format: str) -> Path:
+    """``path``'s state, fsynced, beside it under a temporary name (the caller renames it)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
     with open(tmp, "wb") as handle:
         torch.save({"format": format, **state}, handle)
         handle.flush()
         os.fsync(handle.fileno())
-    os.replace(tmp, path)
+    return tmp
 
 
 def load_checkpoint(
