@@ -58,3 +58,13 @@ def test_an_error_while_writing_a_set_removes_its_temporary_files(tmp_path: Path
         save_checkpoints(states, POPULATION_FORMAT)
     assert _values(paths) == [1, 1]
     assert not any(p.with_suffix(".pt.tmp").exists() for p in paths)
+
+    class FullDisk:  # torch.save fails half-way through the second file, after writing part of it
+        def __reduce__(self) -> tuple:
+            raise OSError("disk full while writing")
+
+    states = [(paths[0], lambda: {"config": {}, "value": torch.tensor(2)}), (paths[1], lambda: {"x": FullDisk()})]
+    with pytest.raises(OSError, match="disk full while writing"):
+        save_checkpoints(states, POPULATION_FORMAT)
+    assert _values(paths) == [1, 1]
+    assert not any(p.with_suffix(".pt.tmp").exists() for p in paths)

@@ -232,6 +232,7 @@ class Population:
         self.dropout = self.network.dropout > 0
         self.agent_streams = generators(seeds, AGENT_STREAM, self.device)
         self.learner = self._stacked_learner()
+        self.double = self.learner.double_dqn.tolist()  # read once: the dropout masks' per-member count
         self.batch_size = cfg.replay_buffer.batch_size
         self.replay = self._stacked_replay()
         n_step = cfg.algo.n_step
@@ -257,7 +258,6 @@ class Population:
         # C51's loss selects the next action with the online network too: three forwards, as DDQN's
         double = [bool(m.cfg.algo.loss.double_dqn or m.cfg.algo.loss.distributional) for m in self.members]
         double = torch.tensor(double, device=self.device)
-        self.double = double.tolist()
         optim, exploration = OmegaConf.to_object(self.cfg.optim), OmegaConf.to_object(self.cfg.exploration)
         noise = self.agent_streams if self.network.noisy else ()
         return StackedLearner(self.network, double, self.algo, optim, exploration, noise, self._support())

@@ -46,22 +46,27 @@ def save_checkpoints(states: Iterable[tuple[Path, Callable[[], Mapping[str, Any]
     every file written first, then all renamed, so a kill while writing leaves the previous set whole,
     at one moment; only a kill among the renames splits it, and a resume then keeps members of unequal
     progress apart (tb3rl.population.trainer.train_population)."""
-    written: list[tuple[Path, Path]] = []
+    paths: list[Path] = []
     try:
         for path, state in states:
-            written.append((_write_temporary(path, state(), format), path))
+            paths.append(path)  # before writing: a write that fails half-way leaves its file to remove
+            _write_temporary(path, state(), format)
     except BaseException:
-        for tmp, _ in written:
-            tmp.unlink(missing_ok=True)
+        for path in paths:
+            _temporary(path).unlink(missing_ok=True)
         raise
-    for tmp, path in written:
-        os.replace(tmp, path)
+    for path in paths:
+        os.replace(_temporary(path), path)
+
+
+def _temporary(path: Path) -> Path:
+    return path.with_suffix(path.suffix + ".tmp")
 
 
 def _write_temporary(path: Path, state: Mapping[str, Any], format: str) -> Path:
     """``path``'s state, fsynced, beside it under a temporary name (the caller renames it)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp = _temporary(path)
     with open(tmp, "wb") as handle:
         torch.save({"format": format, **state}, handle)
         handle.flush()
