@@ -35,9 +35,13 @@ class StackedReplay:
     def extend(self, rows: TensorDictBase) -> None:
         """``rows``: [T, P] transitions, row t of every member."""
         count = rows.shape[0]
-        index = (self.cursor + torch.arange(count)) % self.capacity
         flat = self._flatten(rows)
-        self.storage.set(index.to(self.storage.device) if self.storage.initialized else index, flat)
+        if self.cursor + count <= self.capacity:
+            # a slice: TorchRL reads a tensor index's last entry back to the host (a device sync per step)
+            self.storage.set(slice(self.cursor, self.cursor + count), flat)
+        else:
+            index = (self.cursor + torch.arange(count)) % self.capacity
+            self.storage.set(index.to(self.storage.device) if self.storage.initialized else index, flat)
         self.cursor = (self.cursor + count) % self.capacity
         self.size = min(self.size + count, self.capacity)
 

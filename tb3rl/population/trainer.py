@@ -310,8 +310,8 @@ class Population:
             while any(m.active for m in self.members):
                 data = next(batches).reshape(self.size, self.num_envs)
                 ended = self.record_episodes(data)
-                if self.algo.target_update.copy_on_episode_end:
-                    self.learner.copy_targets(ended)
+                if ended and self.algo.target_update.copy_on_episode_end:
+                    self.learner.copy_targets(torch.tensor(ended, device=self.device))
                 self.store(data)
                 for member in self.active_members():
                     member.counters["frames"] += self.num_envs
@@ -356,13 +356,13 @@ class Population:
     def active_members(self) -> list[Member]:
         return [m for m in self.members if m.active]
 
-    def record_episodes(self, data: TensorDictBase) -> torch.Tensor:
-        """Log each active member's finished episodes; the indices of the members whose episode ended."""
+    def record_episodes(self, data: TensorDictBase) -> list[int]:
+        """Log each active member's finished episodes; the members whose episode ended. The one host read
+        a step that training needs (episode budgets decide when a member stops): the [P] mask as a list."""
         following = self.episode_stats.complete(data["next"])
         done = following["done"].squeeze(-1)  # [P, E]
-        ended = done.any(1) & torch.tensor([m.active for m in self.members], device=done.device)
-        ended = ended.nonzero().squeeze(-1)
-        for p in ended.tolist():
+        ended = [p for p, any_done in enumerate(done.any(1).tolist()) if any_done and self.members[p].active]
+        for p in ended:
             member = self.members[p]
             log_episodes(following[p][done[p]], member.counters, member.recent_success, member.logger)
         return ended
