@@ -555,7 +555,7 @@ def write_improvement_comparison(mine: list[dict[str, Any]], theirs: list[dict[s
     return path
 
 
-def improvement_verdict(interval: tuple[float, float, float] | None) -> str:
+def improvement_verdict(interval: statistics.Interval | None) -> str:
     if interval is None:
         return "-"
     _, low, high = interval

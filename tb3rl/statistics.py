@@ -27,7 +27,14 @@ def probability_of_improvement(x: Sequence[float], y: Sequence[float]) -> float:
     return float(np.mean((a > b) + 0.5 * (a == b)))
 
 
-def _interval(samples: Sequence[Sequence[float]], statistic, seed: int) -> tuple[float, float, float]:
+Interval = tuple[float, float, float]  # point, 95 % low, 95 % high
+
+
+def _interval(samples: Sequence[Sequence[float]], statistic, seed: int) -> Interval | None:
+    """None where a stratum holds one run (a sweep's report while it is still training): it cannot be
+    resampled (scipy refuses), and an interval holding it fixed would claim more than one run shows."""
+    if any(len(s) < 2 for s in samples):
+        return None
     point = float(statistic(*samples))
     if all(len(set(s)) <= 1 for s in samples):  # nothing to resample: the interval is the point
         return point, point, point
@@ -43,14 +50,14 @@ def _interval(samples: Sequence[Sequence[float]], statistic, seed: int) -> tuple
     return point, float(result.confidence_interval.low), float(result.confidence_interval.high)
 
 
-def iqm_interval(strata: Sequence[Sequence[float]], seed: int = 0) -> tuple[float, float, float]:
+def iqm_interval(strata: Sequence[Sequence[float]], seed: int = 0) -> Interval | None:
     """IQM of all runs pooled, with a 95 % interval resampling each stratum (world) separately."""
     return _interval(strata, lambda *s: iqm(np.concatenate(s)), seed)
 
 
 def improvement_interval(
     xs: Sequence[Sequence[float]], ys: Sequence[Sequence[float]], seed: int = 0
-) -> tuple[float, float, float]:
+) -> Interval | None:
     """P(X > Y) averaged over strata (worlds), with a 95 % stratified bootstrap interval."""
     count = len(xs)
 
@@ -66,7 +73,7 @@ def performance_profile(scores: Sequence[float], thresholds: np.ndarray) -> np.n
     return np.mean(values >= np.asarray(thresholds)[None, :], axis=0)
 
 
-def interval_text(interval: tuple[float, float, float] | None, digits: int = 1) -> str:
+def interval_text(interval: Interval | None, digits: int = 1) -> str:
     """``point [low, high]`` for the tables, ``-`` where there is no interval."""
     if interval is None:
         return "-"

@@ -7,6 +7,7 @@ import pytest
 
 from tb3rl.statistics import (
     improvement_interval,
+    interval_text,
     iqm,
     iqm_interval,
     performance_profile,
@@ -38,6 +39,12 @@ def test_intervals_hold_the_point_and_are_reproducible() -> None:
     # averaged over two worlds: the mean of the per-world probabilities
     both = improvement_interval([[1, 2], [0, 0]], [[0, 0], [1, 1]])
     assert both[0] == pytest.approx(0.5)
+
+
+def test_a_world_with_one_run_has_no_interval() -> None:
+    assert iqm_interval([[90, 95, 99], [80]]) is None  # a sweep still training: one run of a cell done
+    assert improvement_interval([[90, 95]], [[80]]) is None
+    assert interval_text(None) == "-"
 
 
 def test_performance_profile_is_the_fraction_at_or_above() -> None:
