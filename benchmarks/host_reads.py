@@ -55,6 +55,8 @@ def main() -> None:
     parser.add_argument("--warmup", type=int, default=200)
     parser.add_argument("--override", action="append", default=[], help="a Hydra override for every member")
     args = parser.parse_args()
+    if args.members < 1 or args.frames < 1 or args.warmup < 0:
+        parser.error("--members and --frames must be at least 1, --warmup at least 0")
 
     from tb3rl.config import compose_config
     from tb3rl.population import trainer
