@@ -245,7 +245,7 @@ class Population:
         if agent_states is not None:  # before the collector, whose first reset must re-emit the episodes
             self._load_members()
         self.collector = factories.make_collector(
-            self.env, PopulationPolicy(self), self.size * self.num_envs, self.device
+            self.env, PopulationPolicy(self), self.size * self.num_envs, self.device, trust_policy=True
         )
         if agent_states is not None:  # again after it: building it may run the policy
             for stream, state in zip(self.agent_streams, agent_states, strict=True):

@@ -191,11 +191,15 @@ def make_replay_buffer(
     return TensorDictReplayBuffer(storage=storage)
 
 
-def make_collector(env: EnvBase, policy: nn.Module, frames_per_batch: int, device: torch.device) -> Collector:
+def make_collector(
+    env: EnvBase, policy: nn.Module, frames_per_batch: int, device: torch.device, trust_policy: bool = False
+) -> Collector:
     """An endless collector writing into one preallocated batch it returns every time (no per-step
     stack and clone: ~15 % of a one-env collector step) and without trajectory ids, which the
     uniform replay never reads (~5 %). The trainer copies each batch into the replay buffer
-    before asking for the next."""
+    before asking for the next. `trust_policy` is for a policy that holds no parameters of its
+    own (the population's: they live in its stacked learner), which TorchRL would warn it cannot
+    move to the device."""
     return Collector(
         env,
         policy,
@@ -205,4 +209,5 @@ def make_collector(env: EnvBase, policy: nn.Module, frames_per_batch: int, devic
         use_buffers=True,
         return_same_td=True,
         track_traj_ids=False,
+        trust_policy=trust_policy,
     )
