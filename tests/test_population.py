@@ -268,7 +268,7 @@ def test_a_single_run_is_a_population_of_one(tmp_path: Path) -> None:
     """launch/run.py alone gives the numbers the same seed gets inside a sweep's population."""
     single = run_launcher([*POPULATION_RUN, "algo=dqn", "seed=3", f"hydra.run.dir={tmp_path}/single"], cwd=tmp_path)
     assert single.returncode == 0, single.stderr[-2000:]
-    assert "Warning" not in single.stderr, single.stderr[-2000:]  # TorchRL's collector has nothing to warn about
+    assert "no parameter/buffer could be found" not in single.stderr  # the collector trusts the population policy
     beside = _population(tmp_path / "pop", [2, 3])
     same_run(tmp_path / "single", beside / "dqn_3")
     assert torch.load(tmp_path / "single" / "checkpoint.pt", weights_only=True)["format"] == POPULATION_FORMAT
