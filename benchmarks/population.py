@@ -6,7 +6,12 @@ batch 64, one update per step, 1M buffer, 256x256 MLP) and tb3rl populations of 
 the authors' network (dropout 0.2 before the output layer, which SB3 cannot express; ``--no-dropout``
 removes it). A member's rate is its frames over the steady log windows after ``--warmup`` frames.
 
-    python benchmarks/population.py [--sizes 1 5 10 30] [--frames 3000] [--warmup 1000]
+``--updates-only P`` adds a row of the same population's learning alone: ``Population.learn()``
+(replay sampling, dropout masks, the stacked update, epsilon) called ``--frames`` times on the
+replay that ``--warmup`` collected steps filled, with no environment, collector or logging - an
+upper bound on any population step at UTD 1 with this arithmetic.
+
+    python benchmarks/population.py [--sizes 1 5 10 30] [--frames 3000] [--warmup 1000] [--updates-only 10]
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ import resource
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -28,36 +34,65 @@ def measure_sb3(frames: int, warmup: int) -> dict[str, float]:
     return {"agent_steps_per_second": sb3_steps_per_second(frames, warmup)[0]}
 
 
+def member_configs(
+    root: str, members: int, frames: int, log_every: int, dropout: bool, overrides: tuple[str, ...]
+) -> list:
+    """Seeds 0..P-1 of DQN with the authors' settings, budgeted in frames."""
+    from tb3rl.config import compose_config
+
+    return [
+        compose_config(
+            [
+                "algo=dqn",
+                *([] if dropout else ["network.dropout=0"]),
+                *overrides,
+                "train.episodes=null",
+                f"train.frames={frames}",
+                "train.progress=false",
+                f"train.log_every_frames={log_every}",
+                "train.checkpoint_every_episodes=0",
+                "eval.trials_per_goal=1",
+                f"seed={seed}",
+                f"run_dir={root}/{seed}",
+            ]
+        )
+        for seed in range(members)
+    ]
+
+
 def measure_population(
     members: int, frames: int, warmup: int, dropout: bool, overrides: tuple[str, ...] = ()
 ) -> dict[str, float]:
-    from tb3rl.config import compose_config
     from tb3rl.population import train_population
     from tb3rl.training.plots import read_scalar_csv
 
     with tempfile.TemporaryDirectory() as root:
-        cfgs = [
-            compose_config(
-                [
-                    "algo=dqn",
-                    *([] if dropout else ["network.dropout=0"]),
-                    *overrides,
-                    "train.episodes=null",
-                    f"train.frames={frames + warmup}",
-                    "train.progress=false",
-                    f"train.log_every_frames={max(frames // 6, 100)}",
-                    "train.checkpoint_every_episodes=0",
-                    "eval.trials_per_goal=1",
-                    f"seed={seed}",
-                    f"run_dir={root}/{seed}",
-                ]
-            )
-            for seed in range(members)
-        ]
-        train_population(cfgs)
+        train_population(member_configs(root, members, frames + warmup, max(frames // 6, 100), dropout, overrides))
         steps, rates = read_scalar_csv(Path(root) / "0" / "csv/scalars/train/steps_per_second.csv")
     steady = (steps > warmup + 1) & (rates > 0)
     return {"agent_steps_per_second": members * float(np.mean(rates[steady]))}
+
+
+def measure_updates_only(
+    members: int, frames: int, warmup: int, dropout: bool, overrides: tuple[str, ...] = ()
+) -> dict[str, float]:
+    """P x ``frames`` / the time of ``frames`` calls of the trainer's ``learn()`` on a filled replay."""
+    from tb3rl.population.trainer import Population, open_member
+
+    with tempfile.TemporaryDirectory() as root:
+        cfgs = member_configs(root, members, warmup, warmup, dropout, overrides)
+        population = Population([open_member(cfg) for cfg in cfgs])
+        batches = iter(population.collector)
+        for _ in range(warmup):
+            population.store(next(batches).reshape(population.size, population.num_envs))
+        for _ in range(min(warmup, 100)):  # first calls allocate; the replay does not change from here on
+            population.learn()
+        start = time.perf_counter()
+        for _ in range(frames):
+            population.learn()
+        elapsed = time.perf_counter() - start
+        population.collector.shutdown()
+    return {"agent_steps_per_second": members * frames * population.num_envs / elapsed}
 
 
 def run_one(
@@ -68,10 +103,8 @@ def run_one(
 
     torch.set_num_threads(1)
     torch.set_float32_matmul_precision(precision)
-    if kind == "sb3":
-        result = measure_sb3(frames, warmup)
-    else:
-        result = measure_population(members, frames, warmup, dropout, overrides)
+    measure = {"sb3": measure_sb3, "population": measure_population, "updates": measure_updates_only}[kind]
+    result = measure(frames, warmup) if kind == "sb3" else measure(members, frames, warmup, dropout, overrides)
     result["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return result
 
@@ -82,6 +115,9 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=3000, help="frames per member, measured after the warm-up")
     parser.add_argument("--warmup", type=int, default=1000)
     parser.add_argument("--no-dropout", action="store_true")
+    parser.add_argument(
+        "--updates-only", type=int, nargs="*", default=[], metavar="P", help="populations to time learning alone"
+    )
     parser.add_argument(
         "--matmul-precision",
         default="highest",
@@ -100,7 +136,8 @@ def main() -> None:
         print(json.dumps(one))
         return
     rows = []
-    for kind, members in [("sb3", 1)] + [("population", p) for p in args.sizes]:
+    jobs = [("sb3", 1)] + [("population", p) for p in args.sizes] + [("updates", p) for p in args.updates_only]
+    for kind, members in jobs:
         command = [sys.executable, __file__, "--one", kind, str(members), f"--frames={args.frames}"]
         command += [f"--warmup={args.warmup}", f"--matmul-precision={args.matmul_precision}"]
         command += ["--no-dropout"] if args.no_dropout else []
@@ -108,11 +145,11 @@ def main() -> None:
         output = subprocess.run(command, capture_output=True, text=True, check=True).stdout
         rows.append((kind, members, json.loads(output.strip().splitlines()[-1])))
     sb3 = rows[0][2]["agent_steps_per_second"]
-    print(f"{'trainer':<22}{'agent-steps/s':>15}{'x SB3':>8}{'peak MiB':>10}")
+    names = {"sb3": "Stable-Baselines3 DQN", "population": "tb3rl population P={}", "updates": "  updates only P={}"}
+    print(f"{'trainer':<26}{'agent-steps/s':>15}{'x SB3':>8}{'peak MiB':>10}")
     for kind, members, result in rows:
-        name = "Stable-Baselines3 DQN" if kind == "sb3" else f"tb3rl population P={members}"
         rate = result["agent_steps_per_second"]
-        print(f"{name:<22}{rate:>15.0f}{rate / sb3:>8.2f}{result['peak_rss_mib']:>10.0f}")
+        print(f"{names[kind].format(members):<26}{rate:>15.0f}{rate / sb3:>8.2f}{result['peak_rss_mib']:>10.0f}")
 
 
 if __name__ == "__main__":
