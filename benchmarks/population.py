@@ -85,6 +85,8 @@ def measure_updates_only(
         batches = iter(population.collector)
         for _ in range(warmup):
             population.store(next(batches).reshape(population.size, population.num_envs))
+        if population.replay.size < population.train_cfg.learning_starts:
+            raise SystemExit(f"--warmup {warmup}: fewer replay rows than train.learning_starts, so no update runs")
         for _ in range(min(warmup, 100)):  # first calls allocate; the replay does not change from here on
             population.learn()
         start = time.perf_counter()
@@ -129,6 +131,8 @@ def main() -> None:
     )
     parser.add_argument("--one", nargs=2, metavar=("KIND", "P"), help=argparse.SUPPRESS)  # a child process
     args = parser.parse_args()
+    if min(args.sizes + args.updates_only, default=1) < 1 or args.frames < 1 or args.warmup < 0:
+        parser.error("--sizes, --updates-only and --frames must be at least 1, --warmup at least 0")
     if args.one:
         kind, members = args.one[0], int(args.one[1])
         dropout, overrides = not args.no_dropout, tuple(args.override)
@@ -142,8 +146,10 @@ def main() -> None:
         command += [f"--warmup={args.warmup}", f"--matmul-precision={args.matmul_precision}"]
         command += ["--no-dropout"] if args.no_dropout else []
         command += [f"--override={override}" for override in args.override]
-        output = subprocess.run(command, capture_output=True, text=True, check=True).stdout
-        rows.append((kind, members, json.loads(output.strip().splitlines()[-1])))
+        child = subprocess.run(command, capture_output=True, text=True)
+        if child.returncode != 0:  # the child's last line says why (a one-line error or a traceback's end)
+            sys.exit(f"{kind} P={members}: {(child.stderr.strip().splitlines() or ['failed'])[-1]}")
+        rows.append((kind, members, json.loads(child.stdout.strip().splitlines()[-1])))
     sb3 = rows[0][2]["agent_steps_per_second"]
     names = {"sb3": "Stable-Baselines3 DQN", "population": "tb3rl population P={}", "updates": "  updates only P={}"}
     print(f"{'trainer':<26}{'agent-steps/s':>15}{'x SB3':>8}{'peak MiB':>10}")
