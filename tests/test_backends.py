@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import pytest
 import torch
@@ -185,3 +186,51 @@ def test_compiled_kinematics_give_the_same_contacts() -> None:
     assert runs[False][0].any(0).float().mean() > 0.5
     assert torch.equal(runs[False][0], runs[True][0])
     assert torch.allclose(runs[False][1], runs[True][1], atol=1e-5)
+
+
+@pytest.mark.parametrize("name", WORLDS)
+def test_checking_every_robot_for_contact_equals_culling(name: str) -> None:
+    """The GPU's path (every robot's sub-steps checked, no host read) gives the CPU's culled contacts
+    and poses to the bit, with robots turning into walls and obstacles at full speed."""
+    world = load_world(name)
+    free = free_poses(world, 512, seed=7)
+    generator = torch.Generator().manual_seed(8)
+    turns = torch.tensor([-1.5, -0.75, 0.0, 0.75, 1.5])[torch.randint(0, 5, (60, free.shape[0]), generator=generator)]
+    runs = {}
+    for cull in (True, False):
+        sim = TorchSimulator(world, free.shape[0])
+        sim.cull_contacts = cull
+        sim.reset(torch.arange(free.shape[0]), free)
+        contacts, poses = [], []
+        for turn in turns:
+            contacts.append(sim.step(torch.full((free.shape[0],), 0.22), turn))
+            poses.append(sim.poses())
+        runs[cull] = (torch.stack(contacts), torch.stack(poses))
+    assert runs[True][0].any(0).float().mean() > 0.3  # many robots touch something
+    assert torch.equal(runs[True][0], runs[False][0])
+    assert torch.equal(runs[True][1], runs[False][1])
+
+
+def test_a_trainers_step_reads_nothing_on_the_host_off_the_cpu(monkeypatch: pytest.MonkeyPatch) -> None:
+    """With the trainers' settings (actions trusted) and the contact check a GPU runs (no culling), a
+    step of the task between episode ends never reads a device value on the host: on CUDA each read
+    would wait for the device."""
+    monkeypatch.setattr(TorchSimulator, "CULL_CONTACTS_ON", ())
+    task = NavTask(load_world("second"), EnvConfig(), 32, seed=3, check_actions=False)
+    assert not task.sim.cull_contacts
+    task.reset()
+    reads: list[str] = []
+
+    def counted(name: str, original: Callable) -> Callable:
+        def read(self: torch.Tensor, *args: object, **kwargs: object) -> object:
+            reads.append(name)
+            return original(self, *args, **kwargs)
+
+        return read
+
+    for name in ("item", "tolist", "__bool__", "__int__", "__float__", "__index__", "nonzero"):
+        monkeypatch.setattr(torch.Tensor, name, counted(name, getattr(torch.Tensor, name)))
+    for _ in range(5):  # well before the 500-step limit; a robot reaching a wall ends only its own episode
+        task.step(torch.full((32,), 2))
+    monkeypatch.undo()
+    assert reads == []

@@ -37,14 +37,17 @@ class NavEnv(EnvBase):
         seed: int | Sequence[int] = 0,
         fixed_goals: torch.Tensor | None = None,
         trace_keys: bool = True,
+        check_actions: bool = True,
     ) -> None:
         """``trace_keys=False`` leaves ``TRACE_KEYS`` out of every step: the trainer reads none of
-        them, and the collector copies every leaf every step (~5 % of a one-env step)."""
+        them, and the collector copies every leaf every step (~5 % of a one-env step).
+        ``check_actions=False``: the policy is the trainers' own, whose actions are valid indices
+        (``NavTask``)."""
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self.trace_keys = trace_keys
         self._emit_restored_episodes = False
         self.config = config or EnvConfig()
-        self.task = NavTask(world, self.config, num_envs, self.device, seed=seed, fixed_goals=fixed_goals)
+        self.task = NavTask(world, self.config, num_envs, self.device, seed, fixed_goals, check_actions)
         self.world = world
         n = self.batch_size
 

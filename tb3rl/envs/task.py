@@ -69,7 +69,10 @@ class NavTask:
         device: torch.device | str = "cpu",
         seed: int | Sequence[int] = 0,
         fixed_goals: Tensor | None = None,
+        check_actions: bool = True,
     ) -> None:
+        """``check_actions=False`` skips the range check of each step's actions, for callers whose
+        policy only emits valid indices (the trainers): the check reads the device on the host."""
         config.validate()
         seeds = [int(seed)] if isinstance(seed, int) else [int(s) for s in seed]
         if not seeds or num_envs % len(seeds):
@@ -78,6 +81,7 @@ class NavTask:
         self.config = config
         self.num_envs = num_envs
         self.device = torch.device(device)
+        self.check_actions = check_actions
         self.sim = make_simulator(world, num_envs, config, self.device)
         self.geometry = WorldGeometry.from_world(world).to(self.device, torch.float32)
         self.num_beams = SimParams().num_beams
@@ -200,7 +204,7 @@ class NavTask:
 
     def step(self, action: Tensor) -> StepResult:
         cfg = self.config
-        action = self._checked(action)
+        action = self._checked(action) if self.check_actions else action.long()
         angular = self.angular_table[action]
         linear = torch.full_like(angular, cfg.linear_velocity)
         touched = self.sim.step(linear, angular)

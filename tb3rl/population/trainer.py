@@ -224,7 +224,15 @@ class Population:
         self.world = world_from_config(cfg.world)
         self.env_config = env_config_from(cfg)
         seeds = [m.cfg.seed for m in members]
-        nav = NavEnv(self.world, self.env_config, self.size * self.num_envs, self.device, seeds, trace_keys=False)
+        nav = NavEnv(
+            self.world,
+            self.env_config,
+            self.size * self.num_envs,
+            self.device,
+            seeds,
+            trace_keys=False,
+            check_actions=False,
+        )
         self.nav_env, self.env = nav, factories.with_episode_stats(nav)
         self.num_actions = nav.action_spec_unbatched.n
         self.template = factories.make_actor(cfg.network, self.env, self.device, cfg.algo)  # one member's layout
@@ -476,7 +484,13 @@ class Population:
         trials = goals.shape[0]
         seeds = [m.cfg.seed + offset for m, offset in zip(members, seed_offsets, strict=True)]
         env = NavEnv(
-            self.world, self.env_config, len(members) * trials, self.device, seeds, goals.repeat(len(members), 1)
+            self.world,
+            self.env_config,
+            len(members) * trials,
+            self.device,
+            seeds,
+            goals.repeat(len(members), 1),
+            check_actions=False,
         )
         index = torch.tensor([self.members.index(m) for m in members], device=self.device)
         weights = [w.detach()[index] for w in self.network.weights]

@@ -25,6 +25,11 @@ class TorchSimulator:
     the two wheels there the vector lanes mostly idle.
     """
 
+    # devices where only the robots near something get their sub-steps checked for contact: on the
+    # CPU that is faster (benchmarks/README.md); elsewhere every robot is checked, because choosing
+    # the robots reads a device value on the host each step. Both give the same contacts (tested).
+    CULL_CONTACTS_ON = ("cpu",)
+
     def __init__(
         self,
         world: World,
@@ -47,6 +52,7 @@ class TorchSimulator:
         steps = torch.arange(1, self.params.substeps + 1, device=self.device, dtype=dtype)
         self._substep_index = steps[:, None]  # [K, 1], broadcast over the robots
         self._rows = torch.arange(num_envs, device=self.device)
+        self.cull_contacts = self.device.type in self.CULL_CONTACTS_ON
         # compiled, the lidar and the kinematics with contact each fuse into a few kernels: ~10x
         # faster at 4096 envs on 2 CPU cores after ~30 s of compiling (the torch+compile column of
         # benchmarks/env_throughput.py)
@@ -92,8 +98,12 @@ class TorchSimulator:
         return contact
 
     def _first_contact(self, pose: Tensor, wheels0: Tensor, target: Tensor) -> tuple[Tensor, ...]:
-        """Sub-step poses and wheels, each robot's first contact sub-step and contact flag (near robots only)."""
+        """Sub-step poses and wheels, each robot's first contact sub-step and contact flag."""
         poses, wheels, near = self._integrate(pose, wheels0, target)
+        if not self.cull_contacts:
+            touching = self._clearance_subset(poses[:2].permute(1, 2, 0)) < self.params.body_radius  # [K, N]
+            contact = touching.any(0)
+            return poses, wheels, torch.where(contact, touching.int().argmax(0), self.params.substeps), contact
         first = torch.full((self.num_envs,), self.params.substeps, device=self.device)
         contact = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
         if near.any():

@@ -127,7 +127,15 @@ class _Run:
             torch.set_num_threads(cfg.train.torch_threads)
         torch.manual_seed(cfg.seed)
         num_envs = cfg.train.num_envs
-        self.nav_env = NavEnv(world, env_config, num_envs=num_envs, device=self.device, seed=cfg.seed, trace_keys=False)
+        self.nav_env = NavEnv(
+            world,
+            env_config,
+            num_envs=num_envs,
+            device=self.device,
+            seed=cfg.seed,
+            trace_keys=False,
+            check_actions=False,
+        )
         self.env = factories.with_episode_stats(self.nav_env)
         self.actor = factories.make_actor(cfg.network, self.env, self.device, cfg.algo)
         self.exploration = factories.make_exploration(cfg.exploration, self.env, self.device)
