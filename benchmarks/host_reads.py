@@ -4,8 +4,10 @@ On CUDA each such read (``item``, ``tolist``, a tensor's truth value, ``nonzero`
 the device to finish its queued work; on the CPU they cost nothing, so they can be counted here
 without a GPU: the Tensor methods that read values are wrapped while the steps after ``--warmup``
 run (logging, evaluation and checkpoints are switched off, so only the loop's own reads count).
+``--as-on-gpu`` makes the choices the trainer makes off the CPU (every robot checked for contact,
+not only those near something), so the count is what a GPU would wait for.
 
-    python benchmarks/host_reads.py [--members 10] [--frames 600] [--warmup 200] [--override algo=ddqn]
+    python benchmarks/host_reads.py [--members 10] [--frames 600] [--warmup 200] [--override algo=ddqn] [--as-on-gpu]
 """
 
 from __future__ import annotations
@@ -54,14 +56,18 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=600, help="frames per member, counted after the warm-up")
     parser.add_argument("--warmup", type=int, default=200)
     parser.add_argument("--override", action="append", default=[], help="a Hydra override for every member")
+    parser.add_argument("--as-on-gpu", action="store_true", help="the simulator's choices off the CPU")
     args = parser.parse_args()
     if args.members < 1 or args.frames < 1 or args.warmup < 0:
         parser.error("--members and --frames must be at least 1, --warmup at least 0")
 
     from tb3rl.config import compose_config
     from tb3rl.population import trainer
+    from tb3rl.sim.torch_sim import TorchSimulator
 
     torch.set_num_threads(1)
+    if args.as_on_gpu:
+        TorchSimulator.CULL_CONTACTS_ON = ()
     steps, counting, counts = [0], [False], collections.Counter()
     store = trainer.Population.store
 
@@ -80,7 +86,8 @@ def main() -> None:
             for seed in range(1, args.members + 1)
         ]
         trainer.train_population(cfgs)
-    print(f"P={args.members} {' '.join(args.override) or 'defaults'}: host reads a step over {args.frames} steps")
+    setting = (" ".join(args.override) or "defaults") + (", as on a GPU" if args.as_on_gpu else "")
+    print(f"P={args.members} {setting}: host reads a step over {args.frames} steps")
     for (name, site), count in sorted(counts.items(), key=lambda item: -item[1]):
         print(f"{count / args.frames:8.3f}  {name:<10} {site}")
     print(f"{sum(counts.values()) / args.frames:8.3f}  in all")
