@@ -47,7 +47,9 @@ class NavEnv(EnvBase):
         self.trace_keys = trace_keys
         self._emit_restored_episodes = False
         self.config = config or EnvConfig()
-        self.task = NavTask(world, self.config, num_envs, self.device, seed, fixed_goals, check_actions)
+        self.task = NavTask(
+            world, self.config, num_envs, self.device, seed=seed, fixed_goals=fixed_goals, check_actions=check_actions
+        )
         self.world = world
         n = self.batch_size
 
