@@ -156,6 +156,32 @@ def test_a_member_does_not_depend_on_its_mates(tmp_path: Path) -> None:
     assert not torch.equal(weights[0], weights[1]) and not torch.equal(weights[1], weights[2])
 
 
+@pytest.mark.parametrize(
+    ("algos", "extra"),
+    [
+        (["dqn", "ddqn", "dqn"], []),
+        # slow: Rainbow's n-step windows, priorities and noise go over too (the default suite has the replay)
+        pytest.param(["rainbow"] * 3, ["algo.n_step=3"], marks=pytest.mark.slow),
+    ],
+)
+def test_members_left_when_mates_finish_go_on_in_a_smaller_population_as_before(
+    algos: list[str], extra: list[str], tmp_path: Path
+) -> None:
+    """Episode budgets end at different steps: the members left train on in a population of their own,
+    their state (replay included, though checkpoints leave it out here) handed over in memory, and each
+    is the run it is alone."""
+    budget = ["train.frames=null", "train.episodes=14", "train.checkpoint_buffer=false", *extra]
+    together = _population(tmp_path / "together", [1, 2, 3], algos, extra=budget)
+    logs = [(together / f"{a}_{s}" / "run.log").read_text() for s, a in zip((1, 2, 3), algos, strict=True)]
+    assert sum("goes on without its finished mates" in log for log in logs) >= 1  # it did shrink
+    assert any("population trainer (3 members" in log and "population trainer (2 members" in log for log in logs)
+    for seed, algo in zip((1, 2, 3), algos, strict=True):
+        alone = _population(tmp_path / f"alone_{seed}", [seed], [algo], extra=budget)
+        same_run(together / f"{algo}_{seed}", alone / f"{algo}_{seed}")
+        timing = json.loads((together / f"{algo}_{seed}" / "timing.json").read_text())
+        assert timing["population"] == [1, 2, 3]
+
+
 @pytest.mark.slow  # the plain head's independence is in the default suite; this adds the dueling head's mean
 def test_a_dueling_member_does_not_depend_on_its_mates_and_evaluates_from_its_checkpoint(tmp_path: Path) -> None:
     from tb3rl.training.evaluate import load_actor

@@ -3,12 +3,14 @@
 The story: open each member's run folder (fresh, resumed or finished), group the unfinished ones
 by progress, and for each group build one batched environment ([P x num_envs] robots on the torch
 backend), one stacked learner and one collector; then collect, learn, do the periodic work, and
-finish each member as its own budget runs out. Each member writes the run folder a single run
-writes, so ``launch/report.py`` and ``launch/evaluate.py`` read it unchanged.
+finish each member as its own budget runs out, handing the others over to a smaller population. Each
+member writes the run folder a single run writes, so ``launch/report.py`` and ``launch/evaluate.py``
+read it unchanged.
 """
 
 from __future__ import annotations
 
+import gc
 import json
 import time
 from collections import deque
@@ -205,12 +207,22 @@ class PopulationPolicy(TensorDictModuleBase):
 # ---------------------------------------------------------------------------------------- the population
 
 
+@dataclass
+class Session:
+    """What a smaller population carries on from the one that handed its members over."""
+
+    started: float  # perf_counter at the first population's first step: timing.json's seconds
+    frames_at_start: int
+    seeds: list[int]  # the members it began with, for timing.json
+
+
 class Population:
     """P members at equal progress: one environment batch, one stacked learner, one collector."""
 
-    def __init__(self, members: list[Member]) -> None:
+    def __init__(self, members: list[Member], session: Session | None = None) -> None:
+        """``session``: set when ``members`` come handed over (their state in memory) from a larger one."""
         cfg = members[0].cfg
-        self.members, self.cfg = members, cfg
+        self.members, self.cfg, self.session = members, cfg, session
         # plain dataclasses for the loop: an OmegaConf attribute read costs microseconds, several a step
         self.train_cfg, self.algo = OmegaConf.to_object(cfg.train), OmegaConf.to_object(cfg.algo)
         self.size, self.num_envs = len(members), cfg.train.num_envs
@@ -309,9 +321,12 @@ class Population:
 
     # ------------------------------------------------------------------ the loop
 
-    def run(self) -> None:
-        started = time.perf_counter()
-        frames_at_start = self.members[0].counters["frames"]
+    def run(self) -> tuple[list[Member], Session]:
+        """Train until every member's budget ends, or until some end and the rest are handed over:
+        the members still training (their state in memory) and the session, for a smaller population."""
+        if self.session is None:
+            seeds = [m.cfg.seed for m in self.members]
+            self.session = Session(time.perf_counter(), self.members[0].counters["frames"], seeds)
         batches = iter(self.collector)
         progress = self._progress_bar()
         try:
@@ -324,16 +339,30 @@ class Population:
                 for member in self.active_members():
                     member.counters["frames"] += self.num_envs
                 self.learn()
-                self.periodic_work(started)
+                self.periodic_work(self.session.started)
                 finishing = [m for m in self.active_members() if m.reached_target or not m.budget_left()]
                 if finishing:
                     if len(finishing) == len(self.active_members()):
                         progress.close()  # before the last results line
-                    self.finish(finishing, started, frames_at_start)
+                    self.finish(finishing)
+                    if self.active_members():
+                        return self.hand_over(), self.session
                 progress.update(self._progress_count(progress) - progress.n)
         finally:
             progress.close()
             self.collector.shutdown()
+        return [], self.session
+
+    def hand_over(self) -> list[Member]:
+        """The members still training, each holding its whole state (replay included) in memory.
+
+        A finished member would otherwise cost its share of every step until the last one ends; in a
+        population of the rest each goes on exactly as here (a member does not depend on its mates).
+        """
+        active = self.active_members()
+        for member in active:
+            member.state = self.member_state(self.members.index(member), with_buffer=True)
+        return active
 
     def store(self, data: TensorDictBase) -> None:
         """The collected step [P, E] into the replay: as it is, or as the n-step transitions it completes."""
@@ -509,8 +538,10 @@ class Population:
             for i in range(len(members))
         ]
 
-    def finish(self, members: list[Member], started: float, frames_at_start: int) -> None:
+    def finish(self, members: list[Member]) -> None:
         """Checkpoint, evaluate by the paper's protocol and write the run folder of members whose budget ended."""
+        assert self.session is not None  # set by run()
+        started, frames_at_start = self.session.started, self.session.frames_at_start
         self.save(members)
         for member, (summary, trajectories) in zip(members, self.evaluate(members, [1] * len(members)), strict=True):
             member.active = False
@@ -520,7 +551,7 @@ class Population:
                 "train_seconds_this_session": time.perf_counter() - started,
                 "frames_this_session": member.counters["frames"] - frames_at_start,
                 "device": str(self.device),
-                "population": [m.cfg.seed for m in self.members],
+                "population": self.session.seeds,
                 "periodic_eval": member.eval_seconds,
             }
             finished = FinishedRun(
@@ -535,8 +566,10 @@ class Population:
         states = [(m.checkpoint_path, partial(self.member_state, self.members.index(m))) for m in members]
         save_checkpoints(states, POPULATION_FORMAT)
 
-    def member_state(self, p: int) -> dict[str, Any]:
+    def member_state(self, p: int, with_buffer: bool = False) -> dict[str, Any]:
+        """Member p's checkpoint; its replay too where ``train.checkpoint_buffer`` or ``with_buffer`` asks."""
         member, learner = self.members[p], self.learner
+        buffer = self.train_cfg.checkpoint_buffer or with_buffer
         adam = [learner.optimizer.state.get(param, {}) for param in learner.params]
         return {
             "config": OmegaConf.to_container(member.cfg, resolve=True),
@@ -558,7 +591,7 @@ class Population:
             "periodic_eval": member.periodic_eval,
             "generator": self.agent_streams[p].get_state(),
             "task": self._task_block(p),
-            "buffer": self.replay.member_state(p) if self.train_cfg.checkpoint_buffer else None,
+            "buffer": self.replay.member_state(p) if buffer else None,
             "n_step": self.n_step.member_state(p) if self.n_step is not None else None,
             "episodes_in_flight": self.episode_stats.in_flight(slice(p * self.num_envs, (p + 1) * self.num_envs)),
             "csv_rows": csv_row_counts(member.csv_dir) if member.csv_dir.exists() else {},
@@ -585,7 +618,11 @@ class Population:
             paths = ", ".join(str(m.checkpoint_path) for m in self.members)
             raise CheckpointError(f"checkpoints {paths} do not fit this population ({reason})") from None
         for member in self.members:
-            note(member.run_dir, f"resumed from {member.checkpoint_path} at episode {member.counters['episodes']}")
+            episode = member.counters["episodes"]
+            if self.session is None:
+                note(member.run_dir, f"resumed from {member.checkpoint_path} at episode {episode}")
+            else:
+                note(member.run_dir, f"goes on without its finished mates at episode {episode}")
             member.state = None
             if member.csv_dir.exists():
                 truncate_csv_files(member.csv_dir, states[self.members.index(member)]["csv_rows"])
@@ -655,5 +692,8 @@ def train_population(cfgs: list[DictConfig]) -> list[dict[str, Any]]:
         members = [open_member(cfg) for cfg in cfgs]
         pending = [m for m in members if m.active]
         for progress in sorted({_progress(m) for m in pending}):
-            Population([m for m in pending if _progress(m) == progress]).run()
+            group, session = [m for m in pending if _progress(m) == progress], None
+            while group:
+                group, session = Population(group, session).run()
+                gc.collect()  # the finished population's replay (collector and policy hold it in a cycle)
     return [m.result for m in members]
