@@ -157,20 +157,20 @@ def test_a_member_does_not_depend_on_its_mates(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(
-    ("algos", "extra"),
+    "algos",
     [
-        (["dqn", "ddqn", "dqn"], []),
+        ["dqn", "ddqn", "dqn"],
         # slow: Rainbow's n-step windows, priorities and noise go over too (the default suite has the replay)
-        pytest.param(["rainbow"] * 3, ["algo.n_step=3"], marks=pytest.mark.slow),
+        pytest.param(["rainbow"] * 3, marks=pytest.mark.slow),
     ],
 )
 def test_members_left_when_mates_finish_go_on_in_a_smaller_population_as_before(
-    algos: list[str], extra: list[str], tmp_path: Path
+    algos: list[str], tmp_path: Path
 ) -> None:
     """Episode budgets end at different steps: the members left train on in a population of their own,
     their state (replay included, though checkpoints leave it out here) handed over in memory, and each
     is the run it is alone."""
-    budget = ["train.frames=null", "train.episodes=14", "train.checkpoint_buffer=false", *extra]
+    budget = ["train.frames=null", "train.episodes=14", "train.checkpoint_buffer=false"]
     together = _population(tmp_path / "together", [1, 2, 3], algos, extra=budget)
     logs = [(together / f"{a}_{s}" / "run.log").read_text() for s, a in zip((1, 2, 3), algos, strict=True)]
     assert sum("goes on without its finished mates" in log for log in logs) >= 1  # it did shrink
