@@ -11,6 +11,7 @@ import functools
 import json
 import math
 import warnings
+import zlib
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,7 +43,24 @@ PAPER_TABLE = {
 }
 # both layouts of the unpublished third world stand for the paper's third (conf/world/third*.yaml)
 PAPER_TABLE.update({("third_lab4m", algo): PAPER_TABLE[("third", algo)] for algo in ("dqn", "ddqn")})
-ALGO_COLOURS = {"dqn": "tab:blue", "ddqn": "tab:orange"}
+# every named algorithm (conf/algo/) its own colour in every figure; matplotlib's default cycle
+# would give the third algorithm of a panel the colour DDQN has in the next
+ALGO_COLOURS = {
+    "dqn": "tab:blue",
+    "ddqn": "tab:orange",
+    "ddqn_soft": "tab:green",
+    "ddqn_huber": "tab:red",
+    "ddqn_dueling_per": "tab:purple",
+    "c51": "tab:brown",
+    "rainbow": "tab:cyan",
+}
+SPARE_COLOURS = ("tab:pink", "tab:gray", "tab:olive")
+
+
+def algo_colour(algo: str) -> str:
+    """A named algorithm's own colour; a user's own one a spare colour picked by its name (stable
+    across reports; two such names may share one)."""
+    return ALGO_COLOURS.get(algo) or SPARE_COLOURS[zlib.crc32(algo.encode()) % len(SPARE_COLOURS)]
 
 
 @dataclass
@@ -604,9 +622,7 @@ def plot_performance_profiles(runs: list[Run], out_path: Path) -> Path:
         for algo in sorted({r.results["algo"] for r in runs if r.results["world"] == world}):
             scores = [100 * r.results["eval"]["success_rate"] for r in runs if r.key == (world, algo)]
             profile = statistics.performance_profile(scores, thresholds)
-            ax.step(
-                thresholds, profile, where="post", color=ALGO_COLOURS.get(algo), label=f"{algo} ({_seeds(len(scores))})"
-            )
+            ax.step(thresholds, profile, where="post", color=algo_colour(algo), label=f"{algo} ({_seeds(len(scores))})")
         _style_panel(ax, world, "success rate threshold (%)", "fraction of runs at or above it", (-0.02, 1.02))
         ax.legend(loc="lower left", fontsize=8)
     fig.tight_layout()
@@ -663,7 +679,7 @@ def plot_learning_curves(runs: list[Run], out_path: Path) -> Path:
             length = min(c.size for c in curves)
             stack = np.stack([c[:length] for c in curves])
             episodes = np.arange(1, length + 1)
-            colour = ALGO_COLOURS.get(algo)
+            colour = algo_colour(algo)
             ax.plot(episodes, stack.mean(0), color=colour, label=f"{algo} ({_seeds(len(curves))})")
             ax.fill_between(episodes, stack.min(0), stack.max(0), color=colour, alpha=0.2)
         ax.set_title(f"{world} world")
@@ -683,7 +699,7 @@ def plot_success_along_training(runs: list[Run], out_path: Path) -> Path | None:
     fig, panels = _panels_per_world(runs)
     for ax, world in panels:
         for algo in sorted({r.results["algo"] for r in runs if r.results["world"] == world}):
-            colour = ALGO_COLOURS.get(algo)
+            colour = algo_colour(algo)
             by_episode: dict[int, list[float]] = defaultdict(list)
             for run in sorted((r for r in runs if r.key == (world, algo)), key=lambda r: r.results["seed"]):
                 points = [(e["episode"], 100 * e["success_rate"]) for e in run.results.get("periodic_eval", [])]

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from tb3rl.errors import UserInputError
-from tb3rl.report import mean_ci, sign_test_p, write_report
+from tb3rl.report import algo_colour, mean_ci, sign_test_p, write_report
 from tb3rl.training.train import train
 
 from .helpers import TINY_RUN, compose_run
@@ -247,3 +247,13 @@ def _check_failures(sweep: Path, tmp_path: Path) -> None:
     assert table.count("| second |") == 8  # 2 algorithms x 4 goals
     assert "## Where the failing trials end" in (tmp_path / "report.md").read_text()
     assert (tmp_path / "failures.png").stat().st_size > 0
+
+
+def test_every_named_algorithm_has_its_own_colour_in_the_figures() -> None:
+    """Matplotlib's default cycle gave a variant the colour DDQN has; a user's own algorithm gets a
+    spare colour, the same one in every report."""
+    named = sorted(p.stem for p in (Path(__file__).resolve().parents[1] / "conf" / "algo").glob("*.yaml"))
+    colours = [algo_colour(algo) for algo in named]
+    assert len(set(colours)) == len(named), dict(zip(named, colours, strict=True))
+    assert algo_colour("my_variant") not in colours
+    assert algo_colour("my_variant") == algo_colour("my_variant")
