@@ -43,8 +43,8 @@ PAPER_TABLE = {
 }
 # both layouts of the unpublished third world stand for the paper's third (conf/world/third*.yaml)
 PAPER_TABLE.update({("third_lab4m", algo): PAPER_TABLE[("third", algo)] for algo in ("dqn", "ddqn")})
-# every named algorithm (conf/algo/) its own colour in every figure; matplotlib's default cycle
-# would give the third algorithm of a panel the colour DDQN has in the next
+# every named algorithm (conf/algo/) its own colour in every figure: matplotlib's default cycle
+# repeats the colours DQN and DDQN have here
 ALGO_COLOURS = {
     "dqn": "tab:blue",
     "ddqn": "tab:orange",
