@@ -12,12 +12,14 @@ defaults:
   # sweeps train the jobs that differ only in seed (and DQN/DDQN) as one population process
   # (hydra_plugins/tb3rl_population); hydra/launcher=basic runs one job after another instead
   - override hydra/launcher: population
+  - override hydra/job_logging: tb3rl  # run.log never through a link (conf/hydra/job_logging)
   - _self_
 
 seed: 0
 device: auto
 
 hydra:
+  output_subdir: null  # tb3rl saves .hydra/ itself once the job accepts its folder
   run:
     dir: outputs/runs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
   sweep:

@@ -3,9 +3,11 @@
 defaults:
   - evaluate_schema
   - world: null
+  - override hydra/job_logging: tb3rl  # run.log never through a link (conf/hydra/job_logging)
   - _self_
 
 hydra:
+  output_subdir: null  # tb3rl saves .hydra/ itself once the job accepts its folder
   run:
     dir: outputs/evaluations/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
   job:

@@ -25,6 +25,16 @@ def _out_dir(cfg: DictConfig) -> Path:
     return Path(cfg.out_dir) if cfg.out_dir else Path(HydraConfig.get().runtime.output_dir)
 
 
+def _save_job_config(cfg: DictConfig) -> None:
+    """Hydra's output folder accepted (no links in it), then its ``.hydra/`` written (``output_subdir: null``)."""
+    from tb3rl.files import refuse_links
+    from tb3rl.training.run_folder import hydra_job_files, write_hydra_files
+
+    folder = Path(HydraConfig.get().runtime.output_dir)
+    refuse_links(folder)
+    write_hydra_files(folder, hydra_job_files(cfg))
+
+
 @one_line_errors
 def _train_task(cfg: DictConfig) -> float:
     """Returns the test success rate, so Hydra sweepers can optimise it."""
@@ -37,6 +47,7 @@ def _train_task(cfg: DictConfig) -> float:
 def _evaluate_task(cfg: DictConfig) -> float:
     from tb3rl.training.evaluate import evaluate_checkpoint, evaluate_runs
 
+    _save_job_config(cfg)
     if cfg.runs is not None:
         results = evaluate_runs(cfg)
         return sum(r["eval"]["success_rate"] for r in results) / len(results)
@@ -47,6 +58,7 @@ def _evaluate_task(cfg: DictConfig) -> float:
 def _export_task(cfg: DictConfig) -> None:
     from tb3rl.export import export_policy
 
+    _save_job_config(cfg)
     written = export_policy(Path(cfg.checkpoint), _out_dir(cfg), cfg.format)
     print(f"{cfg.format} policy -> {written['policy']} (metadata {written['metadata'].name})")
 

@@ -152,6 +152,31 @@ def check_config(cfg: Any, config_name: str) -> None:
         world_from_config(cfg.world)  # a world file's mistakes (and a missing file) before anything runs
 
 
+_OUTPUT_KEYS = ("hydra.run.dir", "hydra.sweep.dir", "run_dir", "out_dir")
+
+
+def output_folder_error(argv: Sequence[str]) -> str | None:
+    """A folder typed for output that cannot be one (a file, under a file, read-only), or that holds
+    a link or device where Hydra and tb3rl would write: checked before Hydra writes anything there."""
+    from tb3rl.files import UnsafePathError, refuse_links
+
+    for arg in argv:
+        key, _, value = arg.partition("=")
+        if key.lstrip("+") not in _OUTPUT_KEYS or not value or "${" in value:
+            continue
+        folder = Path(value).expanduser()
+        existing = next(p for p in (folder, *folder.parents) if os.path.lexists(p))
+        if not existing.is_dir():
+            return f"{key}: '{value}' is {'a file' if existing == folder else 'under a file'}; expected a folder"
+        if not os.access(existing, os.W_OK | os.X_OK):
+            return f"{key}: '{value}' cannot be written (no permission on '{existing}'); expected a writable folder"
+        try:
+            refuse_links(folder)
+        except UnsafePathError as error:
+            return str(error)
+    return None
+
+
 def one_line_errors(function: F) -> F:
     """Turn a user's mistake found inside a job into ``error: <message>`` and a non-zero exit."""
 
@@ -173,7 +198,7 @@ def launch(hydra_main: Callable[[], Any], config_name: str) -> None:
 
     argv = rewrite_argv(sys.argv[1:])
     register_configs()
-    problem = composition_error(str(CONF_DIR), config_name, argv)
+    problem = output_folder_error(argv) or composition_error(str(CONF_DIR), config_name, argv)
     if problem:
         print(f"error: {problem}", file=sys.stderr)
         raise SystemExit(2)

@@ -18,6 +18,7 @@ from torch import nn
 
 from tb3rl import robot
 from tb3rl.errors import ConfigError
+from tb3rl.files import refuse_links, write_text_atomic
 
 FORMATS = {"torchscript": "policy.pt", "onnx": "policy.onnx"}
 
@@ -84,6 +85,7 @@ def export_policy(checkpoint: Path, out_dir: Path, format: str) -> dict[str, Pat
     num_inputs = next(m for m in q_network.modules() if isinstance(m, nn.Linear)).in_features
     example = torch.zeros(2, num_inputs)
     out_dir.mkdir(parents=True, exist_ok=True)
+    refuse_links(out_dir)
     path = out_dir / FORMATS[format]
     tmp = path.with_name(path.name + ".tmp")
     with torch.no_grad():
@@ -93,7 +95,7 @@ def export_policy(checkpoint: Path, out_dir: Path, format: str) -> dict[str, Pat
             _export_onnx(policy, example, tmp)
     tmp.replace(path)  # a whole file or none
     info = out_dir / "policy.json"
-    info.write_text(json.dumps(metadata(agent, checkpoint, num_inputs), indent=1))
+    write_text_atomic(info, json.dumps(metadata(agent, checkpoint, num_inputs), indent=1))
     return {"policy": path, "metadata": info}
 
 

@@ -9,6 +9,7 @@ turns itself into the segments and circles those functions take with :meth:`Worl
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,7 +18,7 @@ from typing import Any
 import yaml
 
 from tb3rl import robot
-from tb3rl.errors import UserInputError
+from tb3rl.errors import UserInputError, shown
 from tb3rl.resources import conf_dir
 
 # what a world may ask for: the simulator's cost grows with obstacles, its buffers with the arena
@@ -167,6 +168,8 @@ class World:
 # ----------------------------------------------------------------------------- parsing
 
 _TOP_KEYS = {"name", "description", "arena", "start", "goal_region", "test_goals", "obstacles", "paper_episodes"}
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")  # it names folders, table rows and figure titles
+_NAME_TEXT = "a name of letters, digits, '_', '.' or '-' (up to 64, starting with a letter or digit)"
 _OPTIONAL_TOP_KEYS = {"description", "paper_episodes"}
 _SHAPE_KEYS = {
     "circle": {"kind", "center", "radius"},
@@ -177,9 +180,9 @@ _SHAPE_KEYS = {
 
 
 def _check_keys(where: str, data: Mapping[str, Any], allowed: set[str], required: set[str]) -> None:
-    unknown = sorted(set(data) - allowed)
+    unknown = sorted((set(data) - allowed), key=str)
     if unknown:
-        raise WorldError(f"{where}: unknown key '{unknown[0]}' (expected one of {sorted(allowed)})")
+        raise WorldError(f"{where}: unknown key {shown(unknown[0])} (expected one of {sorted(allowed)})")
     missing = sorted(required - set(data))
     if missing:
         raise WorldError(f"{where}: missing key '{missing[0]}'")
@@ -187,28 +190,28 @@ def _check_keys(where: str, data: Mapping[str, Any], allowed: set[str], required
 
 def _number(where: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise WorldError(f"{where}: expected a number, got {value!r}")
+        raise WorldError(f"{where}: expected a number, got {shown(value)}")
     if not math.isfinite(value):
-        raise WorldError(f"{where}: expected a finite number, got {value!r}")
+        raise WorldError(f"{where}: expected a finite number, got {value}")
     return float(value)
 
 
 def _point(where: str, value: Any) -> Point:
     if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != 2:
-        raise WorldError(f"{where}: expected a point [x, y], got {value!r}")
+        raise WorldError(f"{where}: expected a point [x, y], got {shown(value)}")
     return (_number(where, value[0]), _number(where, value[1]))
 
 
 def _interval(where: str, value: Any) -> Point:
     low, high = _point(where, value)
     if not low < high:
-        raise WorldError(f"{where}: expected [low, high] with low < high, got {list(value)!r}")
+        raise WorldError(f"{where}: expected [low, high] with low < high, got {[low, high]}")
     return (low, high)
 
 
 def _bounds(where: str, value: Any) -> Bounds:
     if not isinstance(value, Mapping):
-        raise WorldError(f"{where}: expected a mapping with keys x and y, got {value!r}")
+        raise WorldError(f"{where}: expected a mapping with keys x and y, got {shown(value)}")
     _check_keys(where, value, {"x", "y"}, {"x", "y"})
     return Bounds(x=_interval(f"{where}.x", value["x"]), y=_interval(f"{where}.y", value["y"]))
 
@@ -223,10 +226,10 @@ def _positive(where: str, value: Any, allow_zero: bool = False) -> float:
 
 def _obstacle(where: str, data: Any) -> Obstacle:
     if not isinstance(data, Mapping) or "kind" not in data:
-        raise WorldError(f"{where}: expected a mapping with a 'kind' key, got {data!r}")
+        raise WorldError(f"{where}: expected a mapping with a 'kind' key, got {shown(data)}")
     kind = data["kind"]
     if kind not in _SHAPE_KEYS:
-        raise WorldError(f"{where}: unknown shape kind '{kind}' (expected one of {sorted(_SHAPE_KEYS)})")
+        raise WorldError(f"{where}: unknown shape kind {shown(kind)} (expected one of {sorted(_SHAPE_KEYS)})")
     allowed = _SHAPE_KEYS[kind]
     optional = {"yaw_deg", "thickness"}
     _check_keys(where, data, allowed, allowed - optional)
@@ -244,7 +247,7 @@ def _obstacle(where: str, data: Any) -> Obstacle:
     if kind == "polygon":
         points = data["points"]
         if not isinstance(points, Sequence) or len(points) < 3:
-            raise WorldError(f"{where}.points: expected at least 3 points, got {points!r}")
+            raise WorldError(f"{where}.points: expected at least 3 points, got {shown(points)}")
         return Polygon(tuple(_point(f"{where}.points[{i}]", p) for i, p in enumerate(points)))
     start, end = _point(f"{where}.start", data["start"]), _point(f"{where}.end", data["end"])
     if start == end:
@@ -266,8 +269,10 @@ def parse_world(data: Mapping[str, Any], source: str = "world") -> World:
     if not isinstance(data, Mapping):
         raise WorldError(f"{source}: expected a mapping at the top level, got {type(data).__name__}")
     _check_keys(source, data, _TOP_KEYS, _TOP_KEYS - _OPTIONAL_TOP_KEYS)
-    name = str(data["name"])
-    where = f"world {name!r}"  # repr: a name with a newline stays one line
+    name = data["name"]
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        raise WorldError(f"{source}: name: expected {_NAME_TEXT}, got {shown(name)}")
+    where = f"world '{name}'"
     arena = _bounds(f"{where}: arena", data["arena"])
     side = max(arena.x[1] - arena.x[0], arena.y[1] - arena.y[0], *map(abs, (*arena.x, *arena.y)))
     if side > MAX_ARENA_SIDE:
@@ -294,7 +299,7 @@ def parse_world(data: Mapping[str, Any], source: str = "world") -> World:
     obstacles = tuple(_obstacle(f"{where}: obstacles[{i}]", o) for i, o in enumerate(obstacles_data))
     paper_episodes = data.get("paper_episodes")
     if paper_episodes is not None and (not isinstance(paper_episodes, int) or paper_episodes < 1):
-        raise WorldError(f"{where}: paper_episodes: expected a positive integer, got {paper_episodes!r}")
+        raise WorldError(f"{where}: paper_episodes: expected a positive integer, got {shown(paper_episodes)}")
     description = str(data.get("description", ""))
     world = World(name, arena, start, goal_region, test_goals, obstacles, description, paper_episodes)
     _validate_geometry(world, where)
@@ -377,7 +382,9 @@ def _safe_yaml(text: str, path: Path) -> Any:
             raise WorldError(f"world file '{path}' uses YAML aliases (*name), which world files may not")
         return yaml.safe_load(text)
     except yaml.YAMLError as error:
-        raise WorldError(f"world file '{path}' is not valid YAML: {str(error).splitlines()[0]}") from None
+        mark = getattr(error, "problem_mark", None)  # where, not what: the text may be another file's lines
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        raise WorldError(f"world file '{path}' is not valid YAML{at}") from None
 
 
 def world_from_config(config: Mapping[str, Any] | str | Path | World, source: str | None = None) -> World:

@@ -3,7 +3,8 @@
 Hydra finds launchers only in the ``hydra_plugins`` namespace, hence this package beside ``tb3rl``
 (no ``from __future__ import annotations``: Hydra imports plugins outside ``sys.modules``, where
 string annotations of a dataclass cannot be resolved).
-Each job still gets its own folder, saved config and logs from Hydra's ``run_job``; the training of
+Each job still gets its own folder and log from Hydra's ``run_job`` (its saved config is written once the
+job accepts the folder: ``tb3rl.training.run_folder.hydra_job_files``); the training of
 jobs whose configs differ only in seed and DQN/DDQN happens in one ``tb3rl.population`` process,
 ``n_jobs`` of them side by side, or one submitit job each (``hydra/launcher=population_slurm``,
 ``population_submitit_local``: a cluster job per population, not per seed). Jobs a population cannot
@@ -62,21 +63,25 @@ ConfigStore.instance().store(group="hydra/launcher", name="population_slurm", no
 ConfigStore.instance().store(group="hydra/launcher", name="population_submitit_local", node=PopulationSubmititLocalConf)
 
 
-def _job_config(cfg: DictConfig) -> DictConfig:
-    """The task function ``run_job`` calls for each job: set the job's folder up, train nothing yet."""
+def _job_config(cfg: DictConfig) -> tuple[DictConfig, dict[str, str]]:
+    """The task function ``run_job`` calls for each job: its config with its folder, and the ``.hydra/``
+    files to save once the population accepts that folder; nothing trains yet."""
+    from tb3rl.training.run_folder import hydra_job_files
+
+    files = hydra_job_files(cfg)
     with open_dict(cfg):
         cfg.run_dir = HydraConfig.get().runtime.output_dir
-    return cfg
+    return cfg, files
 
 
-def _train_group(configs: list[DictConfig]) -> list[dict[str, Any]] | str:
+def _train_group(jobs: list[tuple[DictConfig, dict[str, str]]]) -> list[dict[str, Any]] | str:
     """One population, in whatever process runs it (a DictConfig pickles with its schema): its
     results, or a user's mistake as its one-line message (a string crosses any process boundary)."""
     from tb3rl.errors import UserInputError
     from tb3rl.population import train_population
 
     try:
-        return train_population(configs)
+        return train_population([cfg for cfg, _ in jobs], [files for _, files in jobs])
     except UserInputError as error:
         return str(error)
 
@@ -147,13 +152,13 @@ class PopulationLauncher(Launcher):
                 job_subdir_key="hydra.sweep.subdir",
             )
             returns.append(ret)
-            groups.setdefault(population_key(ret.return_value), []).append(offset)
+            groups.setdefault(population_key(ret.return_value[0]), []).append(offset)
         chunks = []
         for group in groups.values():
-            size = self._population_size(returns[group[0]].return_value, len(group), len(job_overrides))
+            size = self._population_size(returns[group[0]].return_value[0], len(group), len(job_overrides))
             chunks += [group[i : i + size] for i in range(0, len(group), size)]
         # the longest budgets first, so that side-by-side workers finish close together
-        chunks.sort(key=lambda chunk: -_budget(returns[chunk[0]].return_value))
+        chunks.sort(key=lambda chunk: -_budget(returns[chunk[0]].return_value[0]))
         errors = self._train(chunks, returns)
         if errors:
             for message in errors:
@@ -194,7 +199,7 @@ class PopulationLauncher(Launcher):
         """Train every population (side by side where there are several); the one-line errors."""
         texts = [[returns[i].return_value for i in chunk] for chunk in chunks]
         for chunk in chunks:
-            seeds = [returns[i].return_value.seed for i in chunk]
+            seeds = [returns[i].return_value[0].seed for i in chunk]
             jobs = [returns[i].hydra_cfg.hydra.job.num for i in chunk]
             log.info(f"population of {len(chunk)} (seeds {seeds}): jobs {jobs}")
         outcomes = self._run_populations(texts)
@@ -209,7 +214,7 @@ class PopulationLauncher(Launcher):
                 returns[i].return_value = result["success_rate"]  # what run.py's task returns, for sweepers
         return errors
 
-    def _run_populations(self, texts: list[list[DictConfig]]) -> list[Any]:
+    def _run_populations(self, texts: list[list[tuple[DictConfig, dict[str, str]]]]) -> list[Any]:
         """Each population's results or error message: here, side by side, or as submitit jobs."""
         if self.submitit is not None:
             return self._on_submitit(texts)
@@ -218,7 +223,7 @@ class PopulationLauncher(Launcher):
         with ProcessPoolExecutor(min(self.n_jobs, len(texts)), mp_context=get_context("spawn")) as pool:
             return list(pool.map(_train_group, texts))
 
-    def _on_submitit(self, texts: list[list[DictConfig]]) -> list[Any]:
+    def _on_submitit(self, texts: list[list[tuple[DictConfig, dict[str, str]]]]) -> list[Any]:
         """One submitit job per population (hydra-submitit-launcher installs submitit)."""
         executor = make_executor(self.submitit)  # type: ignore[arg-type]
         jobs = [executor.submit(_train_group, text) for text in texts]

@@ -45,7 +45,7 @@ from tb3rl.training.evaluate import play_trials, summarise_protocol, test_protoc
 from tb3rl.training.loggers import RunLogger
 from tb3rl.training.nstep import LockstepNStepWindow
 from tb3rl.training.periodic import next_multiple
-from tb3rl.training.run_folder import exclusive, note, read_results, saved_hydra_files
+from tb3rl.training.run_folder import exclusive, note, read_results, write_hydra_files
 from tb3rl.training.train import (
     CHECKPOINT_NAME,
     NO_BUFFER_NOTE,
@@ -128,7 +128,6 @@ class Member:
     next_eval: int | None = None
     next_checkpoint: int | None = None
     next_log: int | None = None
-    hydra_files: dict[str, str] = field(default_factory=dict)  # this run's own .hydra/*.yaml
 
     @property
     def checkpoint_path(self) -> Path:
@@ -157,7 +156,6 @@ def open_member(cfg: DictConfig) -> Member:
     if not cfg.run_dir:
         raise ConfigError("run_dir: a population member needs its own run folder")
     member = Member(cfg, Path(cfg.run_dir))
-    member.hydra_files = saved_hydra_files(member.run_dir)
     path = member.checkpoint_path
     refuse_stray_results(member.run_dir, path)
     state = checkpoint_to_resume(cfg, member.run_dir, path, MEMBER_KEYS, (POPULATION_FORMAT,))
@@ -173,7 +171,6 @@ def open_member(cfg: DictConfig) -> Member:
     member.counters = dict(state["counters"])
     member.recent_success.extend(state["recent_success"])
     member.periodic_eval = list(state["periodic_eval"])
-    member.hydra_files = state.get("hydra_files") or member.hydra_files
     return member
 
 
@@ -595,7 +592,6 @@ class Population:
             "n_step": self.n_step.member_state(p) if self.n_step is not None else None,
             "episodes_in_flight": self.episode_stats.in_flight(slice(p * self.num_envs, (p + 1) * self.num_envs)),
             "csv_rows": csv_row_counts(member.csv_dir) if member.csv_dir.exists() else {},
-            "hydra_files": member.hydra_files,
         }
 
     def _task_block(self, p: int) -> dict[str, Any]:
@@ -677,8 +673,9 @@ def _progress(member: Member) -> tuple[int, int]:
     return member.counters["frames"], member.counters["updates"]
 
 
-def train_population(cfgs: list[DictConfig]) -> list[dict[str, Any]]:
-    """Train every config to the end of its budget; their headline results, in order.
+def train_population(cfgs: list[DictConfig], hydra_files: list[dict[str, str]] | None = None) -> list[dict[str, Any]]:
+    """Train every config to the end of its budget; their headline results, in order. ``hydra_files``:
+    each job's ``.hydra/`` files (``run_folder.hydra_job_files``), saved once its folder is accepted.
 
     Members resumed from checkpoints written at different moments (a kill between two members'
     files) train in separate groups of equal progress: a member's numbers do not depend on its mates.
@@ -690,6 +687,10 @@ def train_population(cfgs: list[DictConfig]) -> list[dict[str, Any]]:
             if cfg.run_dir:
                 locks.enter_context(exclusive(Path(cfg.run_dir)))
         members = [open_member(cfg) for cfg in cfgs]
+        # every member accepted (a refusal of any leaves all folders as they were); a finished one is not touched
+        for member, files in zip(members, hydra_files or [{} for _ in cfgs], strict=True):
+            if member.active:
+                write_hydra_files(member.run_dir, files)
         pending = [m for m in members if m.active]
         for progress in sorted({_progress(m) for m in pending}):
             group, session = [m for m in pending if _progress(m) == progress], None

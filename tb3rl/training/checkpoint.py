@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import os
 import pickle
+import re
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import torch
 
-from tb3rl.errors import UserInputError
+from tb3rl.errors import UserInputError, shown
+from tb3rl.files import open_for_writing
 
 if TYPE_CHECKING:
     from torchrl.data import PrioritizedSampler
@@ -30,6 +32,9 @@ IDENTITY_KEYS = (
     "seed",
     "train.num_envs",
 )
+
+
+_GLOBAL = re.compile(r"GLOBAL ([A-Za-z_][A-Za-z0-9_.]{0,79})\b")
 
 
 class CheckpointError(UserInputError):
@@ -67,7 +72,7 @@ def _write_temporary(path: Path, state: Mapping[str, Any], format: str) -> Path:
     """``path``'s state, fsynced, beside it under a temporary name (the caller renames it)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = _temporary(path)
-    with open(tmp, "wb") as handle:
+    with open_for_writing(tmp, "wb") as handle:
         torch.save({"format": format, **state}, handle)
         handle.flush()
         os.fsync(handle.fileno())
@@ -85,20 +90,21 @@ def load_checkpoint(
     try:
         state = torch.load(path, map_location=map_location, weights_only=True)
     except pickle.UnpicklingError as error:
-        detail = next((line.strip() for line in str(error).splitlines() if "GLOBAL" in line), "")
-        if not detail:  # not a refused object but bytes that are no pickle: a damaged file
+        if "GLOBAL" not in str(error):  # not a refused object but bytes that are no pickle: a damaged file
             raise CheckpointError(f"checkpoint '{path}' is unreadable (not a torch file)") from None
+        found = _GLOBAL.search(str(error))  # the refused object's dotted name, the one thing quoted from the file
         raise CheckpointError(
             f"checkpoint '{path}' holds objects other than tensors and plain data, refused without running them"
-            + (f" ({detail})" if detail else "")
+            + (f" (GLOBAL {found[1]})" if found else "")
         ) from None
     except Exception as error:  # torch raises many types for a damaged file; all mean the same here
-        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
-        raise CheckpointError(f"checkpoint '{path}' is unreadable ({reason})") from None
+        # the type only: torch's messages quote bytes of the file
+        raise CheckpointError(f"checkpoint '{path}' is unreadable ({type(error).__name__})") from None
     if not isinstance(state, dict) or state.get("format") not in formats:
         found = state.get("format") if isinstance(state, dict) else None
         raise CheckpointError(
-            f"checkpoint '{path}' is a {found or 'foreign'} file, expected {' or '.join(formats)}"
+            f"checkpoint '{path}' is a {found if found in (FORMAT, POPULATION_FORMAT) else 'foreign'} file, "
+            f"expected {' or '.join(formats)}"
             + (
                 " (a population member's: continue it with train.trainer=population)"
                 if found == POPULATION_FORMAT
@@ -128,21 +134,16 @@ def _first_difference(saved: Any, current: Any, prefix: str) -> str | None:
             if found:
                 return found
         return None
-    return None if saved == current else f"{prefix}: checkpoint has {saved!r}, this run has {current!r}"
+    return None if saved == current else f"{prefix}: checkpoint has {shown(saved)}, this run has {current!r}"
 
 
-def check_compatible(
-    saved_config: Mapping[str, Any], config: Mapping[str, Any], path: Path, hydra_files: Mapping[str, str] | None = None
-) -> None:
-    """Refuse to continue a checkpoint under another configuration; ``hydra_files`` (the run's own
-    ``.hydra/*.yaml``, saved in the checkpoint) are put back first, since Hydra has just rewritten them."""
+def check_compatible(saved_config: Mapping[str, Any], config: Mapping[str, Any], path: Path) -> None:
+    """Refuse to continue a checkpoint under another configuration."""
+    if not isinstance(saved_config, Mapping):
+        raise CheckpointError(f"checkpoint '{path}' holds no config mapping (a damaged or foreign file)")
     for key in IDENTITY_KEYS:
         difference = _first_difference(_lookup(saved_config, key), _lookup(config, key), key)
         if difference:
-            if hydra_files:
-                from tb3rl.training.run_folder import restore_hydra_files
-
-                restore_hydra_files(path.parent, dict(hydra_files))
             raise CheckpointError(f"checkpoint '{path}' was made with another configuration ({difference})")
 
 

@@ -22,6 +22,7 @@ from torchrl.modules import EGreedyModule
 from tb3rl.envs.config import EnvConfig
 from tb3rl.envs.nav_env import NavEnv
 from tb3rl.envs.render import plot_trajectories
+from tb3rl.files import refuse_links, write_text_atomic
 from tb3rl.training.run_folder import RESULTS_NAME, RunFolderError, write_json_atomic
 from tb3rl.worlds import World
 
@@ -194,7 +195,7 @@ def save_evaluation(
     ``results.json`` to ``out_dir``: a folder with results holds everything else too."""
     out_dir.mkdir(parents=True, exist_ok=True)
     if save_trajectories:
-        (out_dir / "trajectories.json").write_text(json.dumps(trajectories))
+        write_text_atomic(out_dir / "trajectories.json", json.dumps(trajectories))
     summary = results["eval"]
     plot_trajectories(
         world,
@@ -266,6 +267,7 @@ def evaluate_checkpoint(cfg: Any, out_dir: Path) -> dict[str, Any]:
         raise RunFolderError("checkpoint: expected checkpoint=<run>/checkpoint.pt or runs=<sweep folder>")
     if (out_dir / "checkpoint.pt").exists() or (out_dir / RESULTS_NAME).exists():
         raise RunFolderError(f"out_dir '{out_dir}' already holds a run's results or checkpoint; choose another folder")
+    refuse_links(out_dir)
     device = factories.resolve_device(cfg.device)
     agent = load_actor(Path(cfg.checkpoint), device)
     actor, trained, env_config = agent.actor, agent.trained, agent.env_config
@@ -326,6 +328,7 @@ def evaluate_runs(cfg: Any) -> list[dict[str, Any]]:
         raise RunFolderError(f"label: '{cfg.label}' is not a folder name (expected a word such as greedy)")
     done = []
     for run in find_runs([Path(cfg.runs)]):
+        refuse_links(run.path)  # its evaluations/ go inside it
         out_dir = run.path / EVALUATIONS / cfg.label
         if (out_dir / RESULTS_NAME).is_file():
             done.append(json.loads((out_dir / RESULTS_NAME).read_text()))

@@ -13,13 +13,15 @@ from typing import Any
 from omegaconf import DictConfig, open_dict
 
 from tb3rl.population.trainer import train_population, unsupported_reason
+from tb3rl.training.run_folder import hydra_job_files
 from tb3rl.training.train import resolve_run_dir, train
 
 
 def train_job(cfg: DictConfig) -> dict[str, Any]:
     """Train, evaluate by the paper's protocol, write the run folder; the headline results."""
+    files = hydra_job_files(cfg)  # before run_dir joins the config, as Hydra would have saved it
     if unsupported_reason(cfg) is not None:
-        return train(cfg)
+        return train(cfg, files)
     with open_dict(cfg):
         cfg.run_dir = str(resolve_run_dir(cfg))
-    return train_population([cfg])[0]
+    return train_population([cfg], [files])[0]

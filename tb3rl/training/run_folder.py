@@ -4,17 +4,21 @@ from __future__ import annotations
 
 import fcntl
 import json
+import logging
 import os
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 from tb3rl.errors import UserInputError
+from tb3rl.files import UnsafePathError, open_for_writing, refuse_links, write_text_atomic
 
 RESULTS_NAME = "results.json"  # written last: its presence means every other artefact is there
 LOG_NAME = "run.log"  # Hydra's job log (hydra.job.name is "run"); the trainers add their own lines
+HYDRA_DIR = ".hydra"
+HYDRA_FILE_NAMES = ("config.yaml", "hydra.yaml", "overrides.yaml")  # the only files written there
 
 
 class RunFolderError(UserInputError):
@@ -26,18 +30,13 @@ def note(run_dir: Path, message: str) -> None:
     logging (a population trains in its own process, after Hydra set up each job)."""
     print(message)
     stamp = time.strftime("%Y-%m-%d %H:%M:%S")
-    with open(run_dir / LOG_NAME, "a") as log:
+    with open_for_writing(run_dir / LOG_NAME, "a") as log:
         log.write(f"[{stamp}] {message}\n")
 
 
 def write_json_atomic(path: Path, data: Any) -> None:
     """Temporary file, fsync, rename: a reader never sees a truncated file."""
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    with open(tmp, "w") as handle:
-        handle.write(json.dumps(data, indent=1))
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
+    write_text_atomic(path, json.dumps(data, indent=1))
 
 
 def read_results(run_dir: Path) -> dict[str, Any] | None:
@@ -48,16 +47,44 @@ def read_results(run_dir: Path) -> dict[str, Any] | None:
         return None
 
 
-def saved_hydra_files(run_dir: Path) -> dict[str, str]:
-    """The run's ``.hydra/*.yaml`` as text, for its checkpoint: Hydra rewrites them before a job
-    starts, so a resume refused for a config mismatch puts the run's own back."""
-    folder = run_dir / ".hydra"
-    return {p.name: p.read_text() for p in sorted(folder.glob("*.yaml"))} if folder.is_dir() else {}
+def hydra_job_files(cfg: Any) -> dict[str, str]:
+    """The job's ``.hydra/`` files as Hydra's ``run_job`` writes them, for :func:`write_hydra_files`
+    (``hydra.output_subdir: null`` in conf/: Hydra would write them before a job accepts its folder,
+    through any link planted there); {} outside a Hydra job (a test composing its own config)."""
+    from hydra.core.hydra_config import HydraConfig
+    from omegaconf import OmegaConf
+
+    if not HydraConfig.initialized():
+        return {}
+    hydra_cfg = HydraConfig.instance().cfg
+    return {
+        "config.yaml": OmegaConf.to_yaml(cfg),
+        "hydra.yaml": OmegaConf.to_yaml(hydra_cfg),
+        "overrides.yaml": OmegaConf.to_yaml(hydra_cfg.hydra.overrides.task),
+    }
 
 
-def restore_hydra_files(run_dir: Path, files: dict[str, str]) -> None:
-    for name, text in files.items():
-        (run_dir / ".hydra" / name).write_text(text)
+def write_hydra_files(run_dir: Path, files: dict[str, str]) -> None:
+    """The job's saved config, once the job has accepted its folder (a refused job leaves it as it was)."""
+    if files:
+        (run_dir / HYDRA_DIR).mkdir(exist_ok=True)
+    for name in HYDRA_FILE_NAMES:
+        if name in files:
+            write_text_atomic(run_dir / HYDRA_DIR / name, files[name])
+
+
+class RunLogHandler(logging.FileHandler):
+    """Hydra's job log (conf/hydra/job_logging/tb3rl.yaml), opened at the first record and never through a
+    link or into a fifo: such a ``run.log`` gets nothing, and the job then refuses the folder in one line."""
+
+    def __init__(self, filename: str) -> None:
+        super().__init__(filename, mode="a", encoding="utf-8", delay=True)
+
+    def _open(self) -> IO[Any]:
+        try:
+            return open_for_writing(Path(self.baseFilename), "a")
+        except (UnsafePathError, OSError):
+            return open(os.devnull, "a")
 
 
 @contextmanager
@@ -67,7 +94,7 @@ def exclusive(run_dir: Path) -> Iterator[None]:
     An OS lock (fcntl.flock) rather than a marker file, so a killed run leaves no stale lock.
     """
     run_dir.mkdir(parents=True, exist_ok=True)
-    handle = open(run_dir / ".lock", "w")  # noqa: SIM115 (held open for the lock's lifetime)
+    handle = open_for_writing(run_dir / ".lock", "a")
     try:
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -75,6 +102,7 @@ def exclusive(run_dir: Path) -> Iterator[None]:
             raise RunFolderError(
                 f"run folder '{run_dir}' is in use by another run; wait for it or choose another"
             ) from None
+        refuse_links(run_dir)
         yield
     finally:
         handle.close()

@@ -6,7 +6,6 @@ collect-and-learn, checkpoint, evaluate, save. ``launch/run.py`` is only a Hydra
 
 from __future__ import annotations
 
-import json
 import time
 from collections import deque
 from collections.abc import Iterator
@@ -45,7 +44,15 @@ from tb3rl.training.loggers import RunLogger
 from tb3rl.training.nstep import NStepWindow
 from tb3rl.training.periodic import Every, run_due
 from tb3rl.training.plots import plot_learning_curve
-from tb3rl.training.run_folder import RESULTS_NAME, RunFolderError, exclusive, note, read_results, saved_hydra_files
+from tb3rl.training.run_folder import (
+    RESULTS_NAME,
+    RunFolderError,
+    exclusive,
+    note,
+    read_results,
+    write_hydra_files,
+    write_json_atomic,
+)
 from tb3rl.worlds import World, world_from_config
 
 CHECKPOINT_NAME = "checkpoint.pt"
@@ -157,7 +164,6 @@ class _Run:
         self.recent_success: deque[float] = deque(maxlen=100)
         self.periodic_eval: list[dict[str, Any]] = []
         self.last_loss = float("nan")
-        self.hydra_files = saved_hydra_files(run_dir)  # as this run's first session wrote them
         self.eval_seconds: list[dict[str, float]] = []  # wall-clock of periodic evals, kept out of results.json
         self.started = time.perf_counter()
         self.window = (self.started, 0, 0)  # (time, frames, updates) at the last log
@@ -187,7 +193,6 @@ class _Run:
             "n_step": self.n_step.state_dict() if self.n_step is not None else None,
             "episodes_in_flight": self.episode_stats.in_flight(slice(None)),
             "csv_rows": csv_row_counts(self.csv_dir) if self.csv_dir.exists() else {},
-            "hydra_files": self.hydra_files,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -208,7 +213,6 @@ class _Run:
         self.update_credit = state["update_credit"]
         self.recent_success.extend(state["recent_success"])
         self.periodic_eval = list(state["periodic_eval"])
-        self.hydra_files = state.get("hydra_files") or self.hydra_files
         if state.get("priorities") is not None:
             self._load_priorities(state["priorities"])
         if self.n_step is not None and state.get("n_step") is not None:
@@ -386,17 +390,20 @@ class _Run:
         )
 
 
-def train(cfg: DictConfig) -> dict[str, Any]:
-    """Train, evaluate by the paper's protocol, write the run folder; returns the eval summary."""
+def train(cfg: DictConfig, hydra_files: dict[str, str] | None = None) -> dict[str, Any]:
+    """Train, evaluate by the paper's protocol, write the run folder; returns the eval summary.
+    ``hydra_files`` (``run_folder.hydra_job_files``) are saved once the folder is accepted."""
     check_budget(cfg)
     run_dir = resolve_run_dir(cfg)
     world = world_from_config(cfg.world)
     env_config = env_config_from(cfg)
     with exclusive(run_dir):
-        return _train_in(cfg, run_dir, world, env_config)
+        return _train_in(cfg, run_dir, world, env_config, hydra_files or {})
 
 
-def _train_in(cfg: DictConfig, run_dir: Path, world: World, env_config: EnvConfig) -> dict[str, Any]:
+def _train_in(
+    cfg: DictConfig, run_dir: Path, world: World, env_config: EnvConfig, hydra_files: dict[str, str]
+) -> dict[str, Any]:
     """The story: resume or start, collect and learn, checkpoint, evaluate, write the run folder."""
     checkpoint_path = run_dir / CHECKPOINT_NAME
     refuse_stray_results(run_dir, checkpoint_path)
@@ -405,6 +412,7 @@ def _train_in(cfg: DictConfig, run_dir: Path, world: World, env_config: EnvConfi
     if finished is not None:
         print(f"{run_dir} already finished; not training again (delete results.json to re-evaluate)")
         return {"run_dir": str(run_dir), **headline(finished["eval"])}
+    write_hydra_files(run_dir, hydra_files)  # accepted: from here on the folder is this job's
     run = _Run(cfg, run_dir, world, env_config)
     if state is not None:
         run.resume(state, checkpoint_path)
@@ -460,9 +468,7 @@ def checkpoint_to_resume(
     state = load_checkpoint(
         checkpoint_path, map_location=factories.resolve_device(cfg.device), required=required, formats=formats
     )
-    check_compatible(
-        state["config"], OmegaConf.to_container(cfg, resolve=True), checkpoint_path, state.get("hydra_files")
-    )
+    check_compatible(state["config"], OmegaConf.to_container(cfg, resolve=True), checkpoint_path)
     return state
 
 
@@ -500,7 +506,7 @@ def write_run_folder(run_dir: Path, run: FinishedRun, summary: dict[str, Any], t
         "periodic_eval": run.periodic_eval,
     }
     label = f"{cfg.algo.name} on {run.world.name}"
-    (run_dir / "timing.json").write_text(json.dumps(run.timing, indent=1))
+    write_json_atomic(run_dir / "timing.json", run.timing)
     plot_learning_curve(
         run_dir / "csv" / "scalars" / "train" / "episode_reward.csv",
         run_dir / "learning_curve.png",

@@ -1,0 +1,74 @@
+"""Writes that stay where we put them: never through a link, never into a fifo or device.
+
+A run folder, sweep folder or report folder may come from someone else; a name or link inside it is data,
+not a place to write. Pathlib and ``open`` follow links, so every write of ours goes through here.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import re
+import stat
+from pathlib import Path
+from typing import IO, Any
+
+from tb3rl.errors import UserInputError
+
+
+class UnsafePathError(UserInputError):
+    """A path where we would write is a link, a fifo or a device."""
+
+
+_WRITE_FLAGS = {
+    "w": os.O_WRONLY | os.O_CREAT | os.O_TRUNC,
+    "a": os.O_WRONLY | os.O_CREAT | os.O_APPEND,
+}
+
+
+def open_for_writing(path: Path, mode: str = "w") -> IO[Any]:
+    """``open(path, mode)`` for ``w``, ``a``, ``wb`` or ``ab`` that never follows a link nor blocks on a
+    fifo: a run folder someone sent may hold either where we write (one line, nothing written)."""
+    flags = _WRITE_FLAGS[mode[0]] | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC
+    try:
+        fd = os.open(path, flags, 0o666)
+    except OSError as error:
+        if error.errno in (errno.ELOOP, errno.ENXIO):
+            raise UnsafePathError(f"'{path}' is not a regular file (a link or a device); {_NOT_WRITTEN}") from None
+        raise
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise UnsafePathError(f"'{path}' is not a regular file; {_NOT_WRITTEN}")
+    os.set_blocking(fd, True)
+    return os.fdopen(fd, mode)
+
+
+_NOT_WRITTEN = "tb3rl writes only regular files of its own in a run folder (remove it or choose another folder)"
+
+
+def refuse_links(folder: Path) -> None:
+    """Every entry under ``folder`` is a regular file or a folder, not a link, fifo or device: every
+    later write (ours, TorchRL's CSV logger, matplotlib's) then stays inside the folder. The folder
+    itself may be a link: its path is what the user typed."""
+    if not folder.is_dir():
+        return
+    for root, dirs, files in os.walk(folder):  # does not descend into links to folders
+        for name in (*dirs, *files):
+            mode = os.lstat(os.path.join(root, name)).st_mode
+            if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
+                entry = Path(root, name).relative_to(folder)
+                shown_entry = f"'{entry}'" if _ENTRY.fullmatch(str(entry)) else "an entry"
+                raise UnsafePathError(f"run folder '{folder}': {shown_entry} is a link or a device; {_NOT_WRITTEN}")
+
+
+_ENTRY = re.compile(r"[A-Za-z0-9_.=,+-]{1,80}(/[A-Za-z0-9_.=,+-]{1,80}){0,8}")  # names we could have written
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Temporary file (never through a link), fsync, rename over ``path`` (which replaces a link, not its target)."""
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with open_for_writing(tmp, "w") as handle:
+        handle.write(text)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)

@@ -1,0 +1,183 @@
+"""A name, path or link read from a file is data: it never says where we write, and errors never quote it.
+
+Each case is what an attacker who sends a run folder (or a world file) would try; every one of them
+wrote outside the folder, followed a link or echoed a file's lines before the fix.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+import torch
+
+import tb3rl
+from tb3rl.files import UnsafePathError, open_for_writing, refuse_links
+from tb3rl.training.checkpoint import check_compatible, load_checkpoint
+from tb3rl.training.run_folder import RunLogHandler
+
+from .helpers import TINY_RUN
+from .test_pipeline import run_launcher
+
+SECRET = "root:$6$pWn3d$Zq9:20228:0:99999:7:::"  # a line of the kind /etc/shadow holds
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    """Every regular file's bytes (run.log apart: one appended line is the one change allowed)."""
+    return {
+        str(p.relative_to(folder)): p.read_bytes()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file() and not p.is_symlink() and p.name != "run.log"
+    }
+
+
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A tiny run trained by the real launcher (its folder holds .hydra/, run.log, a checkpoint)."""
+    folder = tmp_path_factory.mktemp("finished") / "run"
+    result = run_launcher([*TINY_RUN, f"hydra.run.dir={folder}"], cwd=folder.parent)
+    assert result.returncode == 0, result.stderr[-2000:]
+    return folder
+
+
+def _copy(run: Path, tmp_path: Path) -> Path:
+    copy = tmp_path / "sent"
+    shutil.copytree(run, copy, symlinks=True)
+    return copy
+
+
+@pytest.mark.parametrize("name", ["../../PWNED.txt", "/tmp/tb3rl-PWNED-absolute.txt", "config.yaml"])
+def test_hydra_files_named_in_a_checkpoint_are_never_written(finished_run: Path, tmp_path: Path, name: str) -> None:
+    run = _copy(finished_run, tmp_path)
+    (run / "results.json").unlink()  # a run to continue
+    path = run / "checkpoint.pt"
+    state = torch.load(path, weights_only=True)
+    state["hydra_files"] = {name: "echo pwned\n"}
+    torch.save(state, path)
+    before = _snapshot(run)
+    result = run_launcher([*TINY_RUN, "algo=dqn", "resume=true", f"hydra.run.dir={run}"], cwd=tmp_path)
+    assert result.returncode != 0
+    assert result.stderr.strip().splitlines()[-1].startswith("error: checkpoint"), result.stderr[-2000:]
+    assert not (tmp_path.parent / "PWNED.txt").exists() and not Path("/tmp/tb3rl-PWNED-absolute.txt").exists()
+    assert _snapshot(run) == before  # the refused job's saved config included
+
+
+def test_a_refused_finished_run_keeps_its_saved_config(finished_run: Path, tmp_path: Path) -> None:
+    run = _copy(finished_run, tmp_path)
+    before = _snapshot(run)
+    result = run_launcher([*TINY_RUN, "train.frames=600", "resume=true", f"hydra.run.dir={run}"], cwd=tmp_path)
+    assert result.returncode == 0 and "already finished" in result.stdout
+    assert _snapshot(run) == before
+
+
+@pytest.mark.parametrize(
+    "entry", ["learning_curve.png", "run.log", "csv", ".hydra", ".hydra/config.yaml", ".lock", "results.json.tmp"]
+)
+def test_a_link_planted_in_a_run_folder_is_refused_and_its_target_untouched(tmp_path: Path, entry: str) -> None:
+    run = tmp_path / "sent"
+    (run if entry == ".hydra" else run / ".hydra").mkdir(parents=True)
+    target_dir, target_file = tmp_path / "elsewhere", tmp_path / "bashrc"
+    target_dir.mkdir()
+    target_file.write_text("# the user's own file\n")
+    link = run / entry
+    link.unlink(missing_ok=True)
+    link.symlink_to(target_dir if entry in ("csv", ".hydra") else target_file)
+    result = run_launcher([*TINY_RUN, f"hydra.run.dir={run}"], cwd=tmp_path)
+    assert result.returncode != 0
+    last = result.stderr.strip().splitlines()[-1]
+    assert last.startswith("error: ") and "link" in last and len(result.stderr.strip().splitlines()) == 1, last
+    assert target_file.read_text() == "# the user's own file\n"
+    assert list(target_dir.iterdir()) == []
+    assert not (run / "checkpoint.pt").exists()
+
+
+def test_a_link_in_a_sweep_folder_is_refused_before_hydra_writes(tmp_path: Path) -> None:
+    sweep, target = tmp_path / "sweep", tmp_path / "bashrc"
+    sweep.mkdir()
+    target.write_text("mine\n")
+    (sweep / "multirun.yaml").symlink_to(target)
+    result = run_launcher([*TINY_RUN, "seed=1..2", "multirun", f"hydra.sweep.dir={sweep}"], cwd=tmp_path)
+    assert result.returncode == 2 and "link" in result.stderr
+    assert target.read_text() == "mine\n"
+
+
+@pytest.mark.parametrize("kind", ["a file", "under a file"])
+def test_an_output_folder_that_is_a_file_is_one_line(tmp_path: Path, kind: str) -> None:
+    (tmp_path / "f").write_text("x")
+    folder = tmp_path / "f" if kind == "a file" else tmp_path / "f" / "run"
+    result = run_launcher([*TINY_RUN, f"hydra.run.dir={folder}"], cwd=tmp_path)
+    assert result.returncode == 2
+    assert result.stderr.strip() == f"error: hydra.run.dir: '{folder}' is {kind}; expected a folder"
+
+
+def test_writes_never_follow_links_nor_block_on_a_fifo(tmp_path: Path) -> None:
+    target = tmp_path / "target"
+    target.write_text("keep")
+    (tmp_path / "link").symlink_to(target)
+    os.mkfifo(tmp_path / "fifo")
+    for name in ("link", "fifo"):
+        with pytest.raises(UnsafePathError, match="not a regular file"):
+            open_for_writing(tmp_path / name, "a")
+    assert target.read_text() == "keep"
+    with pytest.raises(UnsafePathError, match="'fifo' is a link or a device"):
+        refuse_links(tmp_path)
+
+
+def test_hydras_job_log_never_writes_through_a_link(tmp_path: Path) -> None:
+    target = tmp_path / "target"
+    target.write_text("keep")
+    (tmp_path / "run.log").symlink_to(target)
+    handler = RunLogHandler(str(tmp_path / "run.log"))
+    handler.emit(__import__("logging").makeLogRecord({"msg": "a line"}))
+    handler.close()
+    assert target.read_text() == "keep"
+
+
+def _secret_world(tmp_path: Path) -> Path:
+    secret = tmp_path / "shadow"
+    secret.write_text(f"{SECRET}\ndaemon:*:20228:0:99999:7:::\n")
+    link = tmp_path / "world.yaml"
+    link.symlink_to(secret)
+    return link
+
+
+def test_a_world_error_never_quotes_a_file_that_is_not_a_world(tmp_path: Path) -> None:
+    with pytest.raises(tb3rl.WorldError) as caught:
+        tb3rl.make_env(str(_secret_world(tmp_path)))
+    message = str(caught.value)
+    assert "pWn3d" not in message and "daemon" not in message and "20228" not in message, message
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        f"name: first\narena: {{x: [0, 1], y: [0, 1]}}\nstart: {{x: 0.5, y: 0.5}}\ngoal_region: {SECRET!r}\n",
+        f"name: {SECRET!r}\n",
+        f"- {SECRET!r}\n",
+        f"name: x\n{SECRET!r}: [1\n",
+        f"name: x\nobstacles: [{{kind: {SECRET!r}}}]\n",
+    ],
+)
+def test_world_errors_describe_values_without_quoting_them(tmp_path: Path, text: str) -> None:
+    path = tmp_path / "w.yaml"
+    path.write_text(text)
+    with pytest.raises(tb3rl.WorldError) as caught:
+        tb3rl.load_world(path)
+    assert "pWn3d" not in str(caught.value) and "\n" not in str(caught.value), str(caught.value)
+
+
+def test_a_checkpoint_error_never_quotes_the_checkpoint(tmp_path: Path) -> None:
+    with pytest.raises(tb3rl.training.checkpoint.CheckpointError) as caught:
+        check_compatible({"algo": {"name": SECRET}}, {"algo": {"name": "ddqn"}}, tmp_path / "c.pt")
+    assert "pWn3d" not in str(caught.value) and "'ddqn'" in str(caught.value)
+    path = tmp_path / "c.pt"
+    path.write_bytes(SECRET.encode() * 10)
+    with pytest.raises(tb3rl.training.checkpoint.CheckpointError) as caught:
+        load_checkpoint(path)
+    assert "pWn3d" not in str(caught.value) and "20228" not in str(caught.value)
+    torch.save({"format": SECRET, "config": {}}, path)
+    with pytest.raises(tb3rl.training.checkpoint.CheckpointError, match="is a foreign file") as caught:
+        load_checkpoint(path)
+    assert "pWn3d" not in str(caught.value)
