@@ -11,6 +11,9 @@ removes it). A member's rate is its frames over the steady log windows after ``-
 replay that ``--warmup`` collected steps filled, with no environment, collector or logging - an
 upper bound on any population step at UTD 1 with this arithmetic.
 
+``--numerics portable fast`` measures every row under each of tb3rl.numerics' modes, side by side (each
+child process pins its mode before torch loads, as the programs do; default: the programs' default).
+
     python benchmarks/population.py [--sizes 1 5 10 30] [--frames 3000] [--warmup 1000] [--updates-only 10]
 """
 
@@ -18,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -129,11 +133,17 @@ def main() -> None:
     parser.add_argument(
         "--override", action="append", default=[], help="a config override for every population (repeatable)"
     )
+    parser.add_argument(
+        "--numerics", nargs="+", default=["portable"], choices=["portable", "fast"], help="tb3rl.numerics modes"
+    )
     parser.add_argument("--one", nargs=2, metavar=("KIND", "P"), help=argparse.SUPPRESS)  # a child process
     args = parser.parse_args()
     if min(args.sizes + args.updates_only, default=1) < 1 or args.frames < 1 or args.warmup < 0:
         parser.error("--sizes, --updates-only and --frames must be at least 1, --warmup at least 0")
     if args.one:
+        from tb3rl.numerics import pin_numerics
+
+        pin_numerics()  # the mode the parent put in TB3RL_NUMERICS, before torch loads
         kind, members = args.one[0], int(args.one[1])
         dropout, overrides = not args.no_dropout, tuple(args.override)
         one = run_one(kind, members, args.frames, args.warmup, dropout, args.matmul_precision, overrides)
@@ -141,21 +151,21 @@ def main() -> None:
         return
     rows = []
     jobs = [("sb3", 1)] + [("population", p) for p in args.sizes] + [("updates", p) for p in args.updates_only]
-    for kind, members in jobs:
+    for mode, (kind, members) in ((m, job) for job in jobs for m in args.numerics):
         command = [sys.executable, __file__, "--one", kind, str(members), f"--frames={args.frames}"]
         command += [f"--warmup={args.warmup}", f"--matmul-precision={args.matmul_precision}"]
         command += ["--no-dropout"] if args.no_dropout else []
         command += [f"--override={override}" for override in args.override]
-        child = subprocess.run(command, capture_output=True, text=True)
+        child = subprocess.run(command, capture_output=True, text=True, env={**os.environ, "TB3RL_NUMERICS": mode})
         if child.returncode != 0:  # the child's last line says why (a one-line error or a traceback's end)
             sys.exit(f"{kind} P={members}: {(child.stderr.strip().splitlines() or ['failed'])[-1]}")
-        rows.append((kind, members, json.loads(child.stdout.strip().splitlines()[-1])))
-    sb3 = rows[0][2]["agent_steps_per_second"]
+        rows.append((mode, kind, members, json.loads(child.stdout.strip().splitlines()[-1])))
+    sb3 = {mode: result["agent_steps_per_second"] for mode, kind, _, result in rows if kind == "sb3"}
     names = {"sb3": "Stable-Baselines3 DQN", "population": "tb3rl population P={}", "updates": "  updates only P={}"}
-    print(f"{'trainer':<26}{'agent-steps/s':>15}{'x SB3':>8}{'peak MiB':>10}")
-    for kind, members, result in rows:
-        rate = result["agent_steps_per_second"]
-        print(f"{names[kind].format(members):<26}{rate:>15.0f}{rate / sb3:>8.2f}{result['peak_rss_mib']:>10.0f}")
+    print(f"{'trainer':<26}{'numerics':>10}{'agent-steps/s':>15}{'x SB3':>8}{'peak MiB':>10}")
+    for mode, kind, members, result in rows:
+        rate, label = result["agent_steps_per_second"], names[kind].format(members)
+        print(f"{label:<26}{mode:>10}{rate:>15.0f}{rate / sb3[mode]:>8.2f}{result['peak_rss_mib']:>10.0f}")
 
 
 if __name__ == "__main__":

@@ -17,6 +17,7 @@ from omegaconf import DictConfig
 
 from tb3rl.cli import launch, one_line_errors
 from tb3rl.errors import UserInputError
+from tb3rl.numerics import pin_numerics
 from tb3rl.resources import conf_dir
 
 
@@ -65,24 +66,28 @@ def _export_task(cfg: DictConfig) -> None:
 
 def train() -> None:
     """``tb3rl-train algo=ddqn world=third seed=1..5 multirun``: train and evaluate (conf/config.yaml)."""
+    pin_numerics()
     main = hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="config")(_train_task)
     launch(main, "config")
 
 
 def evaluate() -> None:
     """``tb3rl-evaluate checkpoint=<run>/checkpoint.pt world=third`` (conf/evaluate.yaml)."""
+    pin_numerics()
     main = hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="evaluate")(_evaluate_task)
     launch(main, "evaluate")
 
 
 def export() -> None:
     """``tb3rl-export checkpoint=<run>/checkpoint.pt format=onnx`` (conf/export.yaml)."""
+    pin_numerics()
     main = hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="export")(_export_task)
     launch(main, "export")
 
 
 def report() -> None:
     """``tb3rl-report <sweep folder> [...] [--out DIR] [--baseline <run folders or runs.csv> ...]``."""
+    pin_numerics()
     from tb3rl.report import write_report
 
     parser = argparse.ArgumentParser(description="Table 1 and Figures 4-5 from run folders.")
@@ -108,6 +113,7 @@ def report() -> None:
 def summary() -> None:
     """``tb3rl-summary --set NAME REPORT [REPORT ...] [--set ...] --out DIR``: every set's Table 1 SR and
     P(DDQN > DQN) per world and over worlds, from the reports' runs.csv."""
+    pin_numerics()
     parser = argparse.ArgumentParser(description="Published run sets side by side, from their runs.csv.")
     parser.add_argument(
         "--set",

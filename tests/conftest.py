@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import pytest
 
-from .helpers import BACKENDS
+from tb3rl.numerics import pin_numerics
+
+pin_numerics()  # before any test module imports torch: the suite runs on the programs' numerics
+
+from .helpers import BACKENDS  # noqa: E402 (after the numerics are pinned)
 
 
 @pytest.fixture(params=BACKENDS)

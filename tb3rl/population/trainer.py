@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import gc
 import json
+import sys
 import time
 from collections import deque
 from contextlib import ExitStack
@@ -28,6 +29,7 @@ from tqdm import tqdm
 
 from tb3rl.envs.nav_env import NavEnv
 from tb3rl.errors import ConfigError
+from tb3rl.numerics import invariance_warning
 from tb3rl.population.memory import check_population_fits
 from tb3rl.population.replay import StackedPrioritizedReplay, StackedReplay, uniform
 from tb3rl.population.stacked import StackedLearner, StackedQNetwork
@@ -302,7 +304,13 @@ class Population:
             networks.append(factories.make_q_network(self.cfg.network, num_inputs, self.num_actions, atoms))
         activation = factories.activation_class(self.cfg.network.activation)
         network = self.cfg.network
-        return StackedQNetwork(networks, activation, network.dropout, network.head).to(self.device)
+        stacked = StackedQNetwork(networks, activation, network.dropout, network.head).to(self.device)
+        if self.device.type == "cpu":  # the BLAS paths tb3rl.numerics pins
+            sizes = (num_inputs, *(w.shape[-1] for w in stacked.layer_weights()))
+            warning = invariance_warning(sizes, self.cfg.replay_buffer.batch_size, self.size)
+            if warning:
+                print(warning, file=sys.stderr)
+        return stacked
 
     def _start_logging(self, member: Member) -> None:
         member.logger = RunLogger(member.run_dir, self.cfg.logger)
