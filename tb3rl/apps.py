@@ -64,6 +64,36 @@ def _export_task(cfg: DictConfig) -> None:
     print(f"{cfg.format} policy -> {written['policy']} (metadata {written['metadata'].name})")
 
 
+@one_line_errors
+def _drive_task(cfg: DictConfig) -> None:
+    from tb3rl.bridge.drive import run_drive
+
+    _save_job_config(cfg)
+    run_drive(cfg, _out_dir(cfg))
+
+
+@one_line_errors
+def _replay_task(cfg: DictConfig) -> None:
+    from tb3rl.bridge.drive import replay as replay_bag
+
+    _save_job_config(cfg)
+    rows = replay_bag(cfg, _out_dir(cfg))
+    print(f"{len(rows)} steps -> {_out_dir(cfg) / 'replay.csv'}")
+
+
+@one_line_errors
+def _sim_robot_task(cfg: DictConfig) -> None:
+    from tb3rl.bridge.sim_robot import run_sim_robot
+    from tb3rl.worlds import world_from_config
+
+    _save_job_config(cfg)
+    try:
+        final = run_sim_robot(cfg, world_from_config(cfg.world))
+    except KeyboardInterrupt:
+        return
+    print(f"sim robot stopped at {final['time']:.1f} s, pose {final['pose']}, touched: {final['touched']}")
+
+
 def train() -> None:
     """``tb3rl-train algo=ddqn world=third seed=1..5 multirun``: train and evaluate (conf/config.yaml)."""
     pin_numerics()
@@ -140,3 +170,24 @@ def summary() -> None:
         print(f"error: {error}", file=sys.stderr)
         raise SystemExit(2) from None
     print(result["text"])
+
+
+def drive() -> None:
+    """``tb3rl-drive checkpoint=<run>/checkpoint.pt goal=[x,y]`` (conf/drive.yaml): a policy on a robot over ROS 2."""
+    pin_numerics()
+    main = hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="drive")(_drive_task)
+    launch(main, "drive")
+
+
+def replay() -> None:
+    """``tb3rl-replay bag=<rosbag2 folder> checkpoint=...`` (conf/replay.yaml): the policy over a bag, open loop."""
+    pin_numerics()
+    main = hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="replay")(_replay_task)
+    launch(main, "replay")
+
+
+def sim_robot() -> None:
+    """``tb3rl-sim-robot world=first`` (conf/sim_robot.yaml): a simulated TurtleBot3 on the ROS 2 wire."""
+    pin_numerics()
+    main = hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="sim_robot")(_sim_robot_task)
+    launch(main, "sim_robot")

@@ -148,10 +148,15 @@ def check_config(cfg: Any, config_name: str) -> None:
         check_run_config(cfg)
     elif config_name == "evaluate":
         check_ranges(cfg, EvaluateConfig)
+    elif config_name in BRIDGE_SCHEMAS:
+        from tb3rl.bridge import config as bridge
+
+        check_ranges(cfg, getattr(bridge, BRIDGE_SCHEMAS[config_name]))
     if cfg.get("world") is not None:
         world_from_config(cfg.world)  # a world file's mistakes (and a missing file) before anything runs
 
 
+BRIDGE_SCHEMAS = {"drive": "DriveConfig", "replay": "ReplayConfig", "sim_robot": "SimRobotConfig"}
 _OUTPUT_KEYS = ("hydra.run.dir", "hydra.sweep.dir", "run_dir", "out_dir")
 
 

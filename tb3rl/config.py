@@ -265,3 +265,8 @@ def register_configs() -> None:
     store.store(name="run_schema", node=RunConfig)
     store.store(name="evaluate_schema", node=EvaluateConfig)
     store.store(name="export_schema", node=ExportConfig)
+    from tb3rl.bridge.config import DriveConfig, ReplayConfig, SimRobotConfig
+
+    store.store(name="drive_schema", node=DriveConfig)
+    store.store(name="replay_schema", node=ReplayConfig)
+    store.store(name="sim_robot_schema", node=SimRobotConfig)

@@ -66,7 +66,24 @@ def metadata(agent: Any, checkpoint: Path, num_inputs: int) -> dict[str, Any]:
             "control_dt_s": env_config.control_dt,
         },
         "thresholds": {"goal_radius_m": env_config.goal_radius, "collision_distance_m": env_config.collision_distance},
+        "frames": {
+            "scan": "base_scan",
+            "lidar_mount_offset_m": robot.LIDAR_MOUNT_OFFSET,  # base_scan along the heading from base_footprint
+            "pose": "base_footprint in odom (odometry)",
+            "goal": "a point in odom",
+        },
     }
+
+
+def greedy_policy(agent: Any) -> tuple[GreedyPolicy, int]:
+    """A loaded agent's (tb3rl.training.evaluate.LoadedAgent) greedy policy, inference only, and its input size."""
+    q_network = agent.actor.module[0].module
+    algo = agent.trained.algo
+    support = None
+    if algo.loss.distributional:
+        support = torch.linspace(algo.support.v_min, algo.support.v_max, algo.support.atoms)
+    policy = GreedyPolicy(q_network, support).eval().requires_grad_(False)  # inference only, in any runtime
+    return policy, next(m for m in q_network.modules() if isinstance(m, nn.Linear)).in_features
 
 
 def export_policy(checkpoint: Path, out_dir: Path, format: str) -> dict[str, Path]:
@@ -76,13 +93,7 @@ def export_policy(checkpoint: Path, out_dir: Path, format: str) -> dict[str, Pat
     if format not in FORMATS:
         raise ConfigError(f"format: unknown '{format}' (expected one of {sorted(FORMATS)})")
     agent = load_actor(checkpoint, torch.device("cpu"))
-    q_network = agent.actor.module[0].module
-    algo = agent.trained.algo
-    support = None
-    if algo.loss.distributional:
-        support = torch.linspace(algo.support.v_min, algo.support.v_max, algo.support.atoms)
-    policy = GreedyPolicy(q_network, support).eval().requires_grad_(False)  # inference only, in any runtime
-    num_inputs = next(m for m in q_network.modules() if isinstance(m, nn.Linear)).in_features
+    policy, num_inputs = greedy_policy(agent)
     example = torch.zeros(2, num_inputs)
     out_dir.mkdir(parents=True, exist_ok=True)
     refuse_links(out_dir)

@@ -150,12 +150,17 @@ class TorchSimulator:
         return torch.stack((x, y, wrap_angle(yaw))).T
 
     def scan(self, env_ids: Tensor | None = None) -> Tensor:
+        return self.scan_at(self._beams, env_ids)
+
+    def scan_at(self, angles: Tensor, env_ids: Tensor | None = None) -> Tensor:
+        """``scan`` with rays at ``angles`` ([R], from the heading) instead of the task's beams: the simulated
+        robot's 360-ray LDS-01 scan (tb3rl.bridge.sim_robot) from the same lidar origin."""
         pose, cast = (self._pose, self._cast) if env_ids is None else (self._pose[:, env_ids], self._cast_subset)
         x, y, yaw = pose
         offset = self.params.lidar_offset
         # [B, 2] view of x and y rows (robots innermost, as everywhere in this backend)
         origins = torch.stack((x + offset * torch.cos(yaw), y + offset * torch.sin(yaw))).T
-        ranges = cast(origins, yaw[:, None] + self._beams)
+        ranges = cast(origins, yaw[:, None] + angles)
         return torch.where(ranges > self.params.lidar_range_max, torch.inf, ranges)
 
 

@@ -1,0 +1,57 @@
+"""The policy a drive runs, from a checkpoint (weights only) or an ONNX export, with its contract."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from tb3rl.bridge.core import Contract, Policy
+from tb3rl.errors import UserInputError
+
+
+def policy_from_checkpoint(checkpoint: Path) -> tuple[Policy, Contract]:
+    """A training run's greedy policy (the network of ``checkpoint.pt``, loaded with ``weights_only=True``)."""
+    import torch
+
+    from tb3rl.export import greedy_policy, metadata
+    from tb3rl.training.evaluate import load_actor
+
+    agent = load_actor(checkpoint, torch.device("cpu"))
+    network, num_inputs = greedy_policy(agent)
+    contract = Contract.from_metadata(metadata(agent, checkpoint, num_inputs))
+
+    def act(observation: np.ndarray) -> tuple[np.ndarray, int]:
+        with torch.no_grad():
+            q_values, action = network(torch.as_tensor(observation, dtype=torch.float32)[None])
+        return q_values[0].numpy(), int(action[0])
+
+    return act, contract
+
+
+def policy_from_export(folder: Path) -> tuple[Policy, Contract]:
+    """An export folder's ``policy.onnx`` and ``policy.json`` (launch/export.py format=onnx). A TorchScript
+    archive holds code, and a file we load never runs code: drive its checkpoint instead."""
+    folder = folder if folder.is_dir() else folder.parent
+    if not (folder / "policy.onnx").is_file():
+        found = " (a TorchScript archive holds code: drive its checkpoint)" if (folder / "policy.pt").exists() else ""
+        raise UserInputError(f"export: '{folder}' holds no policy.onnx{found}")
+    try:
+        contract = Contract.from_metadata(json.loads((folder / "policy.json").read_text()))
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise UserInputError(
+            f"export: '{folder / 'policy.json'}' is missing or not a policy's ({type(error).__name__})"
+        ) from None
+    try:
+        import onnxruntime
+    except ImportError:
+        raise UserInputError("export: an ONNX policy needs onnxruntime (pip install 'tb3rl[export]')") from None
+    session = onnxruntime.InferenceSession(str(folder / "policy.onnx"), providers=["CPUExecutionProvider"])
+    name = session.get_inputs()[0].name
+
+    def act(observation: np.ndarray) -> tuple[np.ndarray, int]:
+        q_values, action = session.run(None, {name: observation[None].astype(np.float32)})
+        return q_values[0], int(action[0])
+
+    return act, contract

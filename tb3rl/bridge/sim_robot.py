@@ -1,0 +1,157 @@
+"""A simulated TurtleBot3 Burger on the ROS 2 wire: any world of ours as the robot would publish it.
+
+``scan`` at LDS-01 conventions (360 rays at 1 degree from 0, 0.12-3.5 m, 0.0 for no return and for the blind
+zone, Gaussian noise), ``odom`` (``base_footprint`` in ``odom``, here the world's frame, so the worlds' test
+goals are goals as they are) and ``clock``, one control period of the torch simulator per step, moved by the
+last ``cmd_vel`` (clipped to the Burger's 0.22 m/s and 2.84 rad/s). ``real_time_factor`` paces the steps on
+the wall clock; 0 runs in lockstep instead: after each scan it waits for the drive's command (as fast as
+both can go, on the published ``clock``, as ROS's ``use_sim_time``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import torch
+
+from tb3rl import robot
+from tb3rl.bridge.dds import take
+
+MAX_LINEAR = 0.22  # m/s, TurtleBot3 Burger
+MAX_ANGULAR = 2.84  # rad/s
+LDS_RAYS = 360
+
+
+class SimulatedBurger:
+    """One robot in one world: the torch simulator's kinematics and rays, LDS-01 scans."""
+
+    def __init__(self, world: Any, pose: tuple[float, float, float], noise_std: float, seed: int) -> None:
+        from tb3rl.sim.base import SimParams
+        from tb3rl.sim.torch_sim import TorchSimulator
+
+        self.sim = TorchSimulator(world, 1, SimParams(), "cpu", dtype=torch.float64)
+        self.sim.reset(torch.tensor([0]), torch.tensor([pose], dtype=torch.float64))
+        self.angles = torch.arange(LDS_RAYS, dtype=torch.float64) * (2 * math.pi / LDS_RAYS)
+        self.noise_std = noise_std
+        self.generator = torch.Generator().manual_seed(seed)
+        self.time = 0.0
+        self.command = (0.0, 0.0)
+        self.touched = False
+
+    @property
+    def increment(self) -> float:
+        return 2 * math.pi / LDS_RAYS
+
+    def pose(self) -> tuple[float, float, float]:
+        x, y, yaw = self.sim.poses()[0].tolist()
+        return x, y, yaw
+
+    def scan(self) -> list[float]:
+        """LDS-01 ranges: noisy, 0.0 where there is no return or the obstacle is inside the blind zone."""
+        ranges = self.sim.scan_at(self.angles)[0]
+        if self.noise_std > 0:
+            ranges = ranges + self.noise_std * torch.randn(LDS_RAYS, generator=self.generator, dtype=torch.float64)
+        valid = torch.isfinite(ranges) & (ranges >= robot.LIDAR_RANGE_MIN) & (ranges <= robot.LIDAR_RANGE_MAX)
+        return torch.where(valid, ranges, 0.0).to(torch.float32).tolist()
+
+    def step(self) -> bool:
+        """One control period under the last command; whether the body touched anything."""
+        linear = min(max(self.command[0], -MAX_LINEAR), MAX_LINEAR)
+        angular = min(max(self.command[1], -MAX_ANGULAR), MAX_ANGULAR)
+        touched = bool(self.sim.step(torch.tensor([linear], dtype=torch.float64), torch.tensor([angular]))[0])
+        self.touched |= touched
+        self.time += self.sim.params.control_dt
+        return touched
+
+
+def scan_message(burger: SimulatedBurger) -> Any:
+    from tb3rl.bridge.messages import Header, LaserScan, stamp
+
+    increment = burger.increment
+    return LaserScan(
+        header=Header(stamp=stamp(burger.time), frame_id="base_scan"),
+        angle_min=0.0,
+        angle_max=2 * math.pi - increment,
+        angle_increment=increment,
+        time_increment=robot.CONTROL_DT / LDS_RAYS,
+        scan_time=robot.CONTROL_DT,
+        range_min=robot.LIDAR_RANGE_MIN,
+        range_max=robot.LIDAR_RANGE_MAX,
+        ranges=burger.scan(),
+    )
+
+
+def odom_message(burger: SimulatedBurger) -> Any:
+    from tb3rl.bridge.messages import (
+        Header,
+        Odometry,
+        Point,
+        Pose,
+        PoseWithCovariance,
+        Quaternion,
+        Twist,
+        TwistWithCovariance,
+        Vector3,
+        stamp,
+    )
+
+    x, y, yaw = burger.pose()
+    orientation = Quaternion(z=math.sin(yaw / 2), w=math.cos(yaw / 2))
+    twist = Twist(linear=Vector3(x=burger.command[0]), angular=Vector3(z=burger.command[1]))
+    return Odometry(
+        header=Header(stamp=stamp(burger.time), frame_id="odom"),
+        child_frame_id="base_footprint",
+        pose=PoseWithCovariance(pose=Pose(position=Point(x=x, y=y), orientation=orientation)),
+        twist=TwistWithCovariance(twist=twist),
+    )
+
+
+def command_of(message: Any) -> tuple[float, float]:
+    """(linear x, angular z) of a Twist or TwistStamped, anything non-finite as a stop."""
+    twist = getattr(message, "twist", message)
+    linear, angular = float(twist.linear.x), float(twist.angular.z)
+    return (linear, angular) if math.isfinite(linear) and math.isfinite(angular) else (0.0, 0.0)
+
+
+def run_sim_robot(cfg: Any, world: Any) -> dict[str, Any]:
+    """Publish and move until ``max_seconds`` of simulated time (or Ctrl-C); the robot's last state."""
+    from tb3rl.bridge.dds import SENSOR_QOS, Participant
+    from tb3rl.bridge.messages import Clock, LaserScan, Odometry, Twist, TwistStamped, stamp
+
+    start = tuple(cfg.pose) if cfg.pose is not None else (world.start.x, world.start.y, world.start.yaw)
+    burger = SimulatedBurger(world, start, cfg.lidar_noise_std, cfg.seed)
+    node = Participant(cfg.dds)
+    scans = node.writer("scan", LaserScan, **SENSOR_QOS)
+    odoms = node.writer("odom", Odometry)
+    clock = node.writer("clock", Clock, reliable=False, depth=1)
+    commands = node.reader("cmd_vel", TwistStamped if cfg.cmd_vel == "twist_stamped" else Twist)
+    wall_start, driven = time.monotonic(), False
+    while cfg.max_seconds is None or burger.time < cfg.max_seconds:
+        clock.write(Clock(clock=stamp(burger.time)))
+        odoms.write(odom_message(burger))
+        scans.write(scan_message(burger))
+        received = _wait_for_command(commands, cfg) if cfg.real_time_factor == 0 else take(commands)
+        if received:
+            burger.command, driven = command_of(received[-1]), True
+        elif cfg.real_time_factor == 0 and not driven:
+            continue  # lockstep: time starts with the drive's first command (discovery takes a moment)
+        if cfg.real_time_factor > 0:
+            lag = wall_start + (burger.time + robot.CONTROL_DT) / cfg.real_time_factor - time.monotonic()
+            time.sleep(max(lag, 0.0))
+        burger.step()
+    x, y, yaw = burger.pose()
+    return {"time": burger.time, "pose": [x, y, yaw], "touched": burger.touched}
+
+
+def _wait_for_command(reader: Any, cfg: Any) -> list[Any]:
+    """Lockstep: the drive's answer to the scan just published, or nothing after the timeout (the robot
+    then keeps its last command, as a real one does)."""
+    deadline = time.monotonic() + cfg.lockstep_timeout_s
+    while time.monotonic() < deadline:
+        received = take(reader)
+        if received:
+            return received
+        time.sleep(0.0005)
+    return []
