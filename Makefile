@@ -17,11 +17,11 @@ $(VENV)/.installed: pyproject.toml
 run: setup
 	$(PY) launch/run.py $(ARGS)
 
-test: setup
-	$(PY) -m pytest -q
+test: setup  # two workers, a test file each at a time (the suite's module fixtures train once)
+	$(PY) -m pytest -q -n 2 --dist loadfile
 
 test-all: setup
-	$(PY) -m pytest -q -m ''
+	$(PY) -m pytest -q -n 2 --dist loadfile -m ''
 
 bench: setup  # the population benchmark against Stable-Baselines3 (benchmarks/README.md has the rest)
 	$(PY) -m pip install --quiet -e '.[bench]'

@@ -170,6 +170,7 @@ def test_compiled_torch_backend_matches_eager() -> None:
     assert torch.allclose(results[False], results[True], atol=1e-4)
 
 
+@pytest.mark.slow  # compiling takes most of a minute
 def test_compiled_kinematics_give_the_same_contacts() -> None:
     """Compiled kinematics feed the same near-robot culling and contact search as eager ones."""
     world = load_world("second")

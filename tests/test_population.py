@@ -238,6 +238,7 @@ SWEEP = [
 ]
 
 
+@pytest.mark.slow  # the default suite resumes populations in test_pipeline's and test_variants' cases
 def test_population_sweep_resumes_after_sigkill_as_if_uninterrupted(tmp_path: Path) -> None:
     sweep = tmp_path / "sweep"
     args = [*SWEEP, f"hydra.sweep.dir={sweep}"]

@@ -18,7 +18,7 @@ from tb3rl.files import UnsafePathError, open_for_writing, refuse_links
 from tb3rl.training.checkpoint import check_compatible, load_checkpoint
 from tb3rl.training.run_folder import RunLogHandler
 
-from .helpers import TINY_RUN
+from .helpers import TINY_RUN, compose_run
 from .test_pipeline import run_launcher
 
 SECRET = "root:$6$pWn3d$Zq9:20228:0:99999:7:::"  # a line of the kind /etc/shadow holds
@@ -48,13 +48,13 @@ def _copy(run: Path, tmp_path: Path) -> Path:
     return copy
 
 
-@pytest.mark.parametrize("name", ["../../PWNED.txt", "/tmp/tb3rl-PWNED-absolute.txt", "config.yaml"])
-def test_hydra_files_named_in_a_checkpoint_are_never_written(finished_run: Path, tmp_path: Path, name: str) -> None:
+def test_hydra_files_named_in_a_checkpoint_are_never_written(finished_run: Path, tmp_path: Path) -> None:
     run = _copy(finished_run, tmp_path)
     (run / "results.json").unlink()  # a run to continue
     path = run / "checkpoint.pt"
     state = torch.load(path, weights_only=True)
-    state["hydra_files"] = {name: "echo pwned\n"}
+    names = ["../../PWNED.txt", "/tmp/tb3rl-PWNED-absolute.txt", "config.yaml", "../.bashrc"]
+    state["hydra_files"] = dict.fromkeys(names, "echo pwned\n")
     torch.save(state, path)
     before = _snapshot(run)
     result = run_launcher([*TINY_RUN, "algo=dqn", "resume=true", f"hydra.run.dir={run}"], cwd=tmp_path)
@@ -72,25 +72,43 @@ def test_a_refused_finished_run_keeps_its_saved_config(finished_run: Path, tmp_p
     assert _snapshot(run) == before
 
 
-@pytest.mark.parametrize(
-    "entry", ["learning_curve.png", "run.log", "csv", ".hydra", ".hydra/config.yaml", ".lock", "results.json.tmp"]
-)
-def test_a_link_planted_in_a_run_folder_is_refused_and_its_target_untouched(tmp_path: Path, entry: str) -> None:
+def _planted(tmp_path: Path, entry: str) -> tuple[Path, Path, Path]:
+    """A run folder holding ``entry`` as a link to a file (or, for a folder's name, a folder) elsewhere."""
     run = tmp_path / "sent"
     (run if entry == ".hydra" else run / ".hydra").mkdir(parents=True)
     target_dir, target_file = tmp_path / "elsewhere", tmp_path / "bashrc"
     target_dir.mkdir()
     target_file.write_text("# the user's own file\n")
-    link = run / entry
-    link.unlink(missing_ok=True)
-    link.symlink_to(target_dir if entry in ("csv", ".hydra") else target_file)
+    (run / entry).symlink_to(target_dir if entry in ("csv", ".hydra", "evaluations") else target_file)
+    return run, target_dir, target_file
+
+
+def _untouched(run: Path, target_dir: Path, target_file: Path) -> None:
+    assert target_file.read_text() == "# the user's own file\n"
+    assert list(target_dir.iterdir()) == []
+    assert not (run / "checkpoint.pt").exists()
+
+
+@pytest.mark.parametrize("entry", ["run.log", ".hydra", ".hydra/config.yaml"])
+def test_a_link_where_hydra_writes_is_refused_before_it_writes(tmp_path: Path, entry: str) -> None:
+    run, target_dir, target_file = _planted(tmp_path, entry)
     result = run_launcher([*TINY_RUN, f"hydra.run.dir={run}"], cwd=tmp_path)
     assert result.returncode != 0
     last = result.stderr.strip().splitlines()[-1]
     assert last.startswith("error: ") and "link" in last and len(result.stderr.strip().splitlines()) == 1, last
-    assert target_file.read_text() == "# the user's own file\n"
-    assert list(target_dir.iterdir()) == []
-    assert not (run / "checkpoint.pt").exists()
+    _untouched(run, target_dir, target_file)
+
+
+@pytest.mark.parametrize(
+    "entry", ["learning_curve.png", "csv", ".lock", "results.json.tmp", "evaluations", "timing.json"]
+)
+def test_a_link_where_tb3rl_writes_is_refused_and_its_target_untouched(tmp_path: Path, entry: str) -> None:
+    from tb3rl.training.job import train_job
+
+    run, target_dir, target_file = _planted(tmp_path, entry)
+    with pytest.raises(UnsafePathError, match="link"):
+        train_job(compose_run(TINY_RUN, run_dir=run))
+    _untouched(run, target_dir, target_file)
 
 
 def test_a_link_in_a_sweep_folder_is_refused_before_hydra_writes(tmp_path: Path) -> None:
