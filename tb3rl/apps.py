@@ -67,9 +67,17 @@ def _export_task(cfg: DictConfig) -> None:
 @one_line_errors
 def _drive_task(cfg: DictConfig) -> None:
     from tb3rl.bridge.drive import run_drive
+    from tb3rl.bridge.protocol import run_protocol
 
     _save_job_config(cfg)
-    run_drive(cfg, _out_dir(cfg))
+    if cfg.protocol is None:
+        run_drive(cfg, _out_dir(cfg))
+        return
+    summary = run_protocol(cfg, _out_dir(cfg))
+    print(
+        f"protocol over the wire in {summary['world']}: SR {100 * summary['success_rate']:.0f} %, "
+        f"ET {summary['time_mean_all']:.2f} +- {summary['time_std_all']:.2f} s over {summary['trials']} trials"
+    )
 
 
 @one_line_errors
@@ -88,7 +96,7 @@ def _sim_robot_task(cfg: DictConfig) -> None:
 
     _save_job_config(cfg)
     try:
-        final = run_sim_robot(cfg, world_from_config(cfg.world))
+        final = run_sim_robot(cfg, world_from_config(cfg.world), _out_dir(cfg))
     except KeyboardInterrupt:
         return
     print(f"sim robot stopped at {final['time']:.1f} s, pose {final['pose']}, touched: {final['touched']}")

@@ -27,19 +27,7 @@ from tb3rl.sim.torch_sim import TorchSimulator
 from .helpers import make_world
 
 C = EnvConfig()
-CONTRACT = Contract(
-    beam_angles=tuple(robot.beam_angles()),
-    range_min=C.lidar_range_min,
-    range_max=C.lidar_range_max,
-    beyond_range_value=C.lidar_beyond_range_value,
-    below_range_value=C.lidar_below_range_value,
-    distance_decimals=C.distance_decimals,
-    linear_velocity=C.linear_velocity,
-    angular_velocities=tuple(C.angular_velocities),
-    control_dt=C.control_dt,
-    goal_radius=C.goal_radius,
-    collision_distance=C.collision_distance,
-)
+CONTRACT = Contract.from_env(C)
 DEG = math.pi / 180
 
 

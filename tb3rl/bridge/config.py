@@ -38,6 +38,11 @@ class DriveConfig:
     stale_after_s: float | None = bounded(None, 0.0, 60.0, low_open=True)  # None: two control periods
     exit_when_done: bool = False  # exit once the goal is reached or a collision reading stopped the robot
     max_seconds: float | None = bounded(None, 0.0, 10**7, low_open=True)  # of the followed clock, then stop
+    # the test protocol over the wire instead of one goal: a world's test goals, each trials_per_goal times from
+    # its start pose (put there through initialpose: tb3rl-sim-robot), max_steps policy steps a trial
+    protocol: str | None = None  # a world name or file (world=... of the simulated robot)
+    trials_per_goal: int = bounded(25, 1, 10_000)
+    max_steps: int = bounded(500, 1, 10**6)
     record: bool = True  # an MCAP of the drive in <out_dir>/bag
     distro: str = "humble"  # message definitions in the recording: humble | jazzy
     out_dir: str | None = None  # None uses Hydra's output directory (outputs/drives/...)
@@ -68,4 +73,5 @@ class SimRobotConfig:
     max_seconds: float | None = bounded(None, 0.0, 10**7, low_open=True)  # simulated seconds, then exit
     cmd_vel: str = "twist"  # twist (Humble) | twist_stamped (Jazzy)
     seed: int = bounded(0, 0, 2**63 - 1)
+    out_dir: str | None = None  # None uses Hydra's output directory (contacts.json: body contact per placement)
     dds: DdsConfig = field(default_factory=DdsConfig)

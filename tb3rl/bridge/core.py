@@ -65,6 +65,16 @@ class Contract:
     lidar_mount_offset: float = robot.LIDAR_MOUNT_OFFSET
 
     @classmethod
+    def from_env(cls, config: Any) -> Contract:
+        """From a task's settings (tb3rl.envs.config.EnvConfig), with the paper's 24 beams."""
+        return cls(
+            tuple(robot.beam_angles()), config.lidar_range_min, config.lidar_range_max,
+            config.lidar_beyond_range_value, config.lidar_below_range_value, config.distance_decimals,
+            config.linear_velocity, tuple(config.angular_velocities), config.control_dt, config.goal_radius,
+            config.collision_distance,
+        )  # fmt: skip
+
+    @classmethod
     def from_metadata(cls, meta: Mapping[str, Any]) -> Contract:
         """From an export's ``policy.json`` (tb3rl.export.metadata)."""
         obs, actions, thresholds = meta["observation"], meta["actions"], meta["thresholds"]

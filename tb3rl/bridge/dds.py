@@ -12,6 +12,9 @@ from __future__ import annotations
 import ipaddress
 import os
 import re
+import signal
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 from tb3rl.bridge.config import DdsConfig
@@ -102,6 +105,20 @@ class Participant:
     def writer(self, name: str, message_type: type, reliable: bool = True, depth: int = 10) -> Any:
         """Reliable by default: a reliable reader (the robot's cmd_vel) matches only reliable writers."""
         return DataWriter(self.participant, self._topic(name, message_type), qos=_qos(reliable, depth))
+
+
+@contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM (a cluster's, ``kill``'s) ends a node as Ctrl-C does: through its ``finally``, which stops the robot."""
+
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def take(reader: Any) -> list[Any]:

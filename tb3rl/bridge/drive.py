@@ -13,7 +13,6 @@ import csv
 import json
 import logging
 import math
-import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -22,7 +21,7 @@ import numpy as np
 
 from tb3rl.bridge.config import CMD_VEL_TYPES, DISTROS
 from tb3rl.bridge.core import Command, Contract, Driver, MalformedMessage, Odom, Policy, Scan
-from tb3rl.bridge.dds import take
+from tb3rl.bridge.dds import sigterm_as_interrupt, take
 from tb3rl.errors import ConfigError
 
 log = logging.getLogger("tb3rl.drive")
@@ -84,7 +83,8 @@ class _Node:
         from tb3rl.bridge.recording import Recorder
 
         self.cfg = cfg
-        node = Participant(cfg.dds)
+        node = self.participant = Participant(cfg.dds)
+        self.placements: Any = None
         self.readers = {
             "scan": node.reader("scan", LaserScan, **SENSOR_QOS),
             "odom": node.reader("odom", Odometry),
@@ -124,7 +124,20 @@ class _Node:
         if command.q_values is not None:
             self.record(Q_VALUES_TOPIC, float_array(command.q_values, "q_values"), now)
 
-    def close(self) -> None:
+    def placement_writer(self) -> Any:
+        """``initialpose``, for the protocol (tb3rl.bridge.protocol): made on first use."""
+        from tb3rl.bridge.messages import PoseWithCovarianceStamped
+
+        if self.placements is None:
+            self.placements = self.participant.writer("initialpose", PoseWithCovarianceStamped)
+        return self.placements
+
+    def stop_and_close(self) -> None:
+        """A stop, sent a few times (best effort on the wire: a lost stop would leave the robot moving), then
+        the recording closed."""
+        for _ in range(3):
+            self.send(Command(0.0, 0.0, "shutdown"), self.now())
+            time.sleep(0.02)
         if self.recorder is not None:
             self.recorder.close()
 
@@ -139,30 +152,20 @@ def run_drive(cfg: Any, out_dir: Path) -> dict[str, Any]:
     policy, contract = load_policy(cfg)
     driver = Driver(policy, contract, cfg.stale_after_s)
     node = _Node(cfg, out_dir)
-    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     steps, reason = 0, "max_seconds"
-    try:
-        if cfg.goal is not None:
-            _take_goal(driver, node, list(cfg.goal), node.now())
-        while cfg.max_seconds is None or node.now() < cfg.max_seconds:
-            now = node.now()
-            _receive(driver, node, now)
-            command = driver.step(now) if driver.due(now) else driver.watchdog(now)
-            if command is not None:
-                node.send(command, now)
-                steps += command.reason == "policy"
-            if cfg.exit_when_done and driver.status in ("goal reached", "collision reading"):
-                reason = driver.status
-                break
-            time.sleep(0.001)
-    except KeyboardInterrupt:
-        reason = "interrupted"
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-        for _ in range(3):  # best effort on the wire too: a stop that is lost would leave the robot moving
-            node.send(Command(0.0, 0.0, "shutdown"), node.now())
-            time.sleep(0.02)
-        node.close()
+    with sigterm_as_interrupt():
+        try:
+            if cfg.goal is not None:
+                _take_goal(driver, node, list(cfg.goal), node.now())
+            while cfg.max_seconds is None or node.now() < cfg.max_seconds:
+                steps += tick(driver, node) == "policy"
+                if cfg.exit_when_done and driver.status in ("goal reached", "collision reading"):
+                    reason = driver.status
+                    break
+        except KeyboardInterrupt:
+            reason = "interrupted"
+        finally:
+            node.stop_and_close()
     summary = {"status": driver.status, "ended_by": reason, "policy_steps": steps, "time_s": node.now()}
     if driver.odom is not None and driver.goal is not None:
         summary["final_distance_m"] = math.hypot(driver.goal[0] - driver.odom.x, driver.goal[1] - driver.odom.y)
@@ -171,8 +174,17 @@ def run_drive(cfg: Any, out_dir: Path) -> dict[str, Any]:
     return summary
 
 
-def _raise_interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
+def tick(driver: Driver, node: _Node) -> str | None:
+    """One pass of the node's loop: take what arrived, step on a new scan (or stop on stale data), send;
+    the reason of the command sent, if one was."""
+    now = node.now()
+    _receive(driver, node, now)
+    command = driver.step(now) if driver.due(now) else driver.watchdog(now)
+    if command is None:
+        time.sleep(0.0005)
+        return None
+    node.send(command, now)
+    return command.reason
 
 
 def _take_goal(driver: Driver, node: _Node, goal: list[float], now: float) -> None:

@@ -76,6 +76,15 @@ class PoseWithCovariance(IdlStruct, typename="geometry_msgs::msg::dds_::PoseWith
 
 @final
 @dataclass
+class PoseWithCovarianceStamped(IdlStruct, typename="geometry_msgs::msg::dds_::PoseWithCovarianceStamped_"):
+    """``initialpose`` (RViz's "2D Pose Estimate"): where tb3rl-sim-robot puts the robot between trials."""
+
+    header: Header = field(default_factory=Header)
+    pose: PoseWithCovariance = field(default_factory=PoseWithCovariance)
+
+
+@final
+@dataclass
 class Vector3(IdlStruct, typename="geometry_msgs::msg::dds_::Vector3_"):
     x: float64 = 0.0
     y: float64 = 0.0
@@ -156,6 +165,7 @@ ROS_TYPES = {
     Twist: "geometry_msgs/msg/Twist",
     TwistStamped: "geometry_msgs/msg/TwistStamped",
     PoseStamped: "geometry_msgs/msg/PoseStamped",
+    PoseWithCovarianceStamped: "geometry_msgs/msg/PoseWithCovarianceStamped",
     Clock: "rosgraph_msgs/msg/Clock",
     Float32MultiArray: "std_msgs/msg/Float32MultiArray",
 }

@@ -10,14 +10,17 @@ both can go, on the published ``clock``, as ROS's ``use_sim_time``).
 
 from __future__ import annotations
 
+import json
 import math
 import time
+from pathlib import Path
 from typing import Any
 
 import torch
 
 from tb3rl import robot
-from tb3rl.bridge.dds import take
+from tb3rl.bridge.dds import sigterm_as_interrupt, take
+from tb3rl.files import write_text_atomic
 
 MAX_LINEAR = 0.22  # m/s, TurtleBot3 Burger
 MAX_ANGULAR = 2.84  # rad/s
@@ -39,6 +42,13 @@ class SimulatedBurger:
         self.time = 0.0
         self.command = (0.0, 0.0)
         self.touched = False
+        self.placements: list[dict[str, Any]] = [{"time": 0.0, "pose": list(pose), "touched": False}]
+
+    def place(self, pose: tuple[float, float, float]) -> None:
+        """Put the robot at ``pose``, wheels at rest (``initialpose``): a new placement, a new contact record."""
+        self.sim.reset(torch.tensor([0]), torch.tensor([pose], dtype=torch.float64))
+        self.command = (0.0, 0.0)
+        self.placements.append({"time": self.time, "pose": list(pose), "touched": False})
 
     @property
     def increment(self) -> float:
@@ -62,6 +72,7 @@ class SimulatedBurger:
         angular = min(max(self.command[1], -MAX_ANGULAR), MAX_ANGULAR)
         touched = bool(self.sim.step(torch.tensor([linear], dtype=torch.float64), torch.tensor([angular]))[0])
         self.touched |= touched
+        self.placements[-1]["touched"] |= touched
         self.time += self.sim.params.control_dt
         return touched
 
@@ -115,10 +126,11 @@ def command_of(message: Any) -> tuple[float, float]:
     return (linear, angular) if math.isfinite(linear) and math.isfinite(angular) else (0.0, 0.0)
 
 
-def run_sim_robot(cfg: Any, world: Any) -> dict[str, Any]:
-    """Publish and move until ``max_seconds`` of simulated time (or Ctrl-C); the robot's last state."""
+def run_sim_robot(cfg: Any, world: Any, out_dir: Path) -> dict[str, Any]:
+    """Publish and move until ``max_seconds`` of simulated time (or Ctrl-C); the robot's last state. Each
+    placement's body contact goes to ``contacts.json`` (what the drive's readings cannot tell)."""
     from tb3rl.bridge.dds import SENSOR_QOS, Participant
-    from tb3rl.bridge.messages import Clock, LaserScan, Odometry, Twist, TwistStamped, stamp
+    from tb3rl.bridge.messages import Clock, LaserScan, Odometry, PoseWithCovarianceStamped, Twist, TwistStamped
 
     start = tuple(cfg.pose) if cfg.pose is not None else (world.start.x, world.start.y, world.start.yaw)
     burger = SimulatedBurger(world, start, cfg.lidar_noise_std, cfg.seed)
@@ -127,22 +139,52 @@ def run_sim_robot(cfg: Any, world: Any) -> dict[str, Any]:
     odoms = node.writer("odom", Odometry)
     clock = node.writer("clock", Clock, reliable=False, depth=1)
     commands = node.reader("cmd_vel", TwistStamped if cfg.cmd_vel == "twist_stamped" else Twist)
+    placements = node.reader("initialpose", PoseWithCovarianceStamped)
     wall_start, driven = time.monotonic(), False
-    while cfg.max_seconds is None or burger.time < cfg.max_seconds:
-        clock.write(Clock(clock=stamp(burger.time)))
-        odoms.write(odom_message(burger))
-        scans.write(scan_message(burger))
-        received = _wait_for_command(commands, cfg) if cfg.real_time_factor == 0 else take(commands)
-        if received:
-            burger.command, driven = command_of(received[-1]), True
-        elif cfg.real_time_factor == 0 and not driven:
-            continue  # lockstep: time starts with the drive's first command (discovery takes a moment)
-        if cfg.real_time_factor > 0:
-            lag = wall_start + (burger.time + robot.CONTROL_DT) / cfg.real_time_factor - time.monotonic()
-            time.sleep(max(lag, 0.0))
-        burger.step()
+    with sigterm_as_interrupt():
+        try:
+            while cfg.max_seconds is None or burger.time < cfg.max_seconds:
+                driven = _one_period(cfg, burger, (clock, odoms, scans), commands, placements, wall_start, driven)
+        finally:
+            write_text_atomic(out_dir / "contacts.json", json.dumps(burger.placements, indent=1))
     x, y, yaw = burger.pose()
     return {"time": burger.time, "pose": [x, y, yaw], "touched": burger.touched}
+
+
+def _one_period(
+    cfg: Any, burger: SimulatedBurger, writers: tuple, commands: Any, placements: Any, wall_start: float, driven: bool
+) -> bool:
+    """Take a new placement, publish, take the command, step: one control period. Whether the drive has
+    spoken yet (lockstep: time starts with its first command, once discovery is done)."""
+    from tb3rl.bridge.messages import Clock, stamp
+
+    clock, odoms, scans = writers
+    for message in take(placements):
+        pose = placement_of(message)
+        if pose is not None:
+            burger.place(pose)
+    clock.write(Clock(clock=stamp(burger.time)))
+    odoms.write(odom_message(burger))
+    scans.write(scan_message(burger))
+    received = _wait_for_command(commands, cfg) if cfg.real_time_factor == 0 else take(commands)
+    if received:
+        burger.command, driven = command_of(received[-1]), True
+    elif cfg.real_time_factor == 0 and not driven:
+        return driven
+    if cfg.real_time_factor > 0:
+        lag = wall_start + (burger.time + robot.CONTROL_DT) / cfg.real_time_factor - time.monotonic()
+        time.sleep(max(lag, 0.0))
+    burger.step()
+    return driven
+
+
+def placement_of(message: Any) -> tuple[float, float, float] | None:
+    """An ``initialpose``'s (x, y, yaw), or None where it is not finite."""
+    p, q = message.pose.pose.position, message.pose.pose.orientation
+    values = (p.x, p.y, q.x, q.y, q.z, q.w)
+    if not all(math.isfinite(v) for v in values):
+        return None
+    return p.x, p.y, math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
 
 
 def _wait_for_command(reader: Any, cfg: Any) -> list[Any]:
