@@ -183,3 +183,31 @@ def test_the_driver_stops_at_the_goal_and_on_a_collision_reading() -> None:
     driver.on_odom(Odom(0.0, 0.0, 0.0), 0.8)
     driver.on_scan(lds01(ranges), 0.8)
     assert driver.step(0.8).reason == "policy"
+
+
+def test_the_simulated_robots_scan_reduced_to_24_is_the_simulators_rays_at_the_picked_angles() -> None:
+    """Noise off, at random free poses of the first world: the LDS-01 scan tb3rl-sim-robot publishes,
+    reduced by the bridge, equals the simulator's own rays cast at the picked rays' angles (1e-4 m, float32)."""
+    from tb3rl.bridge.sim_robot import SimulatedBurger
+    from tb3rl.worlds import load_world
+
+    world = load_world("first")
+    picked = torch.tensor([round(a / DEG) % 360 for a in robot.beam_angles()], dtype=torch.float64) * DEG
+    generator = torch.Generator().manual_seed(3)
+    for _ in range(20):
+        x, y = (torch.rand(2, generator=generator, dtype=torch.float64) * 3 - 1.5).tolist()
+        yaw = float(torch.rand(1, generator=generator) * 2 * math.pi - math.pi)
+        if world_clearance(world, (x, y)) < robot.BODY_RADIUS:
+            continue
+        burger = SimulatedBurger(world, (x, y, yaw), noise_std=0.0, seed=0)
+        beams = scan_to_beams(Scan(0.0, burger.increment, 0.12, 3.5, np.asarray(burger.scan(), np.float32)), CONTRACT)
+        exact = burger.sim.scan_at(picked)[0].numpy()
+        exact = np.where(exact > C.lidar_range_max, C.lidar_beyond_range_value, exact)
+        exact = np.where(exact < C.lidar_range_min, C.lidar_below_range_value, exact)
+        assert np.abs(beams - exact).max() <= 1e-4
+
+
+def world_clearance(world: object, point: tuple[float, float]) -> float:
+    from tb3rl.sim.geometry import WorldGeometry
+
+    return WorldGeometry.from_world(world).clearance_of(point)

@@ -81,6 +81,16 @@ def _pairs(ts: object) -> list[tuple[object, object, str]]:
             "geometry_msgs/msg/PoseStamped",
         ),
         (
+            m.PoseWithCovarianceStamped(
+                header=ours_header, pose=m.PoseWithCovariance(pose=ours_pose, covariance=covariance)
+            ),
+            T["geometry_msgs/msg/PoseWithCovarianceStamped"](
+                header=_header(ts, T),
+                pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.array(covariance)),
+            ),
+            "geometry_msgs/msg/PoseWithCovarianceStamped",
+        ),
+        (
             m.Clock(clock=m.Time(sec=12, nanosec=345)),
             T["rosgraph_msgs/msg/Clock"](clock=T["builtin_interfaces/msg/Time"](sec=12, nanosec=345)),
             "rosgraph_msgs/msg/Clock",
