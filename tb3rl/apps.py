@@ -15,7 +15,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from tb3rl.cli import launch, one_line_errors
+from tb3rl.cli import interrupts_as_one_line, launch, one_line_errors
 from tb3rl.errors import UserInputError
 from tb3rl.numerics import pin_numerics
 from tb3rl.resources import conf_dir
@@ -106,7 +106,8 @@ def train() -> None:
     """``tb3rl-train algo=ddqn world=third seed=1..5 multirun``: train and evaluate (conf/config.yaml)."""
     pin_numerics()
     main = hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="config")(_train_task)
-    launch(main, "config")
+    with interrupts_as_one_line():
+        launch(main, "config")
 
 
 def evaluate() -> None:

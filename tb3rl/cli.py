@@ -11,11 +11,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 import re
+import signal
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -195,6 +197,30 @@ def one_line_errors(function: F) -> F:
             raise SystemExit(f"error: {error}") from None
 
     return wrapper  # type: ignore[return-value]
+
+
+INTERRUPTED = (
+    "interrupted: every run keeps its last checkpoint (its run.log says where it stopped); "
+    "the same command with resume=true continues them"
+)
+
+
+@contextlib.contextmanager
+def interrupts_as_one_line() -> Iterator[None]:
+    """Ctrl-C, or SIGTERM (what a cluster sends), ends a training program with one line and status 130;
+    the trainers note in each run's log where it stopped (a spawned population installs its own handler)."""
+
+    def terminate(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, terminate)
+    try:
+        yield
+    except KeyboardInterrupt:
+        print(INTERRUPTED, file=sys.stderr)
+        raise SystemExit(130) from None
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def launch(hydra_main: Callable[[], Any], config_name: str) -> None:

@@ -13,6 +13,8 @@ train (another simulator backend, prioritised replay) run one after another as w
 """
 
 import logging
+import multiprocessing
+import signal
 import sys
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -80,6 +82,8 @@ def _train_group(jobs: list[tuple[DictConfig, dict[str, str]]]) -> list[dict[str
     from tb3rl.errors import UserInputError
     from tb3rl.population import train_population
 
+    if multiprocessing.parent_process() is not None:  # a spawned population: SIGTERM stops it as Ctrl-C does
+        signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:
         return train_population([cfg for cfg, _ in jobs], [files for _, files in jobs])
     except UserInputError as error:
@@ -221,7 +225,14 @@ class PopulationLauncher(Launcher):
         if self.n_jobs == 1 or len(texts) <= 1:
             return [_train_group(text) for text in texts]
         with ProcessPoolExecutor(min(self.n_jobs, len(texts)), mp_context=get_context("spawn")) as pool:
-            return list(pool.map(_train_group, texts))
+            try:
+                return list(pool.map(_train_group, texts))
+            except (
+                KeyboardInterrupt
+            ):  # SIGTERM to each population (the pool has no public way), which notes where it stopped
+                for process in pool._processes.values():
+                    process.terminate()
+                raise
 
     def _on_submitit(self, texts: list[list[tuple[DictConfig, dict[str, str]]]]) -> list[Any]:
         """One submitit job per population (hydra-submitit-launcher installs submitit)."""

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import gc
 import json
+import signal
 import sys
 import time
 from collections import deque
@@ -47,7 +48,7 @@ from tb3rl.training.evaluate import play_trials, summarise_protocol, test_protoc
 from tb3rl.training.loggers import RunLogger
 from tb3rl.training.nstep import LockstepNStepWindow
 from tb3rl.training.periodic import next_multiple
-from tb3rl.training.run_folder import exclusive, note, read_results, write_hydra_files
+from tb3rl.training.run_folder import exclusive, note, note_interrupted, read_results, write_hydra_files
 from tb3rl.training.train import (
     CHECKPOINT_NAME,
     NO_BUFFER_NOTE,
@@ -700,9 +701,16 @@ def train_population(cfgs: list[DictConfig], hydra_files: list[dict[str, str]] |
             if member.active:
                 write_hydra_files(member.run_dir, files)
         pending = [m for m in members if m.active]
-        for progress in sorted({_progress(m) for m in pending}):
-            group, session = [m for m in pending if _progress(m) == progress], None
-            while group:
-                group, session = Population(group, session).run()
-                gc.collect()  # the finished population's replay (collector and policy hold it in a cycle)
+        try:
+            for progress in sorted({_progress(m) for m in pending}):
+                group, session = [m for m in pending if _progress(m) == progress], None
+                while group:
+                    group, session = Population(group, session).run()
+                    gc.collect()  # the finished population's replay (collector and policy hold it in a cycle)
+        except KeyboardInterrupt:
+            for stop in (signal.SIGINT, signal.SIGTERM):  # a second signal must not cut the notes short
+                signal.signal(stop, signal.SIG_IGN)
+            for member in (m for m in pending if m.active):
+                note_interrupted(member.run_dir, member.counters)
+            raise
     return [m.result for m in members]

@@ -34,6 +34,15 @@ def note(run_dir: Path, message: str) -> None:
         log.write(f"[{stamp}] {message}\n")
 
 
+def note_interrupted(run_dir: Path, counters: dict[str, int]) -> None:
+    """A run stopped by Ctrl-C or SIGTERM: where, in its log, and how to continue it."""
+    note(
+        run_dir,
+        f"interrupted at episode {counters['episodes']} (frame {counters['frames']}); "
+        f"continue from its last checkpoint with resume=true (the same run folder: {run_dir})",
+    )
+
+
 def write_json_atomic(path: Path, data: Any) -> None:
     """Temporary file, fsync, rename: a reader never sees a truncated file."""
     write_text_atomic(path, json.dumps(data, indent=1))

@@ -49,6 +49,7 @@ from tb3rl.training.run_folder import (
     RunFolderError,
     exclusive,
     note,
+    note_interrupted,
     read_results,
     write_hydra_files,
     write_json_atomic,
@@ -428,6 +429,9 @@ def _train_in(
     run.progress = run.progress_bar()
     try:
         run.collect_and_learn(collector)
+    except KeyboardInterrupt:
+        note_interrupted(run_dir, run.counters)
+        raise
     finally:
         run.progress.close()
         collector.shutdown()
