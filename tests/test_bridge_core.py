@@ -169,7 +169,7 @@ def test_the_driver_stops_at_the_goal_and_on_a_collision_reading() -> None:
     assert driver.step(0.0).reason == "goal reached" and driver.step(0.2).is_stop
     driver.set_goal([2.0, 0.0])
     ranges = [2.0] * 360
-    ranges[100], ranges[99], ranges[101] = 0.0, 0.13, 0.14  # an obstacle in the blind zone
+    ranges[94], ranges[93], ranges[95] = 0.0, 0.13, 0.14  # beam 6's ray: an obstacle in the blind zone
     driver.on_scan(lds01(ranges), 0.2)
     command = driver.step(0.2)
     assert command.reason == "collision reading" and command.is_stop
@@ -178,11 +178,16 @@ def test_the_driver_stops_at_the_goal_and_on_a_collision_reading() -> None:
     driver.on_odom(Odom(0.0, 0.0, 0.0), 0.6)
     driver.on_scan(lds01(ranges), 0.6)
     assert driver.step(0.6).reason == "collision reading"
-    ranges[99] = ranges[101] = 2.0  # the same 0.0 between beams among far readings: no return, drive on
+    ranges[93] = ranges[95] = 2.0  # the same 0.0 among far readings: no return, drive on
     driver.set_goal([2.0, 0.0])
     driver.on_odom(Odom(0.0, 0.0, 0.0), 0.8)
     driver.on_scan(lds01(ranges), 0.8)
     assert driver.step(0.8).reason == "policy"
+    lds02 = Scan(0.0, DEG, 0.0, 100.0, np.asarray(ranges, np.float32))
+    lds02.ranges[100] = 0.05  # between beams, 0.064 m from the centre: on the body (0.105 m), a contact
+    driver.on_scan(lds02, 1.0)
+    driver.on_odom(Odom(0.0, 0.0, 0.0), 1.0)
+    assert driver.step(1.0).reason == "collision reading"
 
 
 def test_the_simulated_robots_scan_reduced_to_24_is_the_simulators_rays_at_the_picked_angles() -> None:

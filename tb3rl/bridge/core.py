@@ -22,8 +22,8 @@ exactly as the policy was trained (tb3rl.envs.task builds the same observation i
   points in ``odom`` (no TF: the policy needs the goal relative to the robot, from the same odometry).
 * **Stops** (a zero command): no goal yet, no fresh scan or odometry (older than ``stale_after_s``), the goal
   reached (distance below the goal radius), a collision reading (any beam below the collision distance, as
-  the task ends an episode, or any other ray of the scan too close: the robot's stand-in for the simulator's
-  body contact), a malformed message, a non-finite observation, and shutdown.
+  the task ends an episode, or any ray of the scan hitting the body: the robot's stand-in for the
+  simulator's contact), a malformed message, a non-finite observation, and shutdown.
 """
 
 from __future__ import annotations
@@ -136,14 +136,17 @@ def _classes(scan: Scan) -> tuple[np.ndarray, ...]:
     return ranges, reading, far, near, ranges == 0
 
 
-def too_close_anywhere(scan: Scan, contract: Contract) -> bool:
-    """Any ray of the whole scan, not only the policy's beams, reading closer than the collision distance
-    (or too close to measure): on the robot this stands for the simulator's body contact, which ends a
-    training episode wherever between the beams the obstacle is."""
-    ranges, reading, _, near, zero = _classes(scan)
-    if (reading & (ranges < contract.collision_distance)).any() or near.any():
-        return True
-    return any(_close_beside(ranges, reading, int(ray)) for ray in np.flatnonzero(zero))
+def contact_anywhere(scan: Scan, contract: Contract) -> bool:
+    """Any ray of the whole scan, not only the policy's beams, whose hit point lies on the robot's body
+    (``BODY_RADIUS`` of the centre): the robot's stand-in for the simulator's contact, which ends a training
+    episode wherever between the beams the obstacle is. A ray too close to measure (``-inf``) counts at the
+    lidar; a 0.0 tells no distance and counts only through the beams, as in training."""
+    ranges, reading, _, near, _ = _classes(scan)
+    known = reading | near
+    distance = np.where(np.isfinite(ranges), np.abs(ranges), 0.0)[known]
+    angles = (scan.angle_min + scan.angle_increment * np.arange(len(ranges)))[known]
+    x = contract.lidar_mount_offset + distance * np.cos(angles)
+    return bool((np.hypot(x, distance * np.sin(angles)) < robot.BODY_RADIUS).any())
 
 
 def scan_to_beams(scan: Scan, contract: Contract) -> np.ndarray:
@@ -239,7 +242,7 @@ class Driver:
     contract: Contract
     stale_after_s: float | None = None  # default: 1.5 control periods (a scan's jitter, not a missed scan)
     scan: np.ndarray | None = None
-    scan_too_close: bool = False
+    scan_touches: bool = False
     scan_time: float = -math.inf
     odom: Odom | None = None
     odom_time: float = -math.inf
@@ -259,7 +262,7 @@ class Driver:
 
     def on_scan(self, scan: Scan, now: float) -> None:
         self.scan, self.scan_time = scan_to_beams(scan, self.contract), now
-        self.scan_too_close = too_close_anywhere(scan, self.contract)
+        self.scan_touches = contact_anywhere(scan, self.contract)
 
     def on_odom(self, odom: Odom, now: float) -> None:
         self.odom, self.odom_time = odom, now
@@ -296,7 +299,7 @@ class Driver:
         observation = np.concatenate((self.scan, np.float32([heading, distance]))).astype(np.float32)
         if not np.isfinite(observation).all():
             return self.stop("non-finite observation")
-        if (self.scan < self.contract.collision_distance).any() or self.scan_too_close:  # first, as the task
+        if (self.scan < self.contract.collision_distance).any() or self.scan_touches:  # first, as the task
             self.status = "collision reading"
             return Command(0.0, 0.0, self.status, observation)
         if distance < self.contract.goal_radius:
