@@ -85,6 +85,7 @@ class _Node:
         self.cfg = cfg
         node = self.participant = Participant(cfg.dds)
         self.placements: Any = None
+        self.placements_sent = 0
         self.readers = {
             "scan": node.reader("scan", LaserScan, **SENSOR_QOS),
             "odom": node.reader("odom", Odometry),
@@ -103,6 +104,16 @@ class _Node:
 
         for message in take(self.clock):
             self.sim_now = max(self.sim_now, seconds(message.clock))
+        return self.sim_now
+
+    def message_time(self, message: Any, now: float) -> float:
+        """On the simulated clock a message counts from its own stamp, which also moves the clock on (in
+        lockstep the clock, odometry and scan of a step are published together and may arrive in any order)."""
+        if self.clock is None:
+            return now
+        from tb3rl.bridge.messages import seconds
+
+        self.sim_now = max(self.sim_now, seconds(message.header.stamp))
         return self.sim_now
 
     def record(self, topic: str, message: Any, now: float) -> None:
@@ -177,8 +188,8 @@ def run_drive(cfg: Any, out_dir: Path) -> dict[str, Any]:
 def tick(driver: Driver, node: _Node) -> str | None:
     """One pass of the node's loop: take what arrived, step on a new scan (or stop on stale data), send;
     the reason of the command sent, if one was."""
-    now = node.now()
-    _receive(driver, node, now)
+    _receive(driver, node, node.now())
+    now = node.now()  # on the simulated clock, the newest stamp received (a scan may overtake its clock)
     command = driver.step(now) if driver.due(now) else driver.watchdog(now)
     if command is None:
         time.sleep(0.0005)
@@ -205,6 +216,7 @@ def _receive(driver: Driver, node: _Node, now: float) -> None:
                 if name == "goal_pose":
                     _take_goal(driver, node, goal_of(message), now)
                     continue
+                now = node.message_time(message, now)
                 node.record(f"/{name}", message, now)
                 convert, handle = handlers[name]
                 handle(convert(message), now)

@@ -41,7 +41,8 @@ def run_protocol(cfg: Any, out_dir: Path) -> dict[str, Any]:
                 for _ in range(cfg.trials_per_goal):
                     _place(driver, node, world.start.as_tuple())
                     outcome, seconds, steps = _trial(driver, node, list(goal), cfg.max_steps)
-                    trials.append({"goal_index": goal_index, "outcome": outcome, "time": seconds, "steps": steps})
+                    record = {"goal_index": goal_index, "outcome": outcome, "time": round(seconds, 3), "steps": steps}
+                    trials.append(record)  # times from nanosecond stamps: to the millisecond
         finally:
             node.stop_and_close()
     summary = summarise_trials(trials, world.test_goals)
@@ -54,22 +55,33 @@ def run_protocol(cfg: Any, out_dir: Path) -> dict[str, Any]:
 def _place(driver: Driver, node: Any, pose: tuple[float, float, float]) -> None:
     """``initialpose`` until odometry shows the robot there (answering every scan with a stop meanwhile)."""
     from tb3rl.bridge.drive import tick
-    from tb3rl.bridge.messages import Header, Point, Pose, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion
+    from tb3rl.bridge.messages import (
+        Header,
+        Point,
+        Pose,
+        PoseWithCovariance,
+        PoseWithCovarianceStamped,
+        Quaternion,
+        Time,
+    )
 
     x, y, yaw = pose
     orientation = Quaternion(z=math.sin(yaw / 2), w=math.cos(yaw / 2))
     placed = PoseWithCovariance(pose=Pose(position=Point(x, y, 0.0), orientation=orientation))
-    message = PoseWithCovarianceStamped(header=Header(frame_id="odom"), pose=placed)
+    node.placements_sent += 1  # the stamp names the placement: a repeat of it is not a second one
+    header = Header(stamp=Time(sec=node.placements_sent), frame_id="odom")
+    message = PoseWithCovarianceStamped(header=header, pose=placed)
     writer = node.placement_writer()
     driver.goal, driver.status = None, "no goal"
     deadline, sent, asked = time.monotonic() + PLACEMENT_TIMEOUT_S, -math.inf, math.inf
     while time.monotonic() < deadline:
-        if time.monotonic() - sent > 0.5:
+        if time.monotonic() - sent > 5.0:  # reliable on the wire: repeated only if it seems lost
             writer.write(message)
             sent, asked = time.monotonic(), node.now()
         tick(driver, node)
-        if driver.odom is not None and driver.odom_time > asked and _at(driver.odom, pose):
-            return
+        placed = driver.odom is not None and driver.odom_time > asked and _at(driver.odom, pose)
+        if placed and driver.last_step_time >= driver.scan_time >= driver.odom_time:
+            return  # and the scan published with that odometry answered: the trial's first step is the next scan
     raise UserInputError(f"protocol: the robot did not show up at the start within {PLACEMENT_TIMEOUT_S:g} s")
 
 
@@ -83,7 +95,7 @@ def _trial(driver: Driver, node: Any, goal: list[float], max_steps: int) -> tupl
     from tb3rl.bridge.drive import tick
 
     driver.set_goal(goal)
-    start, steps, heard = node.now(), 0, time.monotonic()
+    start, steps, heard = driver.last_step_time, 0, time.monotonic()  # the scan _place answered last
     while steps < max_steps:
         reason = tick(driver, node)
         steps += reason == "policy"
@@ -91,7 +103,7 @@ def _trial(driver: Driver, node: Any, goal: list[float], max_steps: int) -> tupl
         if time.monotonic() - heard > PLACEMENT_TIMEOUT_S:
             raise UserInputError(f"protocol: no scan for {PLACEMENT_TIMEOUT_S:g} s; is tb3rl-sim-robot running?")
         if driver.status == "goal reached":
-            return "success", node.now() - start, steps
+            return "success", driver.last_step_time - start, steps
         if driver.status == "collision reading":
-            return "collision", node.now() - start, steps
-    return "timeout", node.now() - start, steps
+            return "collision", driver.last_step_time - start, steps
+    return "timeout", driver.last_step_time - start, steps

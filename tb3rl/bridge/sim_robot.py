@@ -38,17 +38,21 @@ class SimulatedBurger:
         self.sim.reset(torch.tensor([0]), torch.tensor([pose], dtype=torch.float64))
         self.angles = torch.arange(LDS_RAYS, dtype=torch.float64) * (2 * math.pi / LDS_RAYS)
         self.noise_std = noise_std
-        self.generator = torch.Generator().manual_seed(seed)
+        self.seed = seed
+        self.generator = torch.Generator().manual_seed(seed * 1_000_003)
         self.time = 0.0
         self.command = (0.0, 0.0)
         self.touched = False
         self.placements: list[dict[str, Any]] = [{"time": 0.0, "pose": list(pose), "touched": False}]
+        self.last_placement: tuple[int, int] | None = None
 
     def place(self, pose: tuple[float, float, float]) -> None:
         """Put the robot at ``pose``, wheels at rest (``initialpose``): a new placement, a new contact record."""
         self.sim.reset(torch.tensor([0]), torch.tensor([pose], dtype=torch.float64))
         self.command = (0.0, 0.0)
         self.placements.append({"time": self.time, "pose": list(pose), "touched": False})
+        # each placement's noise from its own stream: a trial does not depend on how long the one before took
+        self.generator.manual_seed(self.seed * 1_000_003 + len(self.placements))
 
     @property
     def increment(self) -> float:
@@ -160,9 +164,10 @@ def _one_period(
 
     clock, odoms, scans = writers
     for message in take(placements):
-        pose = placement_of(message)
-        if pose is not None:
+        pose, stamp_of = placement_of(message), (message.header.stamp.sec, message.header.stamp.nanosec)
+        if pose is not None and stamp_of != burger.last_placement:  # a repeated initialpose is the same one
             burger.place(pose)
+            burger.last_placement = stamp_of
     clock.write(Clock(clock=stamp(burger.time)))
     odoms.write(odom_message(burger))
     scans.write(scan_message(burger))
