@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
@@ -102,26 +104,26 @@ def _sim_robot_task(cfg: DictConfig) -> None:
     print(f"sim robot stopped at {final['time']:.1f} s, pose {final['pose']}, touched: {final['touched']}")
 
 
+def _hydra_program(task: Callable[[DictConfig], Any], config_name: str) -> None:
+    """A Hydra program on conf/<config_name>.yaml: numerics pinned before torch loads, overrides checked first."""
+    pin_numerics()
+    launch(hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name=config_name)(task), config_name)
+
+
 def train() -> None:
     """``tb3rl-train algo=ddqn world=third seed=1..5 multirun``: train and evaluate (conf/config.yaml)."""
-    pin_numerics()
-    main = hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="config")(_train_task)
     with interrupts_as_one_line():
-        launch(main, "config")
+        _hydra_program(_train_task, "config")
 
 
 def evaluate() -> None:
     """``tb3rl-evaluate checkpoint=<run>/checkpoint.pt world=third`` (conf/evaluate.yaml)."""
-    pin_numerics()
-    main = hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="evaluate")(_evaluate_task)
-    launch(main, "evaluate")
+    _hydra_program(_evaluate_task, "evaluate")
 
 
 def export() -> None:
     """``tb3rl-export checkpoint=<run>/checkpoint.pt format=onnx`` (conf/export.yaml)."""
-    pin_numerics()
-    main = hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="export")(_export_task)
-    launch(main, "export")
+    _hydra_program(_export_task, "export")
 
 
 def report() -> None:
@@ -183,20 +185,14 @@ def summary() -> None:
 
 def drive() -> None:
     """``tb3rl-drive checkpoint=<run>/checkpoint.pt goal=[x,y]`` (conf/drive.yaml): a policy on a robot over ROS 2."""
-    pin_numerics()
-    main = hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="drive")(_drive_task)
-    launch(main, "drive")
+    _hydra_program(_drive_task, "drive")
 
 
 def replay() -> None:
     """``tb3rl-replay bag=<rosbag2 folder> checkpoint=...`` (conf/replay.yaml): the policy over a bag, open loop."""
-    pin_numerics()
-    main = hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="replay")(_replay_task)
-    launch(main, "replay")
+    _hydra_program(_replay_task, "replay")
 
 
 def sim_robot() -> None:
     """``tb3rl-sim-robot world=first`` (conf/sim_robot.yaml): a simulated TurtleBot3 on the ROS 2 wire."""
-    pin_numerics()
-    main = hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="sim_robot")(_sim_robot_task)
-    launch(main, "sim_robot")
+    _hydra_program(_sim_robot_task, "sim_robot")

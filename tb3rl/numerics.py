@@ -33,6 +33,7 @@ MODES = {
     "portable": {"MKL_CBWR": "COMPATIBLE", "ATEN_CPU_CAPABILITY": "avx2", "ONEDNN_MAX_CPU_ISA": "AVX2"},
     "fast": {"MKL_CBWR": "AUTO"},
 }
+USER_SET: set[str] = set()  # the mode's variables this process found set already (left as they were)
 FAST_WARNING = (
     f"note: {MODE_VARIABLE}=fast: this CPU's own MKL and ATen kernels; the numbers are this machine's "
     "and differ on another CPU family"
@@ -49,6 +50,8 @@ def pin_numerics() -> str:
         print(f"note: {MODE_VARIABLE}: torch loaded before the numerics were pinned; left as it chose", file=sys.stderr)
         return mode
     for name, value in MODES[mode].items():
+        if name in os.environ:
+            USER_SET.add(name)
         os.environ.setdefault(name, value)
     if mode == "fast":
         print(FAST_WARNING, file=sys.stderr)

@@ -182,3 +182,51 @@ def test_without_the_robot_extra_the_drive_is_one_line_naming_it(tmp_path: Path)
     assert result.stderr.strip().splitlines()[-1] == (
         "error: the ROS 2 bridge needs the robot extra: pip install 'tb3rl[robot]' (cyclonedds)"
     )
+
+
+def test_an_onnx_export_drives_as_its_checkpoint_and_torchscript_is_refused(tmp_path: Path, checkpoint: Path) -> None:
+    from tb3rl.bridge.policy import policy_from_checkpoint, policy_from_export
+    from tb3rl.errors import UserInputError
+    from tb3rl.export import export_policy
+
+    from_checkpoint, contract = policy_from_checkpoint(checkpoint)
+    export_policy(checkpoint, tmp_path / "onnx", "onnx")
+    from_export, exported = policy_from_export(tmp_path / "onnx")
+    assert exported == contract  # policy.json carries the whole contract, frames included
+    observations = np.random.default_rng(0).uniform(0.1, 2.5, size=(50, 26)).astype(np.float32)
+    for observation in observations:
+        (q_a, action_a), (q_b, action_b) = from_checkpoint(observation), from_export(observation)
+        assert action_a == action_b and np.allclose(q_a, q_b, atol=1e-5)
+    export_policy(checkpoint, tmp_path / "script", "torchscript")
+    with pytest.raises(UserInputError, match="TorchScript archive holds code"):
+        policy_from_export(tmp_path / "script")
+
+
+@pytest.mark.slow
+def test_a_trained_first_world_policy_reaches_every_test_goal_in_real_time(tmp_path: Path, loopback: dict) -> None:
+    """make run's policy (300 episodes of DDQN), the paper's four test goals once each on the wall clock."""
+    from tb3rl.training.job import train_job
+
+    train_job(compose_run(["train.progress=false"], run_dir=tmp_path / "policy"))
+    robot = _start(
+        "sim_robot.py",
+        ["world=first", "dds.domain_id=14", f"hydra.run.dir={tmp_path}/robot"],
+        loopback,
+        tmp_path / "r.log",
+    )
+    try:
+        args = [f"checkpoint={tmp_path}/policy/checkpoint.pt", "protocol=first", "trials_per_goal=1", "record=false"]
+        args += ["dds.domain_id=14", f"hydra.run.dir={tmp_path}/drive"]
+        drive = subprocess.run(
+            [sys.executable, str(ROOT / "launch" / "drive.py"), *args],
+            env=loopback,
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
+    finally:
+        robot.terminate()
+        robot.wait(timeout=30)
+    assert drive.returncode == 0, drive.stderr[-2000:]
+    outcomes = [t["outcome"] for t in json.loads((tmp_path / "drive" / "protocol.json").read_text())["trial_outcomes"]]
+    assert outcomes == ["success"] * 4

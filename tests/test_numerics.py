@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-from tb3rl.numerics import FAST_WARNING, MODE_VARIABLE, MODES, stacked_products_invariant
+from tb3rl.numerics import FAST_WARNING, MODE_VARIABLE, MODES, USER_SET, stacked_products_invariant
 
 # the authors' 26-256-256-5 network and the dueling head's 6 outputs, at the replay's batch of 64
 LAYERS = [(26, 256, 256, 5), (26, 256, 256, 6)]
@@ -19,8 +19,8 @@ POPULATIONS = (2, 3, 5, 10, 30)
 
 def test_the_suite_runs_on_the_programs_numerics() -> None:
     mode = os.environ.get(MODE_VARIABLE, "portable")
-    for name, value in MODES[mode].items():
-        assert os.environ[name] == value
+    for name, value in MODES[mode].items():  # a variable given to the suite (an emulation) is kept
+        assert os.environ[name] == value or name in USER_SET
 
 
 @pytest.mark.parametrize("layers", LAYERS)
