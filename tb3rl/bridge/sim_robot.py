@@ -136,7 +136,7 @@ def run_sim_robot(cfg: Any, world: Any, out_dir: Path) -> dict[str, Any]:
     from tb3rl.bridge.dds import SENSOR_QOS, Participant
     from tb3rl.bridge.messages import Clock, LaserScan, Odometry, PoseWithCovarianceStamped, Twist, TwistStamped
 
-    start = tuple(cfg.pose) if cfg.pose is not None else (world.start.x, world.start.y, world.start.yaw)
+    start = _start_pose(cfg, world)
     burger = SimulatedBurger(world, start, cfg.lidar_noise_std, cfg.seed)
     node = Participant(cfg.dds)
     scans = node.writer("scan", LaserScan, **SENSOR_QOS)
@@ -153,6 +153,23 @@ def run_sim_robot(cfg: Any, world: Any, out_dir: Path) -> dict[str, Any]:
             write_text_atomic(out_dir / "contacts.json", json.dumps(burger.placements, indent=1))
     x, y, yaw = burger.pose()
     return {"time": burger.time, "pose": [x, y, yaw], "touched": burger.touched}
+
+
+def _start_pose(cfg: Any, world: Any) -> tuple[float, float, float]:
+    """``pose`` (three finite numbers inside the arena) or the world's start; ``cmd_vel`` a known type."""
+    from tb3rl.bridge.config import CMD_VEL_TYPES
+    from tb3rl.errors import ConfigError
+
+    if cfg.cmd_vel not in CMD_VEL_TYPES:
+        raise ConfigError(f"cmd_vel: unknown '{cfg.cmd_vel}' (expected one of {list(CMD_VEL_TYPES)})")
+    if cfg.pose is None:
+        return world.start.x, world.start.y, world.start.yaw
+    pose = list(cfg.pose)
+    if len(pose) != 3 or not all(isinstance(v, int | float) and math.isfinite(v) for v in pose):
+        raise ConfigError("pose: expected [x, y, yaw] of three finite numbers (metres, radians)")
+    if not world.arena.contains((pose[0], pose[1])):
+        raise ConfigError(f"pose: [{pose[0]:g}, {pose[1]:g}] is outside the arena {world.arena}")
+    return float(pose[0]), float(pose[1]), float(pose[2])
 
 
 def _one_period(
