@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,6 +24,8 @@ from tb3rl.resources import conf_dir
 # what a world may ask for: the simulator's cost grows with obstacles, its buffers with the arena
 MAX_WORLD_FILE_BYTES = 1 << 20
 MAX_OBSTACLES = 1000
+MAX_YAML_DEPTH = 16  # a world nests 5 levels (obstacles, an obstacle, its points, a point)
+MAX_YAML_EVENTS = 100_000  # parser events (nodes and their ends): 1000 boxes are about 20,000
 MAX_ARENA_SIDE = 1000.0  # m
 WORLD_DIR = conf_dir() / "world"  # == tb3rl.config.CONF_DIR / "world"
 """The built-in worlds are the Hydra ``world`` group, so Hydra and Gymnasium read the same files."""
@@ -374,12 +376,25 @@ def check_world_file(path: Path) -> None:
         raise WorldError(f"world file '{path}' is not UTF-8 text ({error.reason} at byte {error.start})") from None
 
 
+def _check_events(events: Iterator[Any], path: Path) -> None:
+    """Bounds checked on the parser's event stream, before anything is built (building is recursive and
+    slow): no aliases, at most MAX_YAML_DEPTH levels of nesting and MAX_YAML_EVENTS events."""
+    depth = 0
+    for count, event in enumerate(events):
+        if isinstance(event, yaml.AliasEvent):
+            raise WorldError(f"world file '{path}' uses YAML aliases (*name), which world files may not")
+        depth += isinstance(event, yaml.CollectionStartEvent) - isinstance(event, yaml.CollectionEndEvent)
+        if depth > MAX_YAML_DEPTH:
+            raise WorldError(f"world file '{path}' nests deeper than {MAX_YAML_DEPTH} levels")
+        if count >= MAX_YAML_EVENTS:
+            raise WorldError(f"world file '{path}' holds more than {MAX_YAML_EVENTS} YAML nodes")
+
+
 def _safe_yaml(text: str, path: Path) -> Any:
     """``yaml.safe_load`` without anchors and aliases: a world needs none, and a nest of aliases (an
     "alias bomb") expands into gigabytes in whatever walks it afterwards."""
     try:
-        if any(isinstance(event, yaml.AliasEvent) for event in yaml.parse(text, Loader=yaml.SafeLoader)):
-            raise WorldError(f"world file '{path}' uses YAML aliases (*name), which world files may not")
+        _check_events(yaml.parse(text, Loader=yaml.SafeLoader), path)
         return yaml.safe_load(text)
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)  # where, not what: the text may be another file's lines

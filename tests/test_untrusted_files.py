@@ -199,3 +199,22 @@ def test_a_checkpoint_error_never_quotes_the_checkpoint(tmp_path: Path) -> None:
     with pytest.raises(tb3rl.training.checkpoint.CheckpointError, match="is a foreign file") as caught:
         load_checkpoint(path)
     assert "pWn3d" not in str(caught.value)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("name: x\nobstacles: " + "[" * 10_000 + "]" * 10_000 + "\n", "nests deeper than 16"),
+        ("name: x\nobstacles: [" + ", ".join(["1"] * 300_000) + "]\n", "more than 100000 YAML nodes"),
+    ],
+    ids=["10000-nested", "900kB-list"],
+)
+def test_a_world_file_past_the_parse_bounds_is_refused_before_it_is_built(
+    tmp_path: Path, text: str, message: str
+) -> None:
+    """Both were under the size limit and built first: a RecursionError, and 79 s and 1 GB."""
+    path = tmp_path / "w.yaml"
+    path.write_text(text)
+    assert path.stat().st_size < 1 << 20  # under the size limit: the bounds are what refuses it
+    with pytest.raises(tb3rl.WorldError, match=message):
+        tb3rl.load_world(path)
