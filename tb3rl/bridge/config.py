@@ -9,10 +9,17 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from tb3rl import robot
+from tb3rl.errors import ConfigError
 from tb3rl.ranges import bounded
 
 CMD_VEL_TYPES = ("twist", "twist_stamped")
 DISTROS = ("humble", "jazzy")
+
+
+def check_cmd_vel(value: str) -> None:
+    """The command's message type, for the drive and the simulated robot alike."""
+    if value not in CMD_VEL_TYPES:
+        raise ConfigError(f"cmd_vel: unknown '{value}' (expected one of {list(CMD_VEL_TYPES)})")
 
 
 @dataclass

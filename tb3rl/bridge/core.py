@@ -187,6 +187,12 @@ class Odom:
     yaw: float
 
     @classmethod
+    def from_pose(cls, pose: Any) -> Odom:
+        """A ``geometry_msgs/Pose`` (ours or rosbags'): odometry's and ``initialpose``'s."""
+        p, q = pose.position, pose.orientation
+        return cls.from_quaternion(p.x, p.y, q.x, q.y, q.z, q.w)
+
+    @classmethod
     def from_quaternion(cls, x: float, y: float, qx: float, qy: float, qz: float, qw: float) -> Odom:
         values = (x, y, qx, qy, qz, qw)
         if not all(math.isfinite(v) for v in values) or qx * qx + qy * qy + qz * qz + qw * qw < 1e-12:

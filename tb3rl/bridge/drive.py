@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from tb3rl.bridge.config import CMD_VEL_TYPES, DISTROS
+from tb3rl.bridge.config import DISTROS, check_cmd_vel
 from tb3rl.bridge.core import Command, Contract, Driver, MalformedMessage, Odom, Policy, Scan
 from tb3rl.bridge.dds import sigterm_as_interrupt, take
 from tb3rl.errors import ConfigError
@@ -51,9 +51,7 @@ def scan_of(message: Any) -> Scan:
 
 
 def odom_of(message: Any) -> Odom:
-    pose = message.pose.pose
-    p, q = pose.position, pose.orientation
-    return Odom.from_quaternion(p.x, p.y, q.x, q.y, q.z, q.w)
+    return Odom.from_pose(message.pose.pose)
 
 
 def goal_of(message: Any) -> list[float]:
@@ -61,8 +59,7 @@ def goal_of(message: Any) -> list[float]:
 
 
 def check_drive_config(cfg: Any) -> None:
-    if cfg.cmd_vel not in CMD_VEL_TYPES:
-        raise ConfigError(f"cmd_vel: unknown '{cfg.cmd_vel}' (expected one of {list(CMD_VEL_TYPES)})")
+    check_cmd_vel(cfg.cmd_vel)
     if cfg.distro not in DISTROS:
         raise ConfigError(f"distro: unknown '{cfg.distro}' (expected one of {list(DISTROS)})")
     if cfg.goal is not None:

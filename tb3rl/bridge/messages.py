@@ -7,6 +7,7 @@ checked byte for byte against ``rosbags``' ROS 2 Humble and Jazzy typestores (te
 (No ``from __future__ import annotations``: cyclonedds reads the field types at class creation.)
 """
 
+import math
 from dataclasses import dataclass, field
 
 from cyclonedds.idl import IdlStruct
@@ -175,6 +176,11 @@ def stamp(seconds: float) -> Time:
     """A ROS time from seconds (of whichever clock the node follows)."""
     whole = int(seconds // 1)
     return Time(sec=whole, nanosec=min(round((seconds - whole) * 1e9), 999_999_999))
+
+
+def yaw_orientation(yaw: float) -> Quaternion:
+    """A heading in the plane as a ROS orientation (about z)."""
+    return Quaternion(z=math.sin(yaw / 2), w=math.cos(yaw / 2))
 
 
 def seconds(time: Time) -> float:

@@ -61,13 +61,12 @@ def _place(driver: Driver, node: Any, pose: tuple[float, float, float]) -> None:
         Pose,
         PoseWithCovariance,
         PoseWithCovarianceStamped,
-        Quaternion,
         Time,
+        yaw_orientation,
     )
 
     x, y, yaw = pose
-    orientation = Quaternion(z=math.sin(yaw / 2), w=math.cos(yaw / 2))
-    placed = PoseWithCovariance(pose=Pose(position=Point(x, y, 0.0), orientation=orientation))
+    placed = PoseWithCovariance(pose=Pose(position=Point(x, y, 0.0), orientation=yaw_orientation(yaw)))
     node.placements_sent += 1  # the stamp names the placement: a repeat of it is not a second one
     header = Header(stamp=Time(sec=node.placements_sent), frame_id="odom")
     message = PoseWithCovarianceStamped(header=header, pose=placed)

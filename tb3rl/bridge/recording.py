@@ -8,7 +8,6 @@ and ``tb3rl/q_values`` at every step it took.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -66,7 +65,3 @@ def read_bag(path: Path, distro: str = "humble") -> Iterator[tuple[str, float, A
         raise
     except Exception as error:  # rosbags raises its own types for a damaged or foreign bag
         raise UserInputError(f"bag '{path}' is not a readable rosbag2 folder ({type(error).__name__})") from None
-
-
-def is_finite(*values: float) -> bool:
-    return all(math.isfinite(v) for v in values)

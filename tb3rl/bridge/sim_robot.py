@@ -105,15 +105,15 @@ def odom_message(burger: SimulatedBurger) -> Any:
         Point,
         Pose,
         PoseWithCovariance,
-        Quaternion,
         Twist,
         TwistWithCovariance,
         Vector3,
         stamp,
+        yaw_orientation,
     )
 
     x, y, yaw = burger.pose()
-    orientation = Quaternion(z=math.sin(yaw / 2), w=math.cos(yaw / 2))
+    orientation = yaw_orientation(yaw)
     twist = Twist(linear=Vector3(x=burger.command[0]), angular=Vector3(z=burger.command[1]))
     return Odometry(
         header=Header(stamp=stamp(burger.time), frame_id="odom"),
@@ -157,11 +157,10 @@ def run_sim_robot(cfg: Any, world: Any, out_dir: Path) -> dict[str, Any]:
 
 def _start_pose(cfg: Any, world: Any) -> tuple[float, float, float]:
     """``pose`` (three finite numbers inside the arena) or the world's start; ``cmd_vel`` a known type."""
-    from tb3rl.bridge.config import CMD_VEL_TYPES
+    from tb3rl.bridge.config import check_cmd_vel
     from tb3rl.errors import ConfigError
 
-    if cfg.cmd_vel not in CMD_VEL_TYPES:
-        raise ConfigError(f"cmd_vel: unknown '{cfg.cmd_vel}' (expected one of {list(CMD_VEL_TYPES)})")
+    check_cmd_vel(cfg.cmd_vel)
     if cfg.pose is None:
         return world.start.x, world.start.y, world.start.yaw
     pose = list(cfg.pose)
@@ -201,12 +200,14 @@ def _one_period(
 
 
 def placement_of(message: Any) -> tuple[float, float, float] | None:
-    """An ``initialpose``'s (x, y, yaw), or None where it is not finite."""
-    p, q = message.pose.pose.position, message.pose.pose.orientation
-    values = (p.x, p.y, q.x, q.y, q.z, q.w)
-    if not all(math.isfinite(v) for v in values):
+    """An ``initialpose``'s (x, y, yaw), or None where it is not a pose (not finite, no orientation)."""
+    from tb3rl.bridge.core import MalformedMessage, Odom
+
+    try:
+        pose = Odom.from_pose(message.pose.pose)
+    except MalformedMessage:
         return None
-    return p.x, p.y, math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+    return pose.x, pose.y, pose.yaw
 
 
 def _wait_for_command(reader: Any, cfg: Any) -> list[Any]:
