@@ -26,7 +26,7 @@ hydra:
     dir: outputs/sweeps/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
     subdir: ${hydra.job.num}_${hydra.job.override_dirname}
   job:
-    name: run  # the log file's name (run.log), whichever program (launch/run.py, tb3rl-train) started it
+    name: run  # the same job name whichever program (launch/run.py, tb3rl-train) started it
     config:
       override_dirname:
         # resuming a sweep re-uses each job's folder, so resume must not change its name

@@ -19,6 +19,9 @@ if GYM_ID not in gymnasium.registry:
         entry_point="tb3rl.envs.gym_env:TurtleBot3NavEnv",
         vector_entry_point="tb3rl.envs.gym_vector:TurtleBot3NavVectorEnv",
         max_episode_steps=EnvConfig.max_steps,  # the paper's idle limit, the task's own truncation too
+        # Gymnasium's passive checker is unusable after a reset that raised (its first-call flag is set
+        # before the call); the suite runs its full check_env instead
+        disable_env_checker=True,
     )
 
 

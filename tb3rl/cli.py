@@ -67,6 +67,7 @@ def composition_error(config_dir: str, config_name: str, argv: Sequence[str]) ->
     """Compose the config with the task overrides (first value of each sweep); the error, if any."""
     from hydra import compose, initialize_config_dir
     from hydra.core.override_parser.overrides_parser import OverridesParser
+    from omegaconf import open_dict
 
     from tb3rl.config import register_configs
 
@@ -74,13 +75,8 @@ def composition_error(config_dir: str, config_name: str, argv: Sequence[str]) ->
 
     # task overrides, plus the search path, which decides where groups such as world/ are found
     candidates = []
-    for arg in argv:
-        key = arg.lstrip("+~")
-        if (
-            "=" in arg
-            and not arg.startswith("-")
-            and (not key.startswith("hydra") or key.startswith("hydra.searchpath="))
-        ):
+    for arg in argv:  # ${hydra:...} resolves only inside a job, which checks it then
+        if "=" in arg and not arg.startswith("-") and "${hydra:" not in arg:
             candidates.append(arg)
     try:
         parsed = OverridesParser.create().parse_overrides(candidates)
@@ -100,14 +96,69 @@ def composition_error(config_dir: str, config_name: str, argv: Sequence[str]) ->
                 text = f"{override.get_key_element()}={first}"
             overrides.append(text)
         with initialize_config_dir(config_dir=config_dir, version_base="1.3"):
-            cfg = compose(config_name=config_name, overrides=overrides)
+            cfg = compose(config_name=config_name, overrides=overrides, return_hydra_config=True)
+        with open_dict(cfg):
+            hydra_node = cfg.pop("hydra")
+        _resolve_interpolations(cfg)
     except Exception as error:  # Hydra and OmegaConf raise many types; all are the user's override
         return _one_line(error)
     try:
+        check_launcher(hydra_node.launcher)
+        if "--multirun" in argv:
+            check_sweep_size(parsed, hydra_node.launcher)
         check_config(cfg, config_name)
     except UserInputError as error:
         return str(error)
     return None
+
+
+def _resolve_interpolations(cfg: Any) -> None:
+    """Every ``${...}`` of the job's config resolved now, as the job would (``seed=${oc.env:HOME}``), with
+    the resolved value left out of the error."""
+    from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    try:
+        OmegaConf.to_container(cfg, resolve=True)
+    except OmegaConfBaseException as error:
+        key = getattr(error, "full_key", None) or "an override"
+        reason = re.sub(r"Value '.*' of type", "a value of type", str(error).splitlines()[0])
+        raise UserInputError(f"{key}: {reason}") from None
+
+
+def check_launcher(launcher: Any) -> None:
+    """The population launcher's counts, checked here: Hydra builds the launcher only after planning."""
+    if not str(launcher.get("_target_", "")).endswith("PopulationLauncher"):
+        return
+    for key in ("n_jobs", "max_members", "max_jobs"):
+        value = launcher.get(key)
+        if value is not None and value < 1:
+            raise UserInputError(f"hydra.launcher.{key}: expected an integer >= 1, got {value}")
+
+
+def sweep_jobs(parsed: Sequence[Any]) -> int:
+    """How many jobs a multirun's enumerable sweeps make (Hydra's basic sweeper takes their product)."""
+    jobs = 1
+    for override in parsed:
+        if override.is_sweep_override() and _enumerable(override):
+            jobs *= sum(1 for _ in override.sweep_string_iterator())
+    return jobs
+
+
+def check_sweep_size(parsed: Sequence[Any], launcher: Any) -> None:
+    """A sweep past the launcher's ``max_jobs`` refused before Hydra plans it (its configs are composed
+    one by one, silently, before the first job trains); a large one announced."""
+    jobs, limit = sweep_jobs(parsed), launcher.get("max_jobs")
+    if limit is not None and jobs > limit:
+        raise UserInputError(
+            f"the sweep has {jobs} jobs, more than hydra.launcher.max_jobs={limit}; "
+            f"pass hydra.launcher.max_jobs={jobs} to plan them all (Hydra composes each job's config first)"
+        )
+    if jobs > LARGE_SWEEP:
+        print(f"planning {jobs} jobs: Hydra composes each job's config before the first one trains", file=sys.stderr)
+
+
+LARGE_SWEEP = 64
 
 
 def _enumerable(override: Any) -> bool:

@@ -1,9 +1,12 @@
 """A trained greedy policy for a robot or another runtime: TorchScript or ONNX, weights only.
 
 The file maps a batch of observations [B, 26] (24 lidar ranges, heading to the goal, distance to
-it) to Q-values [B, 5] and the greedy action [B]; ``policy.json`` beside it says how to build the
-observation and what each action does (it is the task's contract, so a robot driver need not read
-this code). Dropout is off: the policy a test protocol runs with epsilon 0.
+it) to Q-values [B, 5], the greedy action [B] and a validity flag [B]; ``policy.json`` beside it says
+how to build the observation and what each action does (it is the task's contract, so a robot driver
+need not read this code). Dropout is off: the policy a test protocol runs with epsilon 0.
+
+A row with a non-finite observation or Q-value is invalid: its flag is false and its action is
+``STOP_ACTION`` (-1), which means "stand still" (a robot must not turn on garbage, and ONNX cannot raise).
 """
 
 from __future__ import annotations
@@ -21,6 +24,8 @@ from tb3rl.errors import ConfigError
 from tb3rl.files import refuse_links, write_text_atomic
 
 FORMATS = {"torchscript": "policy.pt", "onnx": "policy.onnx"}
+POLICY_FORMAT_VERSION = 2  # policy.json's layout; 2: the outputs include the validity flag
+STOP_ACTION = -1  # an invalid row's action: zero linear and angular velocity
 
 
 class GreedyPolicy(nn.Module):
@@ -32,11 +37,13 @@ class GreedyPolicy(nn.Module):
         self.q_network = q_network
         self.register_buffer("support", support)
 
-    def forward(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         q_values = self.q_network(observation)
         if self.support is not None:  # [B, atoms, actions] logits
             q_values = (q_values.softmax(-2) * self.support[:, None]).sum(-2)
-        return q_values, q_values.argmax(-1)
+        valid = torch.isfinite(observation).all(-1) & torch.isfinite(q_values).all(-1)
+        action = torch.where(valid, q_values.argmax(-1), torch.full_like(valid, STOP_ACTION, dtype=torch.long))
+        return q_values, action, valid
 
 
 def metadata(agent: Any, checkpoint: Path, num_inputs: int) -> dict[str, Any]:
@@ -45,13 +52,20 @@ def metadata(agent: Any, checkpoint: Path, num_inputs: int) -> dict[str, Any]:
     trained, env_config = agent.trained, agent.env_config
     beams = num_inputs - 2
     return {
+        "format_version": POLICY_FORMAT_VERSION,
         "source_checkpoint": str(checkpoint),
         "source_sha256": hashlib.sha256(checkpoint.read_bytes()).hexdigest(),
         "algo": trained.algo.name,
         "seed": trained.seed,
         "trained_in": agent.world.name,
         "inputs": {"observation": [None, num_inputs]},
-        "outputs": {"q_values": [None, len(env_config.angular_velocities)], "action": [None]},
+        "outputs": {"q_values": [None, len(env_config.angular_velocities)], "action": [None], "valid": [None]},
+        "invalid_rows": {
+            "when": "an observation or Q-value that is not finite",
+            "valid": False,
+            "action": STOP_ACTION,
+            "meaning": "stop: zero linear and angular velocity; the Q-values of the row mean nothing",
+        },
         "observation": {
             "ranges": {"index": [0, beams], "beam_angles_rad": robot.beam_angles(beams), "unit": "m"},
             "heading": {"index": beams, "unit": "rad", "range": [-3.141592653589793, 3.141592653589793]},
@@ -120,7 +134,7 @@ def _export_onnx(policy: nn.Module, example: torch.Tensor, path: Path) -> None:
         (example,),
         str(path),
         input_names=["observation"],
-        output_names=["q_values", "action"],
+        output_names=["q_values", "action", "valid"],
         dynamic_shapes={"observation": {0: torch.export.Dim("batch")}},
         dynamo=True,
         external_data=False,

@@ -29,6 +29,7 @@ from tb3rl.errors import UserInputError
 from tb3rl.failures import FAILURES_FIGURE, write_failures
 from tb3rl.statistics import interval_text
 from tb3rl.training.plots import default_window, moving_average, read_scalar_csv
+from tb3rl.training.results_schema import results_problem
 from tb3rl.variants import has_variants, variant_rows, write_variants
 from tb3rl.worlds import World, load_world, world_from_config, world_rank
 
@@ -142,13 +143,14 @@ def find_runs(paths: list[Path]) -> list[Run]:
 
 
 def _readable_results(path: Path) -> dict[str, Any] | None:
+    """The file's results if they pass the schema (tb3rl.training.results_schema), else a warning naming it."""
     try:
         results = json.loads(path.read_text())
-        if all(key in results for key in ("world", "algo", "seed", "eval")):
-            return results
-        reason = "missing world, algo, seed or eval"
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
-        reason = str(error)
+        reason = results_problem(results)
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as error:
+        results, reason = None, f"not JSON: {type(error).__name__}"
+    if reason is None:
+        return results
     warnings.warn(f"report: skipping {path}: unreadable results ({reason})", stacklevel=2)
     return None
 

@@ -336,6 +336,40 @@ def _validate_geometry(world: World, where: str) -> None:
                 f"{where}: {label} {list(point)} is {state}; it needs at least the robot radius "
                 f"{robot.BODY_RADIUS} m of clearance"
             )
+    _check_reachable(world, geometry, where)
+
+
+REACH_GRID_CELLS = 256  # cells a side of the grid the start's free region is flooded on
+
+
+def _check_reachable(world: World, geometry: Any, where: str) -> None:
+    """Every test goal in the free region the start pose lies in: a walled-off goal fails every trial.
+
+    Flooded on a grid of the arena; a cell is free if its centre has the robot's clearance less half
+    a cell diagonal, so the grid's coarseness can only let a goal through, never wall one off.
+    """
+    import torch
+    from scipy import ndimage  # connected regions of a boolean grid; nothing in torch does it
+
+    (x0, x1), (y0, y1) = world.arena.x, world.arena.y
+    cell = max(x1 - x0, y1 - y0) / REACH_GRID_CELLS
+    xs = torch.arange(x0 + cell / 2, x1, cell, dtype=torch.float64)
+    ys = torch.arange(y0 + cell / 2, y1, cell, dtype=torch.float64)
+    centres = torch.stack(torch.meshgrid(xs, ys, indexing="ij"), -1).to(geometry.segments.dtype)
+    free = (geometry.clearance(centres) >= robot.BODY_RADIUS - cell * 0.71).numpy()
+    regions, _ = ndimage.label(free)
+
+    def region_of(point: Point) -> int:
+        i = min(int((point[0] - x0) / cell), len(xs) - 1)
+        j = min(int((point[1] - y0) / cell), len(ys) - 1)
+        return int(regions[i, j])
+
+    start = region_of((world.start.x, world.start.y))
+    for i, goal in enumerate(world.test_goals):
+        if region_of(goal) != start:
+            raise WorldError(
+                f"{where}: test_goals[{i}] {list(goal)} cannot be reached from the start pose: obstacles wall it off"
+            )
 
 
 # the paper's order of the built-in worlds, for tables and figures (both layouts of the third last)

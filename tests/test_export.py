@@ -10,7 +10,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from tb3rl.export import export_policy
+from tb3rl.export import POLICY_FORMAT_VERSION, STOP_ACTION, export_policy
 from tb3rl.population import train_population
 from tb3rl.training.evaluate import load_actor
 
@@ -37,21 +37,38 @@ def test_exported_policy_matches_the_checkpoint(checkpoint: Path, tmp_path: Path
     written = export_policy(checkpoint, tmp_path, format)
     observation = torch.rand(64, 26, generator=torch.Generator().manual_seed(0)) * 2.5
     expected = _reference(checkpoint, observation)
-    if format == "torchscript":
-        q_values, action = torch.jit.load(str(written["policy"]))(observation)
-        q_values, action = q_values.numpy(), action.numpy()
-    else:
-        import onnxruntime
-
-        session = onnxruntime.InferenceSession(str(written["policy"]))
-        q_values, action = session.run(None, {"observation": observation.numpy()})
+    q_values, action, valid = _run_export(written["policy"], format, observation)
     assert np.allclose(q_values, expected.numpy(), atol=1e-5)
-    assert np.array_equal(action, expected.argmax(-1).numpy())
+    assert np.array_equal(action, expected.argmax(-1).numpy()) and valid.all()
     meta = json.loads(written["metadata"].read_text())
+    assert meta["format_version"] == POLICY_FORMAT_VERSION and meta["outputs"]["valid"] == [None]
     assert meta["inputs"]["observation"] == [None, 26] and meta["outputs"]["q_values"] == [None, 5]
     assert meta["thresholds"] == {"goal_radius_m": 0.25, "collision_distance_m": 0.12}
     assert len(meta["actions"]["angular_velocities_rad_s"]) == 5 and meta["trained_in"] == "second"
     assert not list(tmp_path.glob("*.tmp"))
+
+
+def _run_export(path: Path, format: str, observation: torch.Tensor) -> tuple[np.ndarray, ...]:
+    """(Q-values, actions, validity flags) of an exported policy file, in its own runtime."""
+    if format == "torchscript":
+        return tuple(out.numpy() for out in torch.jit.load(str(path))(observation))
+    import onnxruntime
+
+    return tuple(onnxruntime.InferenceSession(str(path)).run(None, {"observation": observation.numpy()}))
+
+
+@pytest.mark.parametrize("format", ["torchscript", "onnx"])
+def test_an_exported_policy_stops_on_a_non_finite_observation(checkpoint: Path, tmp_path: Path, format: str) -> None:
+    written = export_policy(checkpoint, tmp_path, format)
+    observation = torch.rand(5, 26, generator=torch.Generator().manual_seed(1)) * 2.5
+    observation[1, 3], observation[2, 24], observation[3, 25] = float("nan"), float("inf"), -float("inf")
+    observation[4] = 3e38  # finite, but the Q-values overflow
+    q_values, action, valid = _run_export(written["policy"], format, observation)
+    finite_q = np.isfinite(q_values).all(-1)
+    assert valid.tolist() == [True, False, False, False, bool(finite_q[4])] and valid[0]
+    assert (action[~valid] == STOP_ACTION).all() and 0 <= action[0] < 5
+    meta = json.loads(written["metadata"].read_text())
+    assert meta["invalid_rows"]["action"] == STOP_ACTION and "stop" in meta["invalid_rows"]["meaning"]
 
 
 def test_export_launcher_and_a_bad_format(checkpoint: Path, tmp_path: Path) -> None:
@@ -98,7 +115,7 @@ def test_a_c51_policy_exports_the_means_of_its_distributions(tmp_path: Path) -> 
     observation = torch.rand(64, 26, generator=torch.Generator().manual_seed(1)) * 2.5
     with torch.no_grad():
         td = agent.actor.eval()(TensorDict({"observation": observation}, batch_size=[64]))
-        q_values, action = torch.jit.load(str(written["policy"]))(observation)
+        q_values, action, _ = torch.jit.load(str(written["policy"]))(observation)
     support = torch.linspace(-20.0, 200.0, 51)
     expected = (td["action_value"].exp() * support[:, None]).sum(-2)  # the actor's log-probabilities, as means
     assert torch.allclose(q_values, expected, atol=1e-4)

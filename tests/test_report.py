@@ -213,11 +213,15 @@ def test_a_collision_is_put_at_the_obstacle_it_ended_beside(tmp_path: Path) -> N
     """Hand-made first-world run: one collision at the east wall, one timeout, two successes."""
     from tb3rl.failures import failed_trials, failure_rows
     from tb3rl.report import find_runs
+    from tb3rl.training.evaluate import summarise_trials
 
     outcomes = ["success", "collision", "timeout", "success"]
     trials = [{"goal_index": i, "outcome": o, "time": 10.0} for i, o in enumerate(outcomes)]
-    per_goal = [{"trials": 1, "success_rate": float(o == "success")} for o in outcomes]
-    results = {"world": "first", "algo": "dqn", "seed": 1, "eval": {"trial_outcomes": trials, "per_goal": per_goal}}
+    goals = [[-1.5, 1.5], [-1.5, -1.5], [1.5, -1.5], [1.5, 1.5]]
+    summary = {**summarise_trials(trials, goals), "epsilon": 0.1, "trials_per_goal": 1, "trial_outcomes": trials}
+    counters = {"frames": 0, "episodes": 0, "updates": 0}
+    results = {"world": "first", "algo": "dqn", "seed": 1, "counters": counters, "eval": summary}
+    results |= {"final_train_success_rate_100": 0.0, "periodic_eval": []}
     (tmp_path / "results.json").write_text(json.dumps(results))
     ends = [[-1.5, 1.5], [1.75, -1.4], [-1.0, -1.0], [1.5, 1.5]]  # the east wall's inner face is at x = 1.85
     (tmp_path / "trajectories.json").write_text(json.dumps([[[0.0, 0.0], end] for end in ends]))

@@ -38,6 +38,7 @@ class PopulationLauncherConf:
     _target_: str = "hydra_plugins.tb3rl_population.population_launcher.PopulationLauncher"
     n_jobs: int = 2  # population processes side by side: this project's machines have 2 cores
     max_members: int = 32  # at most this many jobs in one population (more: several populations)
+    max_jobs: int = 500  # a larger sweep is refused before Hydra plans it (tb3rl.cli.check_sweep_size)
     # None: populations run here. Else each runs as a submitit job: ``cluster`` (slurm, local, ...),
     # ``folder`` (its logs) and submitit's AutoExecutor parameters (timeout_min, cpus_per_task,
     # mem_gb, slurm_partition, ...), as hydra-submitit-launcher names them
@@ -95,6 +96,19 @@ def _budget(cfg: DictConfig) -> float:
     return float((cfg.train.episodes or 0) * cfg.train.budget_scale or (cfg.train.frames or 0))
 
 
+def _refuse_shared_folders(run_dirs: list[str]) -> None:
+    """Two jobs of a sweep in one folder (``hydra.sweep.subdir`` without the job's number) would train into it
+    in turn and keep the last: refused in one line before either trains."""
+    seen: dict[str, int] = {}
+    for number, run_dir in enumerate(run_dirs):
+        if run_dir in seen:
+            raise SystemExit(
+                f"error: hydra.sweep.subdir: jobs {seen[run_dir]} and {number} share the folder '{run_dir}'; "
+                "expected a subdir that differs per job (the default holds ${hydra.job.num})"
+            )
+        seen[run_dir] = number
+
+
 def make_executor(parameters: dict[str, Any]) -> Any:
     """submitit's AutoExecutor for ``hydra.launcher.submitit`` (submitit comes with the cluster extra)."""
     try:
@@ -113,7 +127,10 @@ def make_executor(parameters: dict[str, Any]) -> Any:
 
 
 class PopulationLauncher(Launcher):
-    def __init__(self, n_jobs: int = 2, max_members: int = 32, submitit: dict[str, Any] | None = None) -> None:
+    def __init__(
+        self, n_jobs: int = 2, max_members: int = 32, max_jobs: int = 500, submitit: dict[str, Any] | None = None
+    ) -> None:
+        """``max_jobs`` is checked before Hydra plans the sweep (``tb3rl.cli``), like the other counts."""
         if n_jobs < 1 or max_members < 1:
             raise ValueError(f"hydra.launcher: n_jobs and max_members must be >= 1, got {n_jobs}, {max_members}")
         self.n_jobs, self.max_members = n_jobs, max_members
@@ -157,6 +174,7 @@ class PopulationLauncher(Launcher):
             )
             returns.append(ret)
             groups.setdefault(population_key(ret.return_value[0]), []).append(offset)
+        _refuse_shared_folders([returns[i].return_value[0].run_dir for group in groups.values() for i in group])
         chunks = []
         for group in groups.values():
             size = self._population_size(returns[group[0]].return_value[0], len(group), len(job_overrides))

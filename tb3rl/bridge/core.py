@@ -236,7 +236,8 @@ class Command:
         return self.linear == 0.0 and self.angular == 0.0
 
 
-Policy = Callable[[np.ndarray], tuple[np.ndarray, int]]  # observation [inputs] -> (Q-values, greedy action)
+# observation [inputs] -> (Q-values, greedy action, or tb3rl.export.STOP_ACTION where the input is invalid)
+Policy = Callable[[np.ndarray], tuple[np.ndarray, int]]
 
 
 @dataclass
@@ -312,5 +313,7 @@ class Driver:
             self.status = "goal reached"
             return Command(0.0, 0.0, self.status, observation)
         q_values, action = self.policy(observation)
+        if not 0 <= action < len(self.contract.angular_velocities):  # the policy's STOP_ACTION: an invalid row
+            return Command(0.0, 0.0, "policy found its input invalid", observation, q_values, action)
         angular = self.contract.angular_velocities[action]
         return Command(self.contract.linear_velocity, angular, "policy", observation, q_values, action)

@@ -24,8 +24,8 @@ def policy_from_checkpoint(checkpoint: Path) -> tuple[Policy, Contract]:
 
     def act(observation: np.ndarray) -> tuple[np.ndarray, int]:
         with torch.no_grad():
-            q_values, action = network(torch.as_tensor(observation, dtype=torch.float32)[None])
-        return q_values[0].numpy(), int(action[0])
+            q_values, action, _ = network(torch.as_tensor(observation, dtype=torch.float32)[None])
+        return q_values[0].numpy(), int(action[0])  # STOP_ACTION where the row is invalid
 
     return act, contract
 
@@ -33,16 +33,24 @@ def policy_from_checkpoint(checkpoint: Path) -> tuple[Policy, Contract]:
 def policy_from_export(folder: Path) -> tuple[Policy, Contract]:
     """An export folder's ``policy.onnx`` and ``policy.json`` (launch/export.py format=onnx). A TorchScript
     archive holds code, and a file we load never runs code: drive its checkpoint instead."""
+    from tb3rl.export import POLICY_FORMAT_VERSION
+
     folder = folder if folder.is_dir() else folder.parent
     if not (folder / "policy.onnx").is_file():
         found = " (a TorchScript archive holds code: drive its checkpoint)" if (folder / "policy.pt").exists() else ""
         raise UserInputError(f"export: '{folder}' holds no policy.onnx{found}")
     try:
-        contract = Contract.from_metadata(json.loads((folder / "policy.json").read_text()))
-    except (OSError, ValueError, KeyError, TypeError) as error:
+        meta = json.loads((folder / "policy.json").read_text())
+        contract = Contract.from_metadata(meta)
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as error:
         raise UserInputError(
             f"export: '{folder / 'policy.json'}' is missing or not a policy's ({type(error).__name__})"
         ) from None
+    if meta.get("format_version") != POLICY_FORMAT_VERSION:
+        raise UserInputError(
+            f"export: '{folder / 'policy.json'}' is not of format_version {POLICY_FORMAT_VERSION} "
+            "(an older export has no validity flag): export the checkpoint again"
+        )
     try:
         import onnxruntime
     except ImportError:
@@ -51,7 +59,7 @@ def policy_from_export(folder: Path) -> tuple[Policy, Contract]:
     name = session.get_inputs()[0].name
 
     def act(observation: np.ndarray) -> tuple[np.ndarray, int]:
-        q_values, action = session.run(None, {name: observation[None].astype(np.float32)})
-        return q_values[0], int(action[0])
+        q_values, action, _ = session.run(None, {name: observation[None].astype(np.float32)})
+        return q_values[0], int(action[0])  # STOP_ACTION where the row is invalid
 
     return act, contract

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -12,7 +13,8 @@ import torch
 from tb3rl import robot
 from tb3rl.envs.config import EnvConfig
 from tb3rl.envs.render import render_frame
-from tb3rl.envs.task import NavTask
+from tb3rl.envs.task import NavTask, check_seed
+from tb3rl.errors import shown
 from tb3rl.worlds import World, world_from_config
 
 
@@ -47,6 +49,8 @@ class TurtleBot3NavEnv(gym.Env):
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 5}
 
     def __init__(self, world: str = "first", render_mode: str | None = None, **overrides: Any) -> None:
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode: {shown(render_mode)} is not supported (expected None or 'rgb_array')")
         self.config = EnvConfig.from_overrides(**overrides)
         self.world = world_from_config(world)
         self.task = NavTask(self.world, self.config, num_envs=1)
@@ -57,16 +61,19 @@ class TurtleBot3NavEnv(gym.Env):
         self._ended = True  # no episode until reset
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
-        super().reset(seed=seed)
-        if seed is not None or not self._seeded:
-            self.task.seed(seed if seed is not None else int(self.np_random.integers(2**31)))
-            self._seeded = True
+        check_seed(seed)  # before anything changes: a refused reset leaves the env as it was
         options = options or {}
+        if not isinstance(options, Mapping):
+            raise ValueError(f"reset options: expected a mapping of 'pose' and 'goal', got {type(options).__name__}")
         unknown = set(options) - {"pose", "goal"}
         if unknown:
             raise ValueError(f"reset options: unknown key '{sorted(unknown)[0]}' (expected 'pose' or 'goal')")
         poses = self._free_point("pose", options["pose"], 3) if "pose" in options else None
         goals = self._free_point("goal", options["goal"], 2) if "goal" in options else None
+        super().reset(seed=seed)
+        if seed is not None or not self._seeded:
+            self.task.seed(seed if seed is not None else int(self.np_random.integers(2**31)))
+            self._seeded = True
         result = self.task.reset(poses=poses, goals=goals)
         self._ended = False
         return result.observation[0].numpy(), self._info(result)
@@ -82,8 +89,11 @@ class TurtleBot3NavEnv(gym.Env):
         xy = (float(point[0]), float(point[1]))
         if not self.world.arena.contains(xy):
             raise ValueError(f"reset options: {name} {list(xy)} is outside the arena {self.world.arena}")
-        if name == "pose" and float(self.task.geometry.clearance_of(xy)) < robot.BODY_RADIUS:
+        clearance = float(self.task.geometry.clearance_of(xy))
+        if name == "pose" and clearance < robot.BODY_RADIUS:
             raise ValueError(f"reset options: pose {list(xy)} puts the robot inside or against an obstacle")
+        if clearance <= 0:
+            raise ValueError(f"reset options: goal {list(xy)} is inside an obstacle (expected a point in free space)")
         return point[None].to(torch.float32)
 
     def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:

@@ -8,18 +8,31 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
+import numpy as np
 import torch
 from torch import Tensor
 
 from tb3rl.envs.config import EnvConfig
-from tb3rl.errors import ConfigError
+from tb3rl.errors import ConfigError, shown
 from tb3rl.sim.base import SimParams, Simulator, wrap_angle
 from tb3rl.sim.geometry import LOOP_THRESHOLD, WorldGeometry
 from tb3rl.worlds import World
 
 OBSERVATION_SIZE_EXTRA = 2  # heading and distance follow the ranges
 MAX_GOAL_ROUNDS = 100  # rejection rounds before a goal region is declared too crowded
+
+
+MAX_SEED = 2**63 - 1  # torch's generators take a signed 64-bit seed
+
+
+def check_seed(seed: Any) -> None:
+    """None or an integer in [0, 2**63 - 1]: one line naming it, before any generator is touched."""
+    if seed is None:
+        return
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not 0 <= int(seed) <= MAX_SEED:
+        raise ValueError(f"seed: {shown(seed)} is not an integer in [0, 2**63 - 1]")
 
 
 def make_simulator(world: World, num_envs: int, config: EnvConfig, device: torch.device) -> Simulator:
@@ -74,6 +87,8 @@ class NavTask:
         """``check_actions=False`` skips the range check of each step's actions, for callers whose
         policy only emits valid indices (the trainers): the check reads the device on the host."""
         config.validate()
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise ConfigError(f"num_envs: expected an integer >= 1, got {shown(num_envs)}")
         seeds = [int(seed)] if isinstance(seed, int) else [int(s) for s in seed]
         if not seeds or num_envs % len(seeds):
             raise ValueError(f"num_envs={num_envs} does not split into {len(seeds)} equal blocks")
@@ -117,6 +132,8 @@ class NavTask:
 
     def seed(self, seed: int | Sequence[int]) -> None:
         seeds = [int(seed) + i for i in range(len(self.generators))] if isinstance(seed, int) else seed
+        for value in seeds:
+            check_seed(value)
         for generator, value in zip(self.generators, seeds, strict=True):
             generator.manual_seed(int(value))
 
@@ -215,6 +232,11 @@ class NavTask:
     def _checked(self, action: Tensor) -> Tensor:
         """Action indices 0..num_actions-1 as long; anything else (-1, 2.7, NaN) is an error naming it."""
         action = torch.as_tensor(action, device=self.device)
+        if action.shape != (self.num_envs,):
+            raise ValueError(
+                f"action: shape {list(action.shape)}, expected [{self.num_envs}] (one action index per robot, "
+                "not one-hot)"
+            )
         if action.dtype.is_floating_point:
             whole = torch.isfinite(action) & (action == torch.round(action))
             if not bool(whole.all()):

@@ -23,10 +23,9 @@ from tb3rl.envs.config import EnvConfig
 from tb3rl.envs.nav_env import NavEnv
 from tb3rl.envs.render import plot_trajectories
 from tb3rl.files import refuse_links, write_text_atomic
+from tb3rl.training.results_schema import OUTCOMES
 from tb3rl.training.run_folder import RESULTS_NAME, RunFolderError, write_json_atomic
 from tb3rl.worlds import World
-
-OUTCOMES = ("success", "collision", "timeout")
 
 
 def _mean_std(values: Sequence[float]) -> tuple[float | None, float | None]:

@@ -14,9 +14,10 @@ from typing import IO, Any
 
 from tb3rl.errors import UserInputError
 from tb3rl.files import UnsafePathError, open_for_writing, refuse_links, write_text_atomic
+from tb3rl.training.results_schema import results_problem
 
 RESULTS_NAME = "results.json"  # written last: its presence means every other artefact is there
-LOG_NAME = "run.log"  # Hydra's job log (hydra.job.name is "run"); the trainers add their own lines
+LOG_NAME = "run.log"  # Hydra's job log (conf/hydra/job_logging/tb3rl.yaml); the trainers add their own lines
 HYDRA_DIR = ".hydra"
 HYDRA_FILE_NAMES = ("config.yaml", "hydra.yaml", "overrides.yaml")  # the only files written there
 
@@ -49,11 +50,16 @@ def write_json_atomic(path: Path, data: Any) -> None:
 
 
 def read_results(run_dir: Path) -> dict[str, Any] | None:
-    """The run's results, or None where there are none or they are unreadable (evaluate again)."""
+    """The run's results, or None where there are none or they are unreadable or malformed (evaluate again)."""
     try:
-        return json.loads((run_dir / RESULTS_NAME).read_text())
-    except (FileNotFoundError, json.JSONDecodeError, UnicodeDecodeError):
+        results = json.loads((run_dir / RESULTS_NAME).read_text())
+    except (FileNotFoundError, json.JSONDecodeError, UnicodeDecodeError, RecursionError):
         return None
+    problem = results_problem(results)
+    if problem is not None:
+        note(run_dir, f"results.json is malformed ({problem}): evaluating again")
+        return None
+    return results
 
 
 def hydra_job_files(cfg: Any) -> dict[str, str]:

@@ -12,7 +12,7 @@ handlers:
   file:
     class: tb3rl.training.run_folder.RunLogHandler
     formatter: simple
-    filename: ${hydra.runtime.output_dir}/${hydra.job.name}.log
+    filename: ${hydra.runtime.output_dir}/run.log  # tb3rl.training.run_folder.LOG_NAME, whatever hydra.job.name is
 root:
   level: INFO
   handlers: [console, file]
