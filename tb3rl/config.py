@@ -7,11 +7,12 @@ Call :func:`register_configs` once before composing (the launchers and tests do)
 from __future__ import annotations
 
 import importlib.util
+import re
 from dataclasses import dataclass, field
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING
+from omegaconf import MISSING, OmegaConf
 
 from tb3rl.envs.config import EnvConfig
 from tb3rl.errors import ConfigError
@@ -187,6 +188,7 @@ class ExportConfig:
 
 
 TRAINERS = ("population", "single")
+DEVICE = re.compile(r"auto|cpu|cuda(:\d+)?")  # whether CUDA is there is checked where the job runs
 NETWORK_HEADS = ("q", "dueling")
 LOGGER_BACKENDS = {"csv": None, "tensorboard": "tensorboard", "mlflow": "mlflow", "wandb": "wandb"}  # -> package
 
@@ -234,6 +236,11 @@ def check_run_config(cfg: Any) -> None:
     package: one line each."""
 
     check_ranges(cfg, RunConfig)
+    if not DEVICE.fullmatch(str(cfg.device)):
+        raise ConfigError(f"device: '{cfg.device}' is not supported (expected auto, cpu, cuda or cuda:N)")
+    if cfg.train.episodes is None and cfg.train.frames is None:
+        raise ConfigError("train: set train.episodes or train.frames (both are null)")
+    EnvConfig(**OmegaConf.to_container(cfg.env, resolve=True)).validate()  # its backend and joint checks
     if cfg.replay_buffer.capacity < cfg.replay_buffer.batch_size:
         raise ConfigError(
             f"replay_buffer.capacity: {cfg.replay_buffer.capacity} is below replay_buffer.batch_size "

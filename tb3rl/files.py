@@ -33,8 +33,10 @@ def open_for_writing(path: Path, mode: str = "w") -> IO[Any]:
     try:
         fd = os.open(path, flags, 0o666)
     except OSError as error:
-        if error.errno in (errno.ELOOP, errno.ENXIO):
-            raise UnsafePathError(f"'{path}' is not a regular file (a link or a device); {_NOT_WRITTEN}") from None
+        if error.errno in (errno.ELOOP, errno.ENXIO, errno.EISDIR):
+            raise UnsafePathError(
+                f"'{path}' is not a regular file (a link, device or folder); {_NOT_WRITTEN}"
+            ) from None
         raise
     if not stat.S_ISREG(os.fstat(fd).st_mode):
         os.close(fd)
@@ -52,6 +54,9 @@ def refuse_links(folder: Path) -> None:
     itself may be a link: its path is what the user typed."""
     if not folder.is_dir():
         return
+    for name in OUR_FOLDERS:
+        if os.path.lexists(folder / name) and not (folder / name).is_dir():
+            raise UnsafePathError(f"run folder '{folder}': '{name}' is not a folder; {_NOT_WRITTEN}")
     for root, dirs, files in os.walk(folder):  # does not descend into links to folders
         for name in (*dirs, *files):
             mode = os.lstat(os.path.join(root, name)).st_mode
@@ -61,6 +66,7 @@ def refuse_links(folder: Path) -> None:
                 raise UnsafePathError(f"run folder '{folder}': {shown_entry} is a link or a device; {_NOT_WRITTEN}")
 
 
+OUR_FOLDERS = (".hydra", "csv", "evaluations", "video")  # the folders tb3rl makes in a run or evaluation folder
 _ENTRY = re.compile(r"[A-Za-z0-9_.=,+-]{1,80}(/[A-Za-z0-9_.=,+-]{1,80}){0,8}")  # names we could have written
 
 
@@ -71,4 +77,8 @@ def write_text_atomic(path: Path, text: str) -> None:
         handle.write(text)
         handle.flush()
         os.fsync(handle.fileno())
-    os.replace(tmp, path)
+    try:
+        os.replace(tmp, path)
+    except IsADirectoryError:
+        tmp.unlink()
+        raise UnsafePathError(f"'{path}' is a folder; {_NOT_WRITTEN}") from None

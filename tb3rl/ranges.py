@@ -54,7 +54,13 @@ def bounded(
 
 
 def check_ranges(config: Mapping[str, Any], schema: type, prefix: str = "") -> None:
-    """Raise a one-line ConfigError for the first numeric value outside its field's range."""
+    """Raise a one-line ConfigError for a key the schema does not have (``+typo=1`` composes) or the first
+    numeric value outside its field's range."""
+    if isinstance(config, Mapping):
+        names = {item.name for item in dataclasses.fields(schema)}
+        unknown = sorted(str(key) for key in config if key not in names)
+        if unknown:
+            raise ConfigError(f"{prefix}{unknown[0]}: not a setting (expected one of {sorted(names)})")
     for item in dataclasses.fields(schema):
         value = config.get(item.name) if isinstance(config, Mapping) else getattr(config, item.name, None)
         key = f"{prefix}{item.name}"

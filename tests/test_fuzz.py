@@ -6,8 +6,13 @@ ValueError carrying one line; nothing else escapes, nothing trains on a value ou
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import json
 import math
+import os
+from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import pytest
@@ -131,3 +136,117 @@ def test_any_gym_action_and_reset_payload_is_handled(action: object, options: di
 
 def test_user_input_errors_are_value_errors() -> None:
     assert issubclass(UserInputError, ValueError)
+
+
+# ------------------------------------------------------------------ run folders and checkpoints
+
+json_values = st.recursive(
+    st.none() | st.booleans() | st.integers(-(2**70), 2**70) | st.floats() | st.text(max_size=8),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=8), inner, max_size=4),
+    max_leaves=20,
+)
+RESULT_PATHS = [
+    "seed", "algo", "world", "counters.episodes", "eval.success_rate", "eval.trials", "eval.time_mean_all",
+    "eval.per_goal", "eval.per_goal.0.successes", "eval.trial_outcomes.0.time", "eval.trial_outcomes",
+    "periodic_eval", "periodic_eval.0.episode", "final_train_success_rate_100", "eval",
+]  # fmt: skip
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.lists(st.tuples(st.sampled_from(RESULT_PATHS), json_values), min_size=1, max_size=3))
+def test_any_results_file_is_reported_or_skipped_with_a_warning(tmp_path_factory: Any, changes: list) -> None:
+    """Results with random values at the paths the report reads: what passes the schema makes a table."""
+    import warnings
+
+    from tb3rl.report import find_runs, summarise, table1_cells
+
+    from .test_hostile_inputs import _set
+
+    data = _set(*changes[0])
+    for path, value in changes[1:]:
+        with contextlib.suppress(KeyError, IndexError, TypeError, ValueError):  # an earlier change broke its parent
+            data = _set_in(data, path, value)
+    folder = tmp_path_factory.mktemp("results")
+    (folder / "results.json").write_text(json.dumps(data))
+    with warnings.catch_warnings(record=True):
+        try:
+            runs = find_runs([folder])
+        except UserInputError as error:  # skipped: nothing left to report
+            assert "no results.json" in str(error)
+            return
+    for row in summarise(runs):
+        assert all(isinstance(cell, str) for cell in table1_cells(row))
+
+
+def _set_in(data: Any, path: str, value: Any) -> Any:
+    node = data
+    *parents, leaf = path.split(".")
+    for part in parents:
+        node = node[int(part)] if isinstance(node, list) else node[part]
+    node[int(leaf) if isinstance(node, list) else leaf] = value
+    return data
+
+
+ENTRY_NAMES = st.sampled_from(
+    ["run.log", "results.json", "checkpoint.pt", ".hydra", "csv", "learning_curve.png", "timing.json", ".lock",
+     "evaluations", "results.json.tmp", "trajectories.json", "x", "..x", "a b", "ü"]
+)  # fmt: skip
+ENTRY_KINDS = st.sampled_from(["file", "folder", "link to a file", "link to a folder", "fifo", "dangling link"])
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.lists(st.tuples(ENTRY_NAMES, ENTRY_KINDS), min_size=1, max_size=4, unique_by=lambda e: e[0]))
+def test_any_run_folder_is_refused_or_written_inside_it(tmp_path_factory: Any, entries: list) -> None:
+    """Random entries planted in a run folder: either the folder is refused in one line, or every write a
+    run makes stays inside it; a linked file or folder outside is never changed."""
+    from tb3rl.files import OUR_FOLDERS, UnsafePathError, refuse_links
+    from tb3rl.training.run_folder import note, write_hydra_files, write_json_atomic
+
+    base = tmp_path_factory.mktemp("planted")
+    outside_file, outside_dir, run = base / "bashrc", base / "elsewhere", base / "run"
+    outside_file.write_text("mine")
+    outside_dir.mkdir()
+    run.mkdir()
+    for name, kind in entries:
+        entry = run / name
+        if kind == "file":
+            entry.write_text("old")
+        elif kind == "folder":
+            entry.mkdir()
+        elif kind == "fifo":
+            os.mkfifo(entry)
+        else:
+            entry.symlink_to({"link to a file": outside_file, "link to a folder": outside_dir}.get(kind, base / "no"))
+    misplaced = any(
+        kind not in ("file", "folder") or (kind == "file" and name in OUR_FOLDERS) for name, kind in entries
+    )
+    try:
+        refuse_links(run)
+        assert not misplaced
+        note(run, "a line")
+        write_hydra_files(run, {"config.yaml": "a: 1\n"})
+        write_json_atomic(run / "results.json", {"a": 1})
+    except UnsafePathError as error:  # a link, fifo or misplaced entry: refused, nothing written elsewhere
+        assert "\n" not in str(error)
+    assert outside_file.read_text() == "mine" and not list(outside_dir.iterdir())
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    st.dictionaries(
+        st.text(max_size=10) | st.sampled_from(["format", "config", "actor", "counters"]),
+        json_values | st.builds(lambda shape: torch.zeros(shape), st.lists(st.integers(0, 4), max_size=3)),
+        max_size=6,
+    )
+)
+def test_any_checkpoint_payload_loads_or_is_one_line(tmp_path: Path, state: dict) -> None:
+    from tb3rl.training.checkpoint import POPULATION_FORMAT, CheckpointError, load_checkpoint
+
+    path = tmp_path / "checkpoint.pt"
+    torch.save(state, path)
+    try:
+        loaded = load_checkpoint(path, required=("config", "actor"), formats=(POPULATION_FORMAT,))
+    except CheckpointError as error:
+        assert "\n" not in str(error)
+        return
+    assert loaded["format"] == POPULATION_FORMAT and isinstance(loaded["config"], dict)

@@ -46,10 +46,15 @@ def test_evaluating_into_a_training_run_is_refused(tmp_path: Path) -> None:
     assert _snapshot(run) == before
 
 
-def test_a_truncated_results_file_is_evaluated_again_on_resume(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    "damaged",
+    ['{"algo": "ddq', "[1, 2]", '{"algo": "ddqn", "world": "first", "seed": 0, "eval": {"success_rate": -3}}'],
+    ids=["truncated", "a list", "impossible values"],
+)
+def test_a_damaged_results_file_is_evaluated_again_on_resume(tmp_path: Path, damaged: str) -> None:
     train(compose_run(TINY_RUN, run_dir=tmp_path))
     whole = json.loads((tmp_path / "results.json").read_text())
-    (tmp_path / "results.json").write_text('{"algo": "ddq')  # a kill in the middle of an old-style write
+    (tmp_path / "results.json").write_text(damaged)  # a kill in an old-style write, or a hand edit
     train(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))
     assert json.loads((tmp_path / "results.json").read_text()) == whole
     assert not list(tmp_path.glob("*.tmp"))

@@ -202,7 +202,11 @@ class Odom:
 
 def check_goal(goal: Sequence[float]) -> tuple[float, float]:
     """A goal point in ``odom``: two finite numbers within MAX_GOAL_M of the origin."""
-    if len(goal) != 2 or not all(isinstance(v, int | float) and math.isfinite(v) for v in goal):
+    if (
+        not isinstance(goal, Sequence)
+        or len(goal) != 2
+        or not all(isinstance(v, int | float) and math.isfinite(v) for v in goal)
+    ):
         raise MalformedMessage("goal: expected two finite numbers [x, y] in metres in the odom frame")
     if max(abs(goal[0]), abs(goal[1])) > MAX_GOAL_M:
         raise MalformedMessage(f"goal: more than {MAX_GOAL_M:g} m from the odometry origin")

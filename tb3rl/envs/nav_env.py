@@ -12,7 +12,7 @@ from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from tb3rl.envs.config import EnvConfig
-from tb3rl.envs.task import NavTask, StepResult
+from tb3rl.envs.task import NavTask, StepResult, check_num_envs
 from tb3rl.errors import ConfigError
 from tb3rl.worlds import World, world_from_config
 
@@ -43,6 +43,7 @@ class NavEnv(EnvBase):
         them, and the collector copies every leaf every step (~5 % of a one-env step).
         ``check_actions=False``: the policy is the trainers' own, whose actions are valid indices
         (``NavTask``)."""
+        check_num_envs(num_envs)  # before TorchRL builds a batch size of it
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self.trace_keys = trace_keys
         self._emit_restored_episodes = False

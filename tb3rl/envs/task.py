@@ -35,6 +35,11 @@ def check_seed(seed: Any) -> None:
         raise ValueError(f"seed: {shown(seed)} is not an integer in [0, 2**63 - 1]")
 
 
+def check_num_envs(num_envs: Any) -> None:
+    if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+        raise ConfigError(f"num_envs: expected an integer >= 1, got {shown(num_envs)}")
+
+
 def make_simulator(world: World, num_envs: int, config: EnvConfig, device: torch.device) -> Simulator:
     params = SimParams(
         control_dt=config.control_dt,
@@ -87,8 +92,7 @@ class NavTask:
         """``check_actions=False`` skips the range check of each step's actions, for callers whose
         policy only emits valid indices (the trainers): the check reads the device on the host."""
         config.validate()
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
-            raise ConfigError(f"num_envs: expected an integer >= 1, got {shown(num_envs)}")
+        check_num_envs(num_envs)
         seeds = [int(seed)] if isinstance(seed, int) else [int(s) for s in seed]
         if not seeds or num_envs % len(seeds):
             raise ValueError(f"num_envs={num_envs} does not split into {len(seeds)} equal blocks")

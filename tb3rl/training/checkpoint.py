@@ -115,7 +115,32 @@ def load_checkpoint(
     missing = [key for key in required if key not in state]
     if missing:
         raise CheckpointError(f"checkpoint '{path}' lacks {missing} (a damaged or foreign file)")
+    if "config" in state and not _plain_config(state["config"]):
+        raise CheckpointError(
+            f"checkpoint '{path}' holds a config that is not plain resolved data (an interpolation '${{...}}', "
+            "or a value that is not a string, number, list or mapping): a damaged or foreign file"
+        )
     return state
+
+
+def _plain_config(config: Any) -> bool:
+    """A saved config is resolved plain data; an interpolation in it would be resolved on reading (its
+    ``${oc.env:...}`` could copy a secret into what we write). Walked without recursion."""
+    stack = [config]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, dict):
+            if not all(isinstance(key, str) for key in node):
+                return False
+            stack.extend(node.values())
+        elif isinstance(node, list | tuple):
+            stack.extend(node)
+        elif isinstance(node, str):
+            if "${" in node:
+                return False
+        elif not (node is None or isinstance(node, bool | int | float)):
+            return False
+    return isinstance(config, dict)
 
 
 def _lookup(config: Mapping[str, Any], dotted: str) -> Any:

@@ -6,6 +6,7 @@ from the start pose, so batching changes nothing but the wall-clock time).
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from collections.abc import Callable, Sequence
@@ -248,6 +249,7 @@ def load_actor(checkpoint: Path, device: torch.device) -> LoadedAgent:
     # a checkpoint written before a network or algorithm setting existed has that setting's schema default
     trained.network = OmegaConf.merge(OmegaConf.structured(NetworkConfig), trained.network)
     trained.algo = OmegaConf.merge(OmegaConf.structured(AlgoConfig), trained.algo)
+    _refuse_oversized_network(trained, env, state["actor"], checkpoint)
     actor = factories.make_actor(trained.network, env, device, trained.algo)
     try:
         actor.load_state_dict(state["actor"])
@@ -255,6 +257,22 @@ def load_actor(checkpoint: Path, device: torch.device) -> LoadedAgent:
         reason = str(error).splitlines()[0] if str(error) else type(error).__name__
         raise CheckpointError(f"checkpoint '{checkpoint}' does not fit its own network config ({reason})") from None
     return LoadedAgent(actor, trained, env_config, state["counters"], world)
+
+
+def _refuse_oversized_network(trained: Any, env: NavEnv, weights: Any, checkpoint: Path) -> None:
+    """A network config that needs more parameters than the checkpoint holds is refused before it is built:
+    a crafted config could ask for gigabytes (``hidden_sizes: [65536, 65536]``) beside a few weights."""
+    from tb3rl.training.checkpoint import CheckpointError
+
+    outputs = env.action_spec_unbatched.n * (trained.algo.support.atoms if trained.algo.loss.distributional else 1)
+    sizes = [env.observation_spec["observation"].shape[-1], *trained.network.hidden_sizes, outputs]
+    needed = sum((a + 1) * b for a, b in itertools.pairwise(sizes))
+    held = sum(t.numel() for t in weights.values() if isinstance(t, torch.Tensor)) if isinstance(weights, dict) else 0
+    if needed > held:
+        raise CheckpointError(
+            f"checkpoint '{checkpoint}' does not fit its own network config (the config needs {needed} "
+            f"parameters, the file holds {held})"
+        )
 
 
 def evaluate_checkpoint(cfg: Any, out_dir: Path) -> dict[str, Any]:

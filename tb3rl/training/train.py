@@ -24,7 +24,6 @@ from tqdm import tqdm
 from tb3rl.config import check_run_config
 from tb3rl.envs.config import EnvConfig
 from tb3rl.envs.nav_env import NavEnv
-from tb3rl.errors import ConfigError
 from tb3rl.seeding import REPLAY_STREAM, derived_seed
 from tb3rl.training import factories
 from tb3rl.training.checkpoint import (
@@ -105,20 +104,9 @@ def budget_text(cfg: DictConfig) -> str:
 
 
 def check_budget(cfg: DictConfig) -> None:
+    """The schema's ranges and the checks that join keys (tb3rl.config.check_run_config), in the job too:
+    a config composed in code has not been through the command line's check."""
     check_run_config(cfg)
-    train = cfg.train
-    if train.episodes is None and train.frames is None:
-        raise ConfigError("train: set train.episodes or train.frames (both are null)")
-    for key in ("episodes", "frames"):
-        value = train[key]
-        if value is not None and value < 1:
-            raise ConfigError(f"train.{key}: expected a positive number or null, got {value}")
-    if train.num_envs < 1:
-        raise ConfigError(f"train.num_envs: expected >= 1, got {train.num_envs}")
-    if train.budget_scale <= 0:
-        raise ConfigError(f"train.budget_scale: expected > 0, got {train.budget_scale}")
-    if train.updates_per_frame < 0:
-        raise ConfigError(f"train.updates_per_frame: expected >= 0, got {train.updates_per_frame}")
 
 
 class _Run:
