@@ -97,7 +97,7 @@ class ReplayBufferConfig:
 @dataclass
 class OptimConfig:
     lr: float = bounded(2.5e-4, 0.0, 1.0, low_open=True)  # Adam, authors' learning rate
-    fused: bool = True  # torch's fused Adam kernel (CPU and CUDA): measured ~0.1 ms vs ~1 ms per step here
+    fused: bool = True  # torch's fused Adam kernel (CPU and CUDA): faster per step (benchmarks/update_step.py)
     max_grad_norm: float | None = bounded(None, 0.0, low_open=True)  # the authors do not clip
 
 
@@ -120,7 +120,9 @@ class TrainConfig:
     stop_at_success_rate: float | None = bounded(None, 0.0, 1.0)  # stop once a periodic eval reaches this SR
     log_every_frames: int = bounded(1000, 1)
     progress: bool = True  # tqdm progress bar
-    compile: bool = False  # torch.compile the loss (about 2x faster updates after ~10 s of compiling)
+    compile: bool = (
+        False  # torch.compile the single trainer's loss: faster updates after a compile (benchmarks/update_step.py)
+    )
     torch_threads: int | None = bounded(1, 1, 1024)  # intra-op threads; 1 is fastest for batch-64 updates
     # population: tb3rl.population's stacked trainer, a single run being a population of one (jobs it
     # cannot train fall back to single); single: the TorchRL DQNLoss trainer (how docs/results/full was made)

@@ -4,6 +4,5 @@ defaults:
   - _self_
 name: ddqn_soft
 target_update:
-  kind: soft
-  tau: 0.005
+  kind: soft  # at the schema's tau, 0.005
   copy_on_episode_end: false

@@ -1,5 +1,3 @@
-# torchrl's EGreedyModule schedule: linear from 1 to 0.05 over 10k learning steps.
+# torchrl's EGreedyModule schedule: linear from eps_init (1) to eps_end (0.05) over
+# annealing_steps (10k) learning steps, the schema's defaults (tb3rl/config.py, ExplorationConfig).
 schedule: linear
-eps_init: 1.0
-eps_end: 0.05
-annealing_steps: 10000

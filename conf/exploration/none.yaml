@@ -1,4 +1,3 @@
 # No epsilon-greedy: the greedy action always (network=noisy explores through its noisy layers).
-schedule: multiplicative
 eps_init: 0.0
 eps_end: 0.0

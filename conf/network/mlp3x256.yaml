@@ -1,4 +1,3 @@
 # The paper text: "three fully-connected neural network layers with 256 nodes", no dropout.
 hidden_sizes: [256, 256, 256]
-activation: relu
 dropout: 0.0

@@ -8,7 +8,7 @@ job accepts the folder: ``tb3rl.training.run_folder.hydra_job_files``); the trai
 jobs whose configs differ only in seed and DQN/DDQN happens in one ``tb3rl.population`` process,
 ``n_jobs`` of them side by side, or one submitit job each (``hydra/launcher=population_slurm``,
 ``population_submitit_local``: a cluster job per population, not per seed). Jobs a population cannot
-train (another simulator backend, prioritised replay) run one after another as with
+train (``tb3rl.population.trainer.unsupported_reason``) run one after another as with
 ``hydra/launcher=basic``.
 """
 

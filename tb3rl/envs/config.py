@@ -19,8 +19,8 @@ class EnvConfig:
 
     sim: str = "torch"  # simulator backend: "torch" (vectorised) or "pymunk" (reference physics)
     sim_dtype: str = "float32"  # precision of the torch backend ("float64" matches pymunk to 1e-9)
-    # torch.compile the torch backend's lidar and kinematics: ~30 s of compiling, then faster at
-    # any batch (benchmarks/README.md); within 1e-4 of eager, not bit-identical, so off by default
+    # torch.compile the torch backend's lidar and kinematics: a compile at start, then faster at
+    # any batch (benchmarks/env_throughput.py); within 1e-4 of eager, not bit-identical, so off by default
     sim_compile: bool = False
     goal_radius: float = bounded(0.25, 0.0, 10.0, low_open=True)  # m, goal reached (paper text)
     collision_distance: float = bounded(0.12, 0.0, 10.0)  # m, any reading below this is a collision (paper text)

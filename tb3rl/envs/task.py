@@ -118,8 +118,8 @@ class NavTask:
         self._goal_low = torch.tensor([region.x[0], region.y[0]], device=self.device)
         self._goal_span = torch.tensor([region.x[1] - region.x[0], region.y[1] - region.y[0]], device=self.device)
         self.last = self._blank_result()
-        # compiled, the full-batch observation, lidar included, is one fixed-shape graph (1.4-1.9 ms
-        # of a ~5 ms step at 4096 envs, benchmarks/README.md); the robots just reset and the goal
+        # compiled, the full-batch observation, lidar included, is one fixed-shape graph (its share of a
+        # step: benchmarks/env_step_parts.py); the robots just reset and the goal
         # candidates change in number every call, so theirs are dynamic-shape graphs (own wrappers,
         # as in TorchSimulator, so they do not share the fixed-shape graph's cache)
         self._observe_all = self._observe_some = self._observe_with_noise

@@ -230,8 +230,8 @@ class Population:
         check_population_fits(cfg, self.size, self.device)
         if cfg.train.torch_threads:
             torch.set_num_threads(cfg.train.torch_threads)
-        # Adam moments of dead ReLU units decay into subnormal floats, which made its step 10x slower
-        # (benchmarks/README.md); flushed to zero they stay exact zeros: the same arithmetic otherwise
+        # Adam moments of dead ReLU units decay into subnormal floats, which made its step many times
+        # slower (benchmarks/README.md); flushed to zero they stay exact zeros: the same arithmetic otherwise
         torch.set_flush_denormal(True)
         self.world = world_from_config(cfg.world)
         self.env_config = env_config_from(cfg)

@@ -53,9 +53,8 @@ class TorchSimulator:
         self._substep_index = steps[:, None]  # [K, 1], broadcast over the robots
         self._rows = torch.arange(num_envs, device=self.device)
         self.cull_contacts = self.device.type in self.CULL_CONTACTS_ON
-        # compiled, the lidar and the kinematics with contact each fuse into a few kernels: ~10x
-        # faster at 4096 envs on 2 CPU cores after ~30 s of compiling (the torch+compile column of
-        # benchmarks/env_throughput.py)
+        # compiled, the lidar and the kinematics with contact each fuse into a few kernels (how much
+        # faster: the torch+compile column of benchmarks/env_throughput.py)
         self._cast = self._cast_subset = self.ray_geometry.cast_rays
         self._clearance_subset = self.geometry.clearance
         self._integrate = self._integrate_eager
