@@ -59,13 +59,6 @@ class EnvConfig:
             raise ConfigError(f"env.sim: unknown backend '{self.sim}' (expected one of {sorted(SIM_BACKENDS)})")
         if self.sim_dtype not in {"float32", "float64"}:
             raise ConfigError(f"env.sim_dtype: expected 'float32' or 'float64', got '{self.sim_dtype}'")
-        for name in ("goal_radius", "control_dt", "lidar_range_max", "linear_velocity"):
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"env.{name}: expected a positive number, got {getattr(self, name)}")
-        if self.lidar_noise_std < 0:
-            raise ConfigError(f"env.lidar_noise_std: expected >= 0, got {self.lidar_noise_std}")
-        if self.max_steps < 1 or self.physics_substeps < 1:
-            raise ConfigError("env.max_steps and env.physics_substeps must be at least 1")
         if not self.angular_velocities:
             raise ConfigError("env.angular_velocities: expected at least one action")
 

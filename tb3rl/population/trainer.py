@@ -152,10 +152,7 @@ class Member:
 
 def open_member(cfg: DictConfig) -> Member:
     """Check a member's config and folder; load its checkpoint if it resumes; note if it is finished."""
-    check_budget(cfg)
-    env_config_from(cfg)  # validated before anything trains
-    if cfg.eval.trials_per_goal < 1:
-        raise ConfigError(f"eval.trials_per_goal: expected >= 1, got {cfg.eval.trials_per_goal}")
+    check_budget(cfg)  # every range and joint check, the environment's included
     if not cfg.run_dir:
         raise ConfigError("run_dir: a population member needs its own run folder")
     member = Member(cfg, Path(cfg.run_dir))
