@@ -30,9 +30,9 @@ from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
 
 from tb3rl.config import compose_config
+from tb3rl.envs.config import env_config_from
 from tb3rl.envs.nav_env import NavEnv
 from tb3rl.training import factories
-from tb3rl.training.train import env_config_from
 from tb3rl.worlds import world_from_config
 
 VARIANTS = ("torchrl defaults", "trainer", "trainer, env.sim_compile=true")

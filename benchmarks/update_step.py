@@ -18,9 +18,9 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictSequential
 
 from tb3rl.config import compose_config
+from tb3rl.envs.config import env_config_from
 from tb3rl.envs.nav_env import NavEnv
 from tb3rl.training import factories
-from tb3rl.training.train import env_config_from
 from tb3rl.worlds import world_from_config
 
 VARIANTS = ("loss compiled (trainer)", "whole update compiled", "whole update, compiled autograd")

@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING, OmegaConf
+from omegaconf import MISSING
 
-from tb3rl.envs.config import EnvConfig
+from tb3rl.envs.config import EnvConfig, env_config_from
 from tb3rl.errors import ConfigError
 from tb3rl.ranges import bounded, check_ranges
 from tb3rl.resources import conf_dir
@@ -242,7 +242,7 @@ def check_run_config(cfg: Any) -> None:
         raise ConfigError(f"device: '{cfg.device}' is not supported (expected auto, cpu, cuda or cuda:N)")
     if cfg.train.episodes is None and cfg.train.frames is None:
         raise ConfigError("train: set train.episodes or train.frames (both are null)")
-    EnvConfig(**OmegaConf.to_container(cfg.env, resolve=True)).validate()  # its backend and joint checks
+    env_config_from(cfg)  # its backend and joint checks
     if cfg.replay_buffer.capacity < cfg.replay_buffer.batch_size:
         raise ConfigError(
             f"replay_buffer.capacity: {cfg.replay_buffer.capacity} is below replay_buffer.batch_size "

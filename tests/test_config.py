@@ -10,9 +10,9 @@ from omegaconf.errors import ConfigKeyError, ValidationError
 
 from tb3rl.cli import composition_error, rewrite_argv
 from tb3rl.config import CONF_DIR
+from tb3rl.envs.config import env_config_from
 from tb3rl.envs.nav_env import NavEnv
 from tb3rl.training import factories
-from tb3rl.training.train import env_config_from
 from tb3rl.worlds import world_from_config
 
 from .helpers import compose_run
@@ -144,7 +144,7 @@ def test_rewrite_argv_ranges_and_multirun() -> None:
     ("world", "episodes"), [("first", 3000), ("second", 5000), ("third", 5000), ("third_lab4m", 5000)]
 )
 def test_paper_experiments_carry_each_worlds_budget(world: str, episodes: int) -> None:
-    from tb3rl.training.train import scaled_budget
+    from tb3rl.training.lifecycle import scaled_budget
 
     full = compose_run(["+experiment=paper", f"world={world}"])
     assert full.train.episodes == episodes and scaled_budget(full) == (episodes, None)

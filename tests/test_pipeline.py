@@ -14,8 +14,9 @@ import pytest
 import torch
 from tensordict import TensorDict
 
+from tb3rl.envs.config import env_config_from
 from tb3rl.training.checkpoint import CheckpointError
-from tb3rl.training.train import _Run, env_config_from, train
+from tb3rl.training.train import _Run, train
 from tb3rl.worlds import world_from_config
 
 from .helpers import TINY_RUN, compose_run, same_run

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from typing import Any
 
 from tb3rl import robot
 from tb3rl.errors import ConfigError, UnknownSettingError
@@ -64,3 +65,12 @@ class EnvConfig:
 
 
 SIM_BACKENDS = ("torch", "pymunk")
+
+
+def env_config_from(cfg: Any) -> EnvConfig:
+    """A run config's ``env`` node as a validated :class:`EnvConfig`."""
+    from omegaconf import OmegaConf
+
+    config = EnvConfig(**OmegaConf.to_container(cfg.env, resolve=True))  # type: ignore[arg-type]
+    config.validate()
+    return config

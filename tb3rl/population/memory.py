@@ -16,7 +16,7 @@ from omegaconf import DictConfig
 
 from tb3rl.errors import ConfigError
 from tb3rl.robot import NUM_BEAMS
-from tb3rl.training.train import scaled_budget
+from tb3rl.training.lifecycle import scaled_budget
 
 GIB = 2**30
 USABLE_SHARE = 0.8  # of the memory available at start: the rest for the networks, environments and checkpoints

@@ -28,6 +28,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from tqdm import tqdm
 
+from tb3rl.envs.config import env_config_from
 from tb3rl.envs.nav_env import NavEnv
 from tb3rl.errors import ConfigError
 from tb3rl.numerics import invariance_warning
@@ -45,18 +46,13 @@ from tb3rl.training.checkpoint import (
 )
 from tb3rl.training.episode_stats import EpisodeStatsAcrossResume
 from tb3rl.training.evaluate import play_trials, summarise_protocol, test_protocol_goals
-from tb3rl.training.loggers import RunLogger
-from tb3rl.training.nstep import LockstepNStepWindow
-from tb3rl.training.periodic import next_multiple
-from tb3rl.training.run_folder import exclusive, note, note_interrupted, read_results, write_hydra_files
-from tb3rl.training.train import (
+from tb3rl.training.lifecycle import (
     CHECKPOINT_NAME,
     NO_BUFFER_NOTE,
     FinishedRun,
     budget_text,
     check_budget,
     checkpoint_to_resume,
-    env_config_from,
     headline,
     log_episodes,
     log_eval,
@@ -64,6 +60,10 @@ from tb3rl.training.train import (
     scaled_budget,
     write_run_folder,
 )
+from tb3rl.training.loggers import RunLogger
+from tb3rl.training.nstep import LockstepNStepWindow
+from tb3rl.training.periodic import next_multiple
+from tb3rl.training.run_folder import exclusive, note, note_interrupted, read_results, write_hydra_files
 from tb3rl.worlds import world_from_config
 
 MEMBER_KEYS = (

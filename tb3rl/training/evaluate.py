@@ -20,7 +20,7 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 from torchrl.modules import EGreedyModule
 
-from tb3rl.envs.config import EnvConfig
+from tb3rl.envs.config import EnvConfig, env_config_from
 from tb3rl.envs.nav_env import NavEnv
 from tb3rl.envs.render import plot_trajectories
 from tb3rl.files import refuse_links, write_text_atomic
@@ -236,7 +236,6 @@ def load_actor(checkpoint: Path, device: torch.device) -> LoadedAgent:
     from tb3rl.config import AlgoConfig, NetworkConfig
     from tb3rl.training import factories
     from tb3rl.training.checkpoint import FORMAT, POPULATION_FORMAT, CheckpointError, load_checkpoint
-    from tb3rl.training.train import env_config_from  # train imports this module at its top
     from tb3rl.worlds import world_from_config
 
     state = load_checkpoint(

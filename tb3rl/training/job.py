@@ -13,8 +13,9 @@ from typing import Any
 from omegaconf import DictConfig, open_dict
 
 from tb3rl.population.trainer import train_population, unsupported_reason
+from tb3rl.training.lifecycle import resolve_run_dir
 from tb3rl.training.run_folder import hydra_job_files
-from tb3rl.training.train import resolve_run_dir, train
+from tb3rl.training.train import train
 
 
 def train_job(cfg: DictConfig) -> dict[str, Any]:
