@@ -129,7 +129,7 @@ def export() -> None:
 def report() -> None:
     """``tb3rl-report <sweep folder> [...] [--out DIR] [--baseline <run folders or runs.csv> ...]``."""
     pin_numerics()
-    from tb3rl.report import write_report
+    from tb3rl.analysis.report import write_report
 
     parser = argparse.ArgumentParser(description="Table 1 and Figures 4-5 from run folders.")
     parser.add_argument("folders", nargs="+", type=Path, help="sweep folders or run folders (searched recursively)")
@@ -173,7 +173,7 @@ def summary() -> None:
             why = "needs at least one report after its name" if not paths else "is given twice"
             parser.error(f"--set {name} {why}")
         named[name] = [Path(p) for p in paths]
-    from tb3rl.summary import write_summary  # after parsing: a usage error needs no statistics stack
+    from tb3rl.analysis.summary import write_summary  # after parsing: a usage error needs no statistics stack
 
     try:
         result = write_summary(named, args.out)

@@ -158,7 +158,8 @@ def test_any_results_file_is_reported_or_skipped_with_a_warning(tmp_path_factory
     """Results with random values at the paths the report reads: what passes the schema makes a table."""
     import warnings
 
-    from tb3rl.report import find_runs, summarise, table1_cells
+    from tb3rl.analysis.runs import find_runs
+    from tb3rl.analysis.tables import summarise, table1_cells
 
     from .test_hostile_inputs import _set
 

@@ -280,7 +280,7 @@ def test_the_corpus_base_results_are_valid() -> None:
 
 @pytest.mark.parametrize("case", list(RESULTS))
 def test_malformed_results_are_named_and_skipped_by_the_report(tmp_path: Path, case: str) -> None:
-    from tb3rl.report import find_runs
+    from tb3rl.analysis.runs import find_runs
 
     problem = results_problem(RESULTS[case])
     assert problem is not None and "\n" not in problem and SECRET not in problem

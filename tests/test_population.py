@@ -14,10 +14,10 @@ import pytest
 import torch
 from tensordict import TensorDict
 
+from tb3rl.analysis.report import write_report
 from tb3rl.errors import ConfigError
 from tb3rl.population import train_population
 from tb3rl.population.stacked import StackedLearner, StackedQNetwork
-from tb3rl.report import write_report
 from tb3rl.training import factories
 from tb3rl.training.checkpoint import FORMAT, POPULATION_FORMAT
 from tb3rl.training.nstep import STEPS_KEY

@@ -11,8 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tb3rl.analysis.figures import algo_colour
+from tb3rl.analysis.report import write_report
+from tb3rl.analysis.statistics import mean_ci, sign_test_p
 from tb3rl.errors import UserInputError
-from tb3rl.report import algo_colour, mean_ci, sign_test_p, write_report
 from tb3rl.training.train import train
 
 from .helpers import TINY_RUN, compose_run
@@ -96,7 +98,7 @@ def test_a_run_is_drawn_in_the_world_it_was_trained_in(tmp_path: Path) -> None:
     """Published third-world runs saved the first layout under the name `third`, since replaced."""
     import yaml
 
-    from tb3rl.report import Run
+    from tb3rl.analysis.runs import Run
     from tb3rl.worlds import WORLD_DIR
 
     old_layout = yaml.safe_load((WORLD_DIR / "third_lab4m.yaml").read_text()) | {"name": "third"}
@@ -112,7 +114,7 @@ def test_a_variant_is_scored_against_dqn_and_ddqn_with_its_episodes_to_solve(swe
     until the test protocol first reached 95 % (here set by hand in two copied runs)."""
     import shutil
 
-    from tb3rl.statistics import probability_of_improvement
+    from tb3rl.analysis.statistics import probability_of_improvement
 
     root = tmp_path / "runs"
     shutil.copytree(sweep, root)
@@ -188,7 +190,7 @@ def test_report_compares_each_cell_with_a_baseline(sweep: Path, tmp_path: Path) 
 
 
 def test_a_sweeps_final_networks_evaluated_again_appear_beside_table_1(sweep: Path, tmp_path: Path) -> None:
-    from tb3rl.report import find_runs
+    from tb3rl.analysis.runs import find_runs
     from tb3rl.training.evaluate import evaluate_runs
 
     greedy = compose_run(
@@ -211,8 +213,8 @@ def test_a_sweeps_final_networks_evaluated_again_appear_beside_table_1(sweep: Pa
 
 def test_a_collision_is_put_at_the_obstacle_it_ended_beside(tmp_path: Path) -> None:
     """Hand-made first-world run: one collision at the east wall, one timeout, two successes."""
-    from tb3rl.failures import failed_trials, failure_rows
-    from tb3rl.report import find_runs
+    from tb3rl.analysis.failures import failed_trials, failure_rows
+    from tb3rl.analysis.runs import find_runs
     from tb3rl.training.evaluate import summarise_trials
 
     outcomes = ["success", "collision", "timeout", "success"]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tb3rl.statistics import (
+from tb3rl.analysis.statistics import (
     improvement_interval,
     interval_text,
     iqm,

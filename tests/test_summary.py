@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
+from tb3rl.analysis.statistics import probability_of_improvement
+from tb3rl.analysis.summary import write_summary
+from tb3rl.analysis.tables import RUNS_CSV_FIELDS
 from tb3rl.errors import UserInputError
-from tb3rl.report import RUNS_CSV_FIELDS
-from tb3rl.statistics import probability_of_improvement
-from tb3rl.summary import write_summary
 
 ROOT = Path(__file__).resolve().parent.parent
 

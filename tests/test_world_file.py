@@ -5,9 +5,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from tb3rl.analysis.report import write_report
 from tb3rl.cli import rewrite_argv
 from tb3rl.config import CONF_DIR
-from tb3rl.report import write_report
 from tb3rl.training.evaluate import evaluate_checkpoint
 
 from .helpers import TINY_RUN, compose_run

@@ -336,7 +336,7 @@ def evaluate_runs(cfg: Any) -> list[dict[str, Any]]:
     so an interrupted pass continues where it stopped."""
     from omegaconf import OmegaConf, open_dict
 
-    from tb3rl.report import EVALUATIONS, find_runs
+    from tb3rl.analysis.runs import EVALUATIONS, find_runs
 
     if cfg.checkpoint is not None:
         raise RunFolderError("checkpoint and runs: give one (a run's checkpoint.pt, or a folder of runs)")

@@ -3,7 +3,7 @@ whether DDQN beats DQN per world and over worlds in each set.
 
 A set is named on the command line (a threshold set, a trainer) and may span several reports, as a
 protocol run one world at a time does; the summary reads only their ``runs.csv`` (see
-``tb3rl.report.write_runs_csv``), so it needs no run folders and scores the final networks only.
+``tb3rl.analysis.tables.write_runs_csv``), so it needs no run folders and scores the final networks only.
 """
 
 from __future__ import annotations
@@ -12,17 +12,16 @@ import csv
 from pathlib import Path
 from typing import Any
 
-from tb3rl.errors import UserInputError
-from tb3rl.report import (
+from tb3rl.analysis.statistics import interval_text, mean_ci
+from tb3rl.analysis.tables import (
     PAPER_TABLE,
     aggregate_statistics,
     csv_scores,
     improvement_verdict,
-    mean_ci,
     mean_text,
     read_runs_csv,
 )
-from tb3rl.statistics import interval_text
+from tb3rl.errors import UserInputError
 from tb3rl.worlds import world_rank
 
 Cells = dict[tuple[str, str], dict[str, list[float]]]  # (world, algo) -> {"sr": [...], "et": [...]}
@@ -88,7 +87,7 @@ def success_table(sets: dict[str, Cells]) -> list[str]:
 
 def improvement_rows(sets: dict[str, Cells]) -> list[dict[str, Any]]:
     """Per set, per world and over all its worlds: P(DDQN > DQN) of the final networks, with its
-    95 % stratified bootstrap interval (tb3rl.report.aggregate_statistics)."""
+    95 % stratified bootstrap interval (tb3rl.analysis.tables.aggregate_statistics)."""
     rows = []
     for name, cells in sets.items():
         for row in aggregate_statistics(csv_scores(cells)):

@@ -2,7 +2,7 @@
 
 Per world and over the worlds: the interquartile mean of the final and along-training success rates,
 the probability that a run of the variant beats a DQN run and a DDQN run (final networks, with
-stratified bootstrap intervals: ``tb3rl.statistics``), and sample efficiency - the episodes until
+stratified bootstrap intervals: ``tb3rl.analysis.statistics``), and sample efficiency - the episodes until
 the test protocol (every ``train.eval_every_episodes``) first reaches 95 %, the median over the runs
 that reach it, and how many do.
 """
@@ -11,16 +11,14 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from tb3rl import statistics
-from tb3rl.statistics import interval_text
+from tb3rl.analysis import statistics
+from tb3rl.analysis.runs import Run, Scores, Section, write_section
+from tb3rl.analysis.statistics import interval_text
 from tb3rl.worlds import world_rank
-
-if TYPE_CHECKING:
-    from tb3rl.report import Run, Scores
 
 SOLVED = 0.95  # the success rate that counts as solved (the population issue's time-to-solve target)
 BASELINES = ("dqn", "ddqn")  # the paper's two algorithms, which every variant is compared with
@@ -82,7 +80,7 @@ def variant_rows(runs: list[Run], scores: Scores) -> list[dict[str, Any]]:
     return rows
 
 
-def write_variants(rows: list[dict[str, Any]], out_dir: Path) -> Path:
+def write_variants(rows: list[dict[str, Any]], out_dir: Path) -> Section:
     """variants.md and variants.csv."""
     lines = [
         "| worlds | algo | runs | IQM SR final (%) | IQM SR along (%) | P(> DQN) | P(> DDQN) "
@@ -107,12 +105,12 @@ def write_variants(rows: list[dict[str, Any]], out_dir: Path) -> Path:
                 writer.writerow(
                     [row["worlds"], row["algo"], row["runs"], "episodes_to_solve", row["episodes_to_solve"]]
                 )
-    path = out_dir / "variants.md"
-    path.write_text(
+    return write_section(
+        out_dir / "variants.md",
         "Every algorithm of the run set: interquartile mean of the success rates (final networks, and the "
         "mean of the periodic test-protocol evaluations along training), the probability that one of its "
         "runs beats a DQN or DDQN run (final networks; ties count half), each with a 95 % stratified "
         f"bootstrap interval, and the episodes until the test protocol first reached {SOLVED:.0%} (the "
-        "median over the runs that reached it).\n\n" + "\n".join(lines) + "\n"
+        "median over the runs that reached it).\n\n" + "\n".join(lines) + "\n",
+        out_dir / "variants.csv",
     )
-    return path

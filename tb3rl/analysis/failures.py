@@ -13,17 +13,15 @@ import math
 from collections import Counter, defaultdict
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import torch
 
+from tb3rl.analysis.runs import Run, Section, write_section
 from tb3rl.envs.render import draw_world, save_with_outcome_legend, world_grid
 from tb3rl.sim.geometry import WorldGeometry
 from tb3rl.worlds import World, describe_obstacle, world_rank
-
-if TYPE_CHECKING:
-    from tb3rl.report import Run
 
 FAILURES_FIGURE = "failures.png"
 OUTCOME_COLOURS = {"collision": "tab:red", "timeout": "tab:orange"}
@@ -141,7 +139,7 @@ def _median(values: list[float]) -> float | None:
     return float(np.median(values)) if values else None
 
 
-def write_failures(runs: list[Run], out_dir: Path) -> tuple[Path, Path, Path] | None:
+def write_failures(runs: list[Run], out_dir: Path) -> Section | None:
     """``failures.md`` (the table per cell and goal), ``failed_trials.csv`` (one row a failing
     trial) and ``failures.png``; None when no run saved its trajectories."""
     if not any((r.path / "trajectories.json").is_file() for r in runs):
@@ -153,10 +151,8 @@ def write_failures(runs: list[Run], out_dir: Path) -> tuple[Path, Path, Path] | 
         writer = csv.DictWriter(handle, fieldnames=list(FailedTrial.__dataclass_fields__))
         writer.writeheader()
         writer.writerows(asdict(f) for f in failures)
-    markdown = out_dir / "failures.md"
-    markdown.write_text(_failures_markdown(rows))
     figure = plot_failures(runs, failures, out_dir / FAILURES_FIGURE)
-    return markdown, trials_csv, figure
+    return write_section(out_dir / "failures.md", _failures_markdown(rows), trials_csv, figure)
 
 
 def _failures_markdown(rows: list[dict[str, Any]]) -> str:

@@ -1,37 +1,21 @@
-"""Table 1 and Figures 4-5 of the paper from any set of run folders, next to the published numbers.
-
-Each run folder holds ``results.json`` (the test protocol), ``trajectories.json`` and the CSV
-scalars; runs are grouped by (world, algorithm), one run per seed.
-"""
+"""Table 1, runs.csv, the other tables and the comparisons with another run set, as Markdown and CSV."""
 
 from __future__ import annotations
 
 import csv
-import functools
-import json
 import math
-import warnings
-import zlib
 from collections import defaultdict
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 from scipy import stats
 
-from tb3rl import statistics
-from tb3rl.envs.render import draw_world, save_with_outcome_legend, world_grid
+from tb3rl.analysis import statistics
+from tb3rl.analysis.runs import Run, Scores, Section, find_runs, run_scores, write_section
+from tb3rl.analysis.statistics import EXACT_PERMUTATIONS, interval_text, mean_ci, sign_test_p
 from tb3rl.errors import UserInputError
-from tb3rl.failures import FAILURES_FIGURE, write_failures
-from tb3rl.statistics import interval_text
-from tb3rl.training.plots import default_window, moving_average, read_scalar_csv
-from tb3rl.training.results_schema import results_problem
-from tb3rl.variants import has_variants, variant_rows, write_variants
-from tb3rl.worlds import World, load_world, world_from_config, world_rank
+from tb3rl.worlds import world_rank
 
 # The paper's Table 1 (ET in Gazebo seconds, mean +- std over 100 trials; SR in %), paper-facts section 3.
 PAPER_TABLE = {
@@ -42,133 +26,10 @@ PAPER_TABLE = {
     ("third", "dqn"): (26.05, 6.94, 89.0),
     ("third", "ddqn"): (25.60, 7.73, 97.0),
 }
+
+
 # both layouts of the unpublished third world stand for the paper's third (conf/world/third*.yaml)
 PAPER_TABLE.update({("third_lab4m", algo): PAPER_TABLE[("third", algo)] for algo in ("dqn", "ddqn")})
-# every named algorithm (conf/algo/) its own colour in every figure: matplotlib's default cycle
-# repeats the colours DQN and DDQN have here
-ALGO_COLOURS = {
-    "dqn": "tab:blue",
-    "ddqn": "tab:orange",
-    "ddqn_soft": "tab:green",
-    "ddqn_huber": "tab:red",
-    "ddqn_dueling_per": "tab:purple",
-    "c51": "tab:brown",
-    "rainbow": "tab:cyan",
-}
-SPARE_COLOURS = ("tab:pink", "tab:gray", "tab:olive")
-
-
-def algo_colour(algo: str) -> str:
-    """A named algorithm's own colour; a user's own one a spare colour picked by its name (stable
-    across reports; two such names may share one)."""
-    return ALGO_COLOURS.get(algo) or SPARE_COLOURS[zlib.crc32(algo.encode()) % len(SPARE_COLOURS)]
-
-
-@dataclass
-class Run:
-    path: Path
-    results: dict[str, Any]
-
-    @property
-    def key(self) -> tuple[str, str]:
-        return self.results["world"], self.results["algo"]
-
-    @functools.cached_property
-    def saved_config(self) -> dict[str, Any]:
-        """The run's saved ``.hydra/config.yaml`` ({} for a copied run without it), read once."""
-        saved = self.path / ".hydra" / "config.yaml"
-        return (yaml.safe_load(saved.read_text()) or {}) if saved.is_file() else {}
-
-    def world(self) -> World:
-        """The world this run was trained in, from its saved config (a built-in's file may have
-        changed since: the published third-world runs predate its current layout)."""
-        node = self.saved_config.get("world")
-        if isinstance(node, dict):
-            return world_from_config(node, source=str(self.path / ".hydra" / "config.yaml"))
-        return load_world(self.results["world"])
-
-    def evaluations(self) -> dict[str, dict[str, Any]]:
-        """Its final network's other evaluations (``launch/evaluate.py runs=... label=...``), by label."""
-        found = {}
-        for path in sorted((self.path / EVALUATIONS).glob("*/results.json")):
-            results = _readable_results(path)
-            if results is not None:
-                found[path.parent.name] = results
-        return found
-
-    def goal_radius(self) -> float | None:
-        """The goal threshold it was trained and tested with (drawn to scale), if saved."""
-        radius = (self.saved_config.get("env") or {}).get("goal_radius")
-        return float(radius) if isinstance(radius, int | float) else None
-
-
-EVALUATIONS = "evaluations"  # <run>/evaluations/<label>/: launch/evaluate.py runs=<sweep> label=<label>
-
-
-def find_runs(paths: list[Path]) -> list[Run]:
-    """Every training run folder (one holding results.json) under the given folders.
-
-    Skipped with a warning that names the folder: an unreadable results.json, an evaluation of a
-    saved agent (``launch/evaluate.py`` output), and a second folder with the same world, algorithm
-    and seed (a copied run would count twice).
-    """
-    runs: list[Run] = []
-    seen: dict[tuple[str, str, Any], Path] = {}
-    for root in paths:
-        if not root.exists():
-            raise UserInputError(f"report: '{root}' does not exist")
-        found = [root / "results.json"] if (root / "results.json").is_file() else sorted(root.rglob("results.json"))
-        for path in found:
-            if path.parent.parent.name == EVALUATIONS:  # a run's own evaluations: read with the run
-                continue
-            results = _readable_results(path)
-            if results is None:
-                continue
-            if "trained_in" in results:
-                warnings.warn(
-                    f"report: skipping {path.parent}: an evaluation of a saved agent, not a training run", stacklevel=2
-                )
-                continue
-            key = (results["world"], results["algo"], results["seed"])
-            if key in seen:
-                warnings.warn(
-                    f"report: skipping {path.parent}: the same world, algo and seed as {seen[key]}", stacklevel=2
-                )
-                continue
-            seen[key] = path.parent
-            runs.append(Run(path.parent, results))
-    if not runs:
-        raise UserInputError(f"report: no results.json under {', '.join(map(str, paths))}")
-    return runs
-
-
-def _readable_results(path: Path) -> dict[str, Any] | None:
-    """The file's results if they pass the schema (tb3rl.training.results_schema), else a warning naming it."""
-    try:
-        results = json.loads(path.read_text())
-        reason = results_problem(results)
-    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as error:
-        results, reason = None, f"not JSON: {type(error).__name__}"
-    if reason is None:
-        return results
-    warnings.warn(f"report: skipping {path}: unreadable results ({reason})", stacklevel=2)
-    return None
-
-
-def mean_ci(values: list[float]) -> tuple[float, float | None]:
-    """Mean and the half-width of its 95 % Student-t confidence interval (None for a single value)."""
-    n = len(values)
-    mean = float(np.mean(values))
-    if n < 2:
-        return mean, None
-    return mean, float(stats.t.ppf(0.975, n - 1)) * float(np.std(values, ddof=1)) / math.sqrt(n)
-
-
-def sign_test_p(wins: int, losses: int) -> float:
-    """Two-sided exact sign test (ties dropped): a binomial test of the wins at one half."""
-    if wins + losses == 0:
-        return 1.0
-    return float(stats.binomtest(wins, wins + losses, 0.5).pvalue)
 
 
 def mean_text(mean: float | None, half: float | None, digits: int = 2) -> str:
@@ -278,12 +139,11 @@ def table1_csv_row(row: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def write_tables(rows: list[dict[str, Any]], out_dir: Path) -> tuple[Path, Path]:
+def write_tables(rows: list[dict[str, Any]], out_dir: Path) -> Section:
     """table1.md (with how to read it) and table1.csv from the per-cell rows."""
     lines = ["| " + " | ".join(TABLE1_HEADER) + " |", "|" + "---|" * len(TABLE1_HEADER)]
     lines += ["| " + " | ".join(table1_cells(row)) + " |" for row in rows]
-    markdown = out_dir / "table1.md"
-    markdown.write_text(
+    markdown = (
         "ET: episode time in simulated seconds, mean over seeds of each seed's mean over all 100 trials "
         "(failures included, the paper's convention) +- 95 % t-interval over seeds; SR likewise. "
         "SR along training: each seed's mean over its test-protocol evaluations during training "
@@ -297,7 +157,7 @@ def write_tables(rows: list[dict[str, Any]], out_dir: Path) -> tuple[Path, Path]
         writer = csv.DictWriter(handle, fieldnames=list(csv_rows[0]))
         writer.writeheader()
         writer.writerows(csv_rows)
-    return markdown, table_csv
+    return write_section(out_dir / "table1.md", markdown, table_csv)
 
 
 def compare_algorithms(rows: list[dict[str, Any]], runs: list[Run]) -> list[str]:
@@ -335,9 +195,6 @@ def compare_algorithms(rows: list[dict[str, Any]], runs: list[Run]) -> list[str]
 
 
 RUNS_CSV_FIELDS = ("world", "algo", "seed", "episodes", "sr", "et_all")
-# every arrangement of up to 10 + 10 seeds (184,756): an exact p-value, ties (SR 100 %) included,
-# where the default normal approximation is poor for a handful of seeds
-EXACT_PERMUTATIONS = stats.PermutationMethod(n_resamples=200_000)
 
 
 def write_runs_csv(runs: list[Run], out_dir: Path) -> Path:
@@ -354,7 +211,7 @@ def write_runs_csv(runs: list[Run], out_dir: Path) -> Path:
     return path
 
 
-def write_evaluations(runs: list[Run], out_dir: Path) -> Path | None:
+def write_evaluations(runs: list[Run], out_dir: Path) -> Section | None:
     """evaluations.md/.csv: each cell's SR under every other evaluation of its final networks
     (greedy, more trials, ...), mean and 95 % t-interval over seeds; None when there are none."""
     cells: dict[tuple[str, str, str], list[dict[str, Any]]] = defaultdict(list)
@@ -375,9 +232,7 @@ def write_evaluations(runs: list[Run], out_dir: Path) -> Path | None:
             writer.writerow([world, algo, label, *shape, sr, sr_half, et])
             cells_text = [world, algo, label, *map(str, shape), mean_text(sr, sr_half, 1), f"{et:.2f}"]
             lines.append("| " + " | ".join(cells_text) + " |")
-    path = out_dir / "evaluations.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    return write_section(out_dir / "evaluations.md", "\n".join(lines) + "\n", out_dir / "evaluations.csv")
 
 
 def cell_values(rows: list[dict[str, Any]]) -> dict[tuple[str, str], dict[str, list[float]]]:
@@ -459,7 +314,7 @@ def load_baseline(paths: list[Path]) -> tuple[dict[tuple[str, str], dict[str, li
     return cell_values(summarise(runs)), run_scores(runs)
 
 
-def write_comparison(cells: list[dict[str, Any]], out_dir: Path, baseline_name: str = "baseline") -> Path:
+def write_comparison(cells: list[dict[str, Any]], out_dir: Path, baseline_name: str = "baseline") -> Section:
     """comparison.md and comparison.csv: this run set's cells beside the baseline's."""
     lines = [
         f"| world | algo | SR (%) here | SR (%) {baseline_name} | ET all (s) here | ET all (s) {baseline_name} "
@@ -485,8 +340,8 @@ def write_comparison(cells: list[dict[str, Any]], out_dir: Path, baseline_name: 
         )
         for c in cells:
             lines.append(
-                f"| {c['world']} | {c['algo']} | {mean_text(*c['sr'], 1)} ({_seeds(c['seeds'])}) "
-                f"| {mean_text(*c['baseline_sr'], 1)} ({_seeds(c['baseline_seeds'])}) | {mean_text(*c['et_all'])} "
+                f"| {c['world']} | {c['algo']} | {mean_text(*c['sr'], 1)} ({seeds_text(c['seeds'])}) "
+                f"| {mean_text(*c['baseline_sr'], 1)} ({seeds_text(c['baseline_seeds'])}) | {mean_text(*c['et_all'])} "
                 f"| {mean_text(*c['baseline_et_all'])} | {c['mann_whitney_p']:.3f} |"
             )
             writer.writerow(
@@ -502,29 +357,7 @@ def write_comparison(cells: list[dict[str, Any]], out_dir: Path, baseline_name: 
                     c["mann_whitney_p"],
                 ]
             )
-    path = out_dir / "comparison.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
-
-
-def _along(run: Run) -> float | None:
-    """A run's mean test-protocol SR over its periodic evaluations (%), None without any."""
-    periodic = run.results.get("periodic_eval")
-    return 100 * float(np.mean([e["success_rate"] for e in periodic])) if periodic else None
-
-
-Scores = dict[str, dict[tuple[str, str], list[float]]]  # "final" / "along" -> (world, algo) -> per-run SR (%)
-
-
-def run_scores(runs: list[Run]) -> Scores:
-    """Each run's final-network SR and its mean SR along training (where it has periodic evaluations)."""
-    scores: Scores = {"final": defaultdict(list), "along": defaultdict(list)}
-    for run in runs:
-        scores["final"][run.key].append(100 * run.results["eval"]["success_rate"])
-        along = _along(run)
-        if along is not None:
-            scores["along"][run.key].append(along)
-    return scores
+    return write_section(out_dir / "comparison.md", "\n".join(lines) + "\n", out_dir / "comparison.csv")
 
 
 def aggregate_statistics(scores: Scores) -> list[dict[str, Any]]:
@@ -550,7 +383,7 @@ def aggregate_statistics(scores: Scores) -> list[dict[str, Any]]:
     return rows
 
 
-def write_improvement_comparison(mine: list[dict[str, Any]], theirs: list[dict[str, Any]], out_dir: Path) -> Path:
+def write_improvement_comparison(mine: list[dict[str, Any]], theirs: list[dict[str, Any]], out_dir: Path) -> Section:
     """improvement.md: P(DDQN > DQN) per world here and in the baseline (another threshold set,
     trainer or seed range), final and along training, each with its verdict."""
 
@@ -570,9 +403,7 @@ def write_improvement_comparison(mine: list[dict[str, Any]], theirs: list[dict[s
             f"| {worlds} | {name} | {interval_text(mine, 2)} | {improvement_verdict(mine)} "
             f"| {interval_text(other, 2)} | {improvement_verdict(other)} |"
         )
-    path = out_dir / "improvement.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    return write_section(out_dir / "improvement.md", "\n".join(lines) + "\n")
 
 
 def improvement_verdict(interval: statistics.Interval | None) -> str:
@@ -586,7 +417,7 @@ def improvement_verdict(interval: statistics.Interval | None) -> str:
     return "cannot tell (the interval holds 0.5)"
 
 
-def write_aggregate(rows: list[dict[str, Any]], out_dir: Path) -> Path:
+def write_aggregate(rows: list[dict[str, Any]], out_dir: Path) -> Section:
     """aggregate.md and aggregate.csv: IQM and probability of improvement with 95 % intervals."""
     lines = [
         "| worlds | score | IQM SR DQN (%) | IQM SR DDQN (%) | P(DDQN > DQN) | what it says |",
@@ -605,214 +436,16 @@ def write_aggregate(rows: list[dict[str, Any]], out_dir: Path) -> Path:
                 value = row["p_ddqn_better"] if statistic == "p_improvement" else row[f"iqm_{name}"]
                 if value is not None:
                     writer.writerow([row["worlds"], row["score"], name, statistic, *value])
-    path = out_dir / "aggregate.md"
-    path.write_text(
+    return write_section(
+        out_dir / "aggregate.md",
         "Interquartile mean (IQM) of the runs' success rates and the probability that a DDQN run beats a "
         "DQN run (ties count half; averaged over worlds for 'all worlds'), each with a 95 % stratified "
         f"bootstrap interval ({statistics.BOOTSTRAP_RESAMPLES} resamples of each world's runs; Agarwal et "
         "al., NeurIPS 2021). 'Mean along training' scores a run by its mean over the periodic test-protocol "
-        "evaluations instead of its final network.\n\n" + "\n".join(lines) + "\n"
+        "evaluations instead of its final network.\n\n" + "\n".join(lines) + "\n",
+        out_dir / "aggregate.csv",
     )
-    return path
 
 
-def plot_performance_profiles(runs: list[Run], out_path: Path) -> Path:
-    """Per world: the fraction of runs (final networks) whose SR is at least each threshold."""
-    thresholds = np.linspace(0, 100, 201)
-    fig, panels = _panels_per_world(runs)
-    for ax, world in panels:
-        for algo in sorted({r.results["algo"] for r in runs if r.results["world"] == world}):
-            scores = [100 * r.results["eval"]["success_rate"] for r in runs if r.key == (world, algo)]
-            profile = statistics.performance_profile(scores, thresholds)
-            ax.step(thresholds, profile, where="post", color=algo_colour(algo), label=f"{algo} ({_seeds(len(scores))})")
-        _style_panel(ax, world, "success rate threshold (%)", "fraction of runs at or above it", (-0.02, 1.02))
-        ax.legend(loc="lower left", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out_path)
-    return out_path
-
-
-def _style_panel(ax: Any, world: str, xlabel: str, ylabel: str, ylim: tuple[float, float]) -> None:
-    ax.set_title(f"{world} world")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.set_ylim(*ylim)
-    ax.grid(alpha=0.3)
-
-
-def _seeds(count: int) -> str:
+def seeds_text(count: int) -> str:
     return f"{count} seed{'s' if count != 1 else ''}"
-
-
-def _panels_per_world(runs: list[Run]) -> tuple[Figure, list[tuple[Any, str]]]:
-    """A figure with one panel per world in the runs, in the paper's order."""
-    worlds = sorted({r.results["world"] for r in runs}, key=world_rank)
-    fig = Figure(figsize=(4.2 * len(worlds), 3.4), dpi=120)
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(1, len(worlds), squeeze=False)[0]
-    return fig, list(zip(axes, worlds, strict=True))
-
-
-def _rewards(run: Run) -> np.ndarray:
-    """A run's episode rewards; a broken CSV is skipped with a warning naming it (the table still counts the run)."""
-    path = run.path / "csv" / "scalars" / "train" / "episode_reward.csv"
-    try:
-        return read_scalar_csv(path)[1]
-    except ValueError as error:
-        warnings.warn(
-            f"report: {path} is unreadable ({str(error).splitlines()[0]}); left out of Figure 4", stacklevel=2
-        )
-        return np.zeros(0)
-
-
-def plot_learning_curves(runs: list[Run], out_path: Path) -> Path:
-    """Figure 4: moving average of episode reward per world, mean over seeds with a min-max band."""
-    fig, panels = _panels_per_world(runs)
-    for ax, world in panels:
-        for algo in sorted({r.results["algo"] for r in runs if r.results["world"] == world}):
-            curves = []
-            for run in runs:
-                if run.key == (world, algo):
-                    rewards = _rewards(run)
-                    if rewards.size:
-                        curves.append(moving_average(rewards, default_window(rewards.size)))
-            if not curves:
-                continue
-            length = min(c.size for c in curves)
-            stack = np.stack([c[:length] for c in curves])
-            episodes = np.arange(1, length + 1)
-            colour = algo_colour(algo)
-            ax.plot(episodes, stack.mean(0), color=colour, label=f"{algo} ({_seeds(len(curves))})")
-            ax.fill_between(episodes, stack.min(0), stack.max(0), color=colour, alpha=0.2)
-        ax.set_title(f"{world} world")
-        ax.set_xlabel("training episode")
-        ax.set_ylabel("episode reward (moving average)")
-        ax.legend(loc="lower right", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out_path)
-    return out_path
-
-
-def plot_success_along_training(runs: list[Run], out_path: Path) -> Path | None:
-    """Test-protocol SR at the periodic evaluations (``train.eval_every_episodes``): one thin line
-    per seed, a thick one for the mean over seeds; None when no run has periodic evaluations."""
-    if not any(r.results.get("periodic_eval") for r in runs):
-        return None
-    fig, panels = _panels_per_world(runs)
-    for ax, world in panels:
-        for algo in sorted({r.results["algo"] for r in runs if r.results["world"] == world}):
-            colour = algo_colour(algo)
-            by_episode: dict[int, list[float]] = defaultdict(list)
-            for run in sorted((r for r in runs if r.key == (world, algo)), key=lambda r: r.results["seed"]):
-                points = [(e["episode"], 100 * e["success_rate"]) for e in run.results.get("periodic_eval", [])]
-                if points:
-                    ax.plot(*zip(*points, strict=True), color=colour, linewidth=0.7, alpha=0.4)
-                for episode, sr in points:
-                    by_episode[episode].append(sr)
-            if by_episode:
-                episodes = sorted(by_episode)
-                seeds = max(len(v) for v in by_episode.values())
-                mean = [float(np.mean(by_episode[e])) for e in episodes]
-                label = f"{algo} (mean of {_seeds(seeds)})"
-                ax.plot(episodes, mean, color=colour, linewidth=2, marker="o", label=label)
-        _style_panel(ax, world, "training episode", "test-protocol success rate (%)", (-2, 102))
-        ax.legend(loc="lower right", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out_path)
-    return out_path
-
-
-def plot_trajectories_grid(runs: list[Run], out_path: Path) -> Path:
-    """Figure 5: each algorithm's test trajectories in each world (the lowest seed's run)."""
-    worlds = sorted({r.results["world"] for r in runs}, key=world_rank)
-    algos = sorted({r.results["algo"] for r in runs})
-    fig, axes = world_grid(len(algos), len(worlds))
-    colours = {"success": "tab:green", "collision": "tab:red", "timeout": "tab:orange"}
-    for i, algo in enumerate(algos):
-        for j, world in enumerate(worlds):
-            ax = axes[i][j]
-            candidates = sorted((r for r in runs if r.key == (world, algo)), key=lambda r: r.results["seed"])
-            if not candidates:
-                ax.axis("off")
-                continue
-            run = candidates[0]
-            draw_world(ax, run.world(), goal_radius=run.goal_radius())
-            trajectories_path = run.path / "trajectories.json"
-            trials = run.results["eval"]["trial_outcomes"]
-            if trajectories_path.exists():
-                for path, trial in zip(json.loads(trajectories_path.read_text()), trials, strict=True):
-                    xy = np.asarray(path)
-                    ax.plot(xy[:, 0], xy[:, 1], color=colours[trial["outcome"]], linewidth=0.6, alpha=0.5)
-            sr = 100 * run.results["eval"]["success_rate"]
-            ax.set_title(f"{algo}, {world} (seed {run.results['seed']}): SR {sr:.0f} %", fontsize=9)
-    return save_with_outcome_legend(fig, axes, colours, out_path)
-
-
-def baseline_section(
-    rows: list[dict[str, Any]], aggregate_rows: list[dict[str, Any]], baseline: list[Path], out_dir: Path
-) -> str:
-    """The report's comparison with another run set: each cell's SR (comparison.md) and whether
-    DDQN beats DQN in each set (improvement.md)."""
-    baseline_cells, scores = load_baseline(baseline)
-    comparison = write_comparison(compare_run_sets(cell_values(rows), baseline_cells), out_dir)
-    improvement = write_improvement_comparison(aggregate_rows, aggregate_statistics(scores), out_dir)
-    return (
-        f"\n## Against the baseline ({', '.join(str(p) for p in baseline)})\n\n"
-        + comparison.read_text()
-        + "\nDoes DDQN beat DQN, here and in the baseline (95 % stratified bootstrap intervals):\n\n"
-        + improvement.read_text()
-    )
-
-
-def write_report(paths: list[Path], out_dir: Path, baseline: list[Path] | None = None) -> dict[str, Any]:
-    """Table 1, runs.csv, the DDQN-DQN statements and the figures; with ``baseline`` (other run folders
-    or a published runs.csv) also each cell against the baseline's (``comparison.md``)."""
-    runs = find_runs(paths)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    rows = summarise(runs)
-    markdown, table_csv = write_tables(rows, out_dir)
-    statements = compare_algorithms(rows, runs)
-    runs_csv = write_runs_csv(runs, out_dir)
-    scores = run_scores(runs)
-    aggregate_rows = aggregate_statistics(scores)
-    aggregate = write_aggregate(aggregate_rows, out_dir)
-    variants = write_variants(variant_rows(runs, scores), out_dir) if has_variants(runs) else None
-    profiles = plot_performance_profiles(runs, out_dir / "performance_profiles.png")
-    comparison = baseline_section(rows, aggregate_rows, baseline, out_dir) if baseline else ""
-    evaluations = write_evaluations(runs, out_dir)
-    failures = write_failures(runs, out_dir)  # (failures.md, failed_trials.csv, FAILURES_FIGURE)
-    figure4 = plot_learning_curves(runs, out_dir / "figure4_learning_curves.png")
-    figure5 = plot_trajectories_grid(runs, out_dir / "figure5_trajectories.png")
-    along = plot_success_along_training(runs, out_dir / "success_along_training.png")
-    report = out_dir / "report.md"
-    report.write_text(
-        "# tb3rl reproduction of Table 1 and Figures 4-5\n\n"
-        f"{len(runs)} runs from: {', '.join(str(p) for p in paths)}\n\n## Table 1\n\n"
-        + markdown.read_text()
-        + "\n## DDQN versus DQN\n\n"
-        + ("\n".join(statements) if statements else "No world has both algorithms with matching seeds.")
-        + (f"\n\n## Other evaluations of the final networks\n\n{evaluations.read_text()}" if evaluations else "")
-        + (
-            f"\n\n## Where the failing trials end\n\n{failures[0].read_text()}\n![Failures]({FAILURES_FIGURE})"
-            if failures
-            else ""
-        )
-        + "\n\n## Aggregate statistics\n\n"
-        + aggregate.read_text()
-        + "\n![Performance profiles](performance_profiles.png)\n"
-        + (f"\n## Variants against DQN and DDQN\n\n{variants.read_text()}" if variants else "")
-        + comparison
-        + "\n## Figures\n\n![Figure 4](figure4_learning_curves.png)\n\n![Figure 5](figure5_trajectories.png)\n"
-        + ("\n![Test-protocol success rate along training](success_along_training.png)\n" if along is not None else "")
-    )
-    return {
-        "runs": len(runs),
-        "rows": rows,
-        "statements": statements,
-        "files": [report, markdown, table_csv, runs_csv, aggregate, profiles, figure4, figure5]
-        + ([along] if along is not None else [])
-        + ([evaluations] if evaluations is not None else [])
-        + (list(failures) if failures is not None else [])
-        + ([variants] if variants is not None else []),
-        "comparison": comparison,
-    }

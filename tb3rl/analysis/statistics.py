@@ -6,6 +6,7 @@ performance profiles. Scores are per-run success rates in %.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -79,3 +80,24 @@ def interval_text(interval: Interval | None, digits: int = 1) -> str:
         return "-"
     point, low, high = interval
     return f"{point:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+
+
+def mean_ci(values: list[float]) -> tuple[float, float | None]:
+    """Mean and the half-width of its 95 % Student-t confidence interval (None for a single value)."""
+    n = len(values)
+    mean = float(np.mean(values))
+    if n < 2:
+        return mean, None
+    return mean, float(stats.t.ppf(0.975, n - 1)) * float(np.std(values, ddof=1)) / math.sqrt(n)
+
+
+def sign_test_p(wins: int, losses: int) -> float:
+    """Two-sided exact sign test (ties dropped): a binomial test of the wins at one half."""
+    if wins + losses == 0:
+        return 1.0
+    return float(stats.binomtest(wins, wins + losses, 0.5).pvalue)
+
+
+# every arrangement of up to 10 + 10 seeds (184,756): an exact p-value, ties (SR 100 %) included,
+# where the default normal approximation is poor for a handful of seeds
+EXACT_PERMUTATIONS = stats.PermutationMethod(n_resamples=200_000)

@@ -1,0 +1,148 @@
+"""The data model: run folders found and read (each ``results.json`` checked by its schema), and their scores."""
+
+from __future__ import annotations
+
+import functools
+import json
+import warnings
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from tb3rl.errors import UserInputError
+from tb3rl.training.results_schema import results_problem
+from tb3rl.worlds import World, load_world, world_from_config
+
+
+@dataclass
+class Run:
+    path: Path
+    results: dict[str, Any]
+
+    @property
+    def key(self) -> tuple[str, str]:
+        return self.results["world"], self.results["algo"]
+
+    @functools.cached_property
+    def saved_config(self) -> dict[str, Any]:
+        """The run's saved ``.hydra/config.yaml`` ({} for a copied run without it), read once."""
+        saved = self.path / ".hydra" / "config.yaml"
+        return (yaml.safe_load(saved.read_text()) or {}) if saved.is_file() else {}
+
+    def world(self) -> World:
+        """The world this run was trained in, from its saved config (a built-in's file may have
+        changed since: the published third-world runs predate its current layout)."""
+        node = self.saved_config.get("world")
+        if isinstance(node, dict):
+            return world_from_config(node, source=str(self.path / ".hydra" / "config.yaml"))
+        return load_world(self.results["world"])
+
+    def evaluations(self) -> dict[str, dict[str, Any]]:
+        """Its final network's other evaluations (``launch/evaluate.py runs=... label=...``), by label."""
+        found = {}
+        for path in sorted((self.path / EVALUATIONS).glob("*/results.json")):
+            results = _readable_results(path)
+            if results is not None:
+                found[path.parent.name] = results
+        return found
+
+    def goal_radius(self) -> float | None:
+        """The goal threshold it was trained and tested with (drawn to scale), if saved."""
+        radius = (self.saved_config.get("env") or {}).get("goal_radius")
+        return float(radius) if isinstance(radius, int | float) else None
+
+
+EVALUATIONS = "evaluations"  # <run>/evaluations/<label>/: launch/evaluate.py runs=<sweep> label=<label>
+
+
+def find_runs(paths: list[Path]) -> list[Run]:
+    """Every training run folder (one holding results.json) under the given folders.
+
+    Skipped with a warning that names the folder: an unreadable results.json, an evaluation of a
+    saved agent (``launch/evaluate.py`` output), and a second folder with the same world, algorithm
+    and seed (a copied run would count twice).
+    """
+    runs: list[Run] = []
+    seen: dict[tuple[str, str, Any], Path] = {}
+    for root in paths:
+        if not root.exists():
+            raise UserInputError(f"report: '{root}' does not exist")
+        found = [root / "results.json"] if (root / "results.json").is_file() else sorted(root.rglob("results.json"))
+        for path in found:
+            if path.parent.parent.name == EVALUATIONS:  # a run's own evaluations: read with the run
+                continue
+            results = _readable_results(path)
+            if results is None:
+                continue
+            if "trained_in" in results:
+                warnings.warn(
+                    f"report: skipping {path.parent}: an evaluation of a saved agent, not a training run", stacklevel=2
+                )
+                continue
+            key = (results["world"], results["algo"], results["seed"])
+            if key in seen:
+                warnings.warn(
+                    f"report: skipping {path.parent}: the same world, algo and seed as {seen[key]}", stacklevel=2
+                )
+                continue
+            seen[key] = path.parent
+            runs.append(Run(path.parent, results))
+    if not runs:
+        raise UserInputError(f"report: no results.json under {', '.join(map(str, paths))}")
+    return runs
+
+
+def _readable_results(path: Path) -> dict[str, Any] | None:
+    """The file's results if they pass the schema (tb3rl.training.results_schema), else a warning naming it."""
+    try:
+        results = json.loads(path.read_text())
+        reason = results_problem(results)
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as error:
+        results, reason = None, f"not JSON: {type(error).__name__}"
+    if reason is None:
+        return results
+    warnings.warn(f"report: skipping {path}: unreadable results ({reason})", stacklevel=2)
+    return None
+
+
+def _along(run: Run) -> float | None:
+    """A run's mean test-protocol SR over its periodic evaluations (%), None without any."""
+    periodic = run.results.get("periodic_eval")
+    return 100 * float(np.mean([e["success_rate"] for e in periodic])) if periodic else None
+
+
+Scores = dict[str, dict[tuple[str, str], list[float]]]  # "final" / "along" -> (world, algo) -> per-run SR (%)
+
+
+def run_scores(runs: list[Run]) -> Scores:
+    """Each run's final-network SR and its mean SR along training (where it has periodic evaluations)."""
+    scores: Scores = {"final": defaultdict(list), "along": defaultdict(list)}
+    for run in runs:
+        scores["final"][run.key].append(100 * run.results["eval"]["success_rate"])
+        along = _along(run)
+        if along is not None:
+            scores["along"][run.key].append(along)
+    return scores
+
+
+@dataclass(frozen=True)
+class Section:
+    """A part of the report: the Markdown it shows and the files written for it (its ``.md`` first),
+    so the report joins the sections without reading any file back."""
+
+    markdown: str
+    files: tuple[Path, ...]
+
+    def followed_by(self, line: str) -> Section:
+        """The same section with one more Markdown line (a figure beside its table)."""
+        return Section(f"{self.markdown}\n{line}\n", self.files)
+
+
+def write_section(path: Path, markdown: str, *others: Path) -> Section:
+    """Write ``markdown`` to ``path`` once; the section of it and ``others`` (files written beside it)."""
+    path.write_text(markdown)
+    return Section(markdown, (path, *others))
