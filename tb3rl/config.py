@@ -109,7 +109,7 @@ class TrainConfig:
     frames: int | None = bounded(None, 1)  # environment steps over all environments
     budget_scale: float = bounded(1.0, 0.0, low_open=True)  # multiplies both budgets (0.1: a tenth)
     num_envs: int = bounded(1, 1)  # environments stepped together; each env step is one transition
-    frames_per_batch: int | None = bounded(None, 1)  # per collector batch; default one step of every env
+    frames_per_batch: int | None = bounded(None, 1)  # per collector batch, whole steps of every env; default one
     learning_starts: int = bounded(64, 0)  # transitions in the buffer before the first update (authors)
     updates_per_frame: float = bounded(1.0, 0.0, 1024.0, low_open=True)  # gradient steps per transition (authors: 1)
     checkpoint_every_episodes: int = bounded(100, 0)  # 0: only at the end
@@ -243,6 +243,12 @@ def check_run_config(cfg: Any) -> None:
     if cfg.train.episodes is None and cfg.train.frames is None:
         raise ConfigError("train: set train.episodes or train.frames (both are null)")
     env_config_from(cfg)  # its backend and joint checks
+    frames_per_batch = cfg.train.frames_per_batch
+    if frames_per_batch is not None and frames_per_batch % cfg.train.num_envs:
+        raise ConfigError(
+            f"train.frames_per_batch: {frames_per_batch} is not a multiple of train.num_envs {cfg.train.num_envs}; "
+            "expected whole steps of every environment"
+        )
     if cfg.replay_buffer.capacity < cfg.replay_buffer.batch_size:
         raise ConfigError(
             f"replay_buffer.capacity: {cfg.replay_buffer.capacity} is below replay_buffer.batch_size "

@@ -161,6 +161,22 @@ def test_the_driver_acts_once_per_scan_and_stops_within_one_period_of_a_missed_s
     assert len(seen) == 1
 
 
+def test_on_a_simulated_clock_the_driver_waits_for_odometry_as_new_as_the_scan() -> None:
+    """In lockstep a step's scan and odometry share a stamp and arrive in either order; a stop sent before
+    the robot has spoken would answer a period the policy never saw (both made a replay differ)."""
+    driver, seen = _driver()
+    driver.await_odometry = True
+    driver.set_goal([2.0, 0.0])
+    assert driver.watchdog(0.4) is None  # the clock runs ahead of the first scan: nothing is stale yet
+    driver.on_scan(lds01([2.0] * 360), 0.4)
+    assert not driver.due(0.4)  # the scan of 0.4 is in, its odometry not yet
+    driver.on_odom(Odom(0.0, 0.0, 0.0), 0.4)
+    assert driver.due(0.4) and driver.step(0.4).reason == "policy" and len(seen) == 1
+    plain, _ = _driver()
+    plain.set_goal([2.0, 0.0])
+    assert plain.watchdog(0.4).reason == "stale scan"  # on a wall clock, no data yet is a stop
+
+
 def test_the_driver_stops_at_the_goal_and_on_a_collision_reading() -> None:
     driver, _ = _driver()
     driver.set_goal([0.2, 0.0])

@@ -156,6 +156,19 @@ def test_a_member_does_not_depend_on_its_mates(tmp_path: Path) -> None:
     assert not torch.equal(weights[0], weights[1]) and not torch.equal(weights[1], weights[2])
 
 
+def test_a_population_collects_several_steps_a_batch_and_its_members_stay_independent(tmp_path: Path) -> None:
+    """``train.frames_per_batch`` of three steps of two robots: learned after each batch, seed 2 beside seed 1
+    as alone; a batch that is not whole steps of every robot is one line."""
+    extra = ["train.num_envs=2", "train.frames_per_batch=6"]
+    beside = _population(tmp_path / "a", [1, 2], extra=extra)
+    alone = _population(tmp_path / "b", [2], extra=extra)
+    same_run(beside / "dqn_2", alone / "dqn_2")
+    results = json.loads((alone / "dqn_2" / "results.json").read_text())
+    assert results["counters"]["frames"] % 6 == 0 and results["counters"]["updates"] > 0
+    with pytest.raises(ConfigError, match=r"train\.frames_per_batch: 5 is not a multiple of train\.num_envs 2"):
+        _population(tmp_path / "c", [1], extra=["train.num_envs=2", "train.frames_per_batch=5"])
+
+
 @pytest.mark.parametrize(
     "algos",
     [

@@ -104,10 +104,16 @@ def unsupported_reason(cfg: DictConfig) -> str | None:
     if cfg.train.trainer == "single":
         return "train.trainer=single"
     if cfg.env.sim != "torch":
+        # a hand-over to a smaller population rebuilds the simulator, and pymunk's solver caches are not
+        # part of its saved state: a member would then depend on when its mates finish
         return f"env.sim={cfg.env.sim}: populations step the torch backend"
-    if cfg.train.frames_per_batch not in (None, cfg.train.num_envs):
-        return "train.frames_per_batch: populations collect one step of every environment at a time"
     return None
+
+
+def steps_per_batch(cfg: DictConfig) -> int:
+    """Environment steps a collector batch holds: ``train.frames_per_batch`` (whole steps of every
+    environment, tb3rl.config.check_run_config) over ``train.num_envs``."""
+    return (cfg.train.frames_per_batch or cfg.train.num_envs) // cfg.train.num_envs
 
 
 # ---------------------------------------------------------------------------------------- members
@@ -222,7 +228,7 @@ class Population:
         self.members, self.cfg, self.session = members, cfg, session
         # plain dataclasses for the loop: an OmegaConf attribute read costs microseconds, several a step
         self.train_cfg, self.algo = OmegaConf.to_object(cfg.train), OmegaConf.to_object(cfg.algo)
-        self.size, self.num_envs = len(members), cfg.train.num_envs
+        self.size, self.num_envs, self.steps = len(members), cfg.train.num_envs, steps_per_batch(cfg)
         self.device = factories.resolve_device(cfg.device)
         check_population_fits(cfg, self.size, self.device)
         if cfg.train.torch_threads:
@@ -262,7 +268,7 @@ class Population:
         if agent_states is not None:  # before the collector, whose first reset must re-emit the episodes
             self._load_members()
         self.collector = factories.make_collector(
-            self.env, PopulationPolicy(self), self.size * self.num_envs, self.device, trust_policy=True
+            self.env, PopulationPolicy(self), self.size * self.num_envs * self.steps, self.device, trust_policy=True
         )
         if agent_states is not None:  # again after it: building it may run the policy
             for stream, state in zip(self.agent_streams, agent_states, strict=True):
@@ -334,13 +340,9 @@ class Population:
         progress = self._progress_bar()
         try:
             while any(m.active for m in self.members):
-                data = next(batches).reshape(self.size, self.num_envs)
-                ended = self.record_episodes(data)
-                if ended and self.algo.target_update.copy_on_episode_end:
-                    self.learner.copy_targets(torch.tensor(ended, device=self.device))
-                self.store(data)
-                for member in self.active_members():
-                    member.counters["frames"] += self.num_envs
+                batch = next(batches).reshape(self.size, self.num_envs, self.steps)
+                for step in range(self.steps):
+                    self.take_step(batch[..., step])
                 self.learn()
                 self.periodic_work(self.session.started)
                 finishing = [m for m in self.active_members() if m.reached_target or not m.budget_left()]
@@ -355,6 +357,15 @@ class Population:
             progress.close()
             self.collector.shutdown()
         return [], self.session
+
+    def take_step(self, data: TensorDictBase) -> None:
+        """One collected step [P, E]: its finished episodes logged (and the targets their ends copy), stored."""
+        ended = self.record_episodes(data)
+        if ended and self.algo.target_update.copy_on_episode_end:
+            self.learner.copy_targets(torch.tensor(ended, device=self.device))
+        self.store(data)
+        for member in self.active_members():
+            member.counters["frames"] += self.num_envs
 
     def hand_over(self) -> list[Member]:
         """The members still training, each holding its whole state (replay included) in memory.
@@ -408,11 +419,11 @@ class Population:
         return ended
 
     def learn(self) -> None:
-        """The updates one collected step buys (updates_per_frame per transition), all members at once."""
+        """The updates one collector batch buys (updates_per_frame per transition), all members at once."""
         train = self.train_cfg
         if self.replay.size < train.learning_starts:
             return
-        self.update_credit += self.num_envs * train.updates_per_frame
+        self.update_credit += self.steps * self.num_envs * train.updates_per_frame
         count = int(self.update_credit)
         self.update_credit -= count
         if count == 0:
