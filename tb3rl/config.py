@@ -120,12 +120,10 @@ class TrainConfig:
     stop_at_success_rate: float | None = bounded(None, 0.0, 1.0)  # stop once a periodic eval reaches this SR
     log_every_frames: int = bounded(1000, 1)
     progress: bool = True  # tqdm progress bar
-    compile: bool = (
-        False  # torch.compile the single trainer's loss: faster updates after a compile (benchmarks/update_step.py)
-    )
+    compile: bool = False  # torch.compile the single trainer's loss (its speed-up: benchmarks/update_step.py)
     torch_threads: int | None = bounded(1, 1, 1024)  # intra-op threads; 1 is fastest for batch-64 updates
-    # population: tb3rl.population's stacked trainer, a single run being a population of one (jobs it
-    # cannot train fall back to single); single: the TorchRL DQNLoss trainer (how docs/results/full was made)
+    # population: tb3rl.population's stacked trainer, a single run being a population of one;
+    # single: the TorchRL DQNLoss trainer (how docs/results/full was made)
     trainer: str = "population"
 
 

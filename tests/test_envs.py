@@ -72,6 +72,29 @@ def test_task_state_dict_continues_the_episodes_in_flight(backend: str) -> None:
         assert torch.allclose(again, first, atol=5e-3)
 
 
+def test_pymunk_robots_handed_over_continue_to_the_bit_where_a_restore_does_not() -> None:
+    """A population hands its members' pymunk spaces over as they are (``live_rows``): after contacts, a
+    restore from the saved state drifts (the solver's caches), the handed-over robots do not."""
+    world, actions = load_world("second"), torch.randint(0, 5, (400, 3), generator=torch.Generator().manual_seed(2))
+
+    def continued(hand_over: bool | None) -> torch.Tensor:
+        task = NavTask(world, tb3rl.EnvConfig(sim="pymunk"), 3, seed=1)
+        task.reset()
+        for action in actions[:150]:
+            task.step(action)
+        if hand_over is not None:
+            fresh = NavTask(world, tb3rl.EnvConfig(sim="pymunk"), 3, seed=1)
+            fresh.load_state_dict(task.state_dict())
+            if hand_over:
+                fresh.sim.adopt_rows([task.sim.live_rows(slice(0, 2)), task.sim.live_rows(slice(2, 3))])
+            task = fresh
+        return torch.stack([task.step(action).observation for action in actions[150:]])
+
+    uninterrupted = continued(None)
+    assert torch.equal(continued(True), uninterrupted)
+    assert not torch.equal(continued(False), uninterrupted)  # what the hand-over avoids (the test can fail)
+
+
 def test_gymnasium_check_env(backend: str) -> None:
     env = gym.make(tb3rl.GYM_ID, world="third", sim=backend, lidar_noise_std=0.0)
     check_env(env.unwrapped, skip_render_check=True)

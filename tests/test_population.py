@@ -170,20 +170,22 @@ def test_a_population_collects_several_steps_a_batch_and_its_members_stay_indepe
 
 
 @pytest.mark.parametrize(
-    "algos",
+    ("algos", "backend"),
     [
-        ["dqn", "ddqn", "dqn"],
+        (["dqn", "ddqn", "dqn"], "torch"),
+        # pymunk's robots are handed over as they are: its saved state is not bit-exact (solver caches)
+        (["dqn", "ddqn", "dqn"], "pymunk"),
         # slow: Rainbow's n-step windows, priorities and noise go over too (the default suite has the replay)
-        pytest.param(["rainbow"] * 3, marks=pytest.mark.slow),
+        pytest.param(["rainbow"] * 3, "torch", marks=pytest.mark.slow),
     ],
 )
 def test_members_left_when_mates_finish_go_on_in_a_smaller_population_as_before(
-    algos: list[str], tmp_path: Path
+    algos: list[str], backend: str, tmp_path: Path
 ) -> None:
     """Episode budgets end at different steps: the members left train on in a population of their own,
     their state (replay included, though checkpoints leave it out here) handed over in memory, and each
     is the run it is alone."""
-    budget = ["train.frames=null", "train.episodes=14", "train.checkpoint_buffer=false"]
+    budget = ["train.frames=null", "train.episodes=14", "train.checkpoint_buffer=false", f"env.sim={backend}"]
     together = _population(tmp_path / "together", [1, 2, 3], algos, extra=budget)
     logs = [(together / f"{a}_{s}" / "run.log").read_text() for s, a in zip((1, 2, 3), algos, strict=True)]
     assert sum("goes on without its finished mates" in log for log in logs) >= 1  # it did shrink
@@ -283,11 +285,10 @@ def test_population_sweep_resumes_after_sigkill_as_if_uninterrupted(tmp_path: Pa
 
 
 def test_jobs_a_population_cannot_train_run_on_their_own(tmp_path: Path) -> None:
-    result = run_launcher(
-        [*SWEEP, "seed=1,2", "env.sim=pymunk", "train.episodes=3", f"hydra.sweep.dir={tmp_path}/sweep"], cwd=tmp_path
-    )
+    args = [*SWEEP, "seed=1,2", "train.trainer=single", "train.episodes=3", f"hydra.sweep.dir={tmp_path}/sweep"]
+    result = run_launcher(args, cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-2000:]
-    assert "trains on its own: env.sim=pymunk" in result.stdout + result.stderr
+    assert "trains on its own: train.trainer=single" in result.stdout + result.stderr
     checkpoints = [torch.load(p, weights_only=True)["format"] for p in (tmp_path / "sweep").glob("*/checkpoint.pt")]
     assert checkpoints == ["tb3rl-checkpoint/1"] * 2
 

@@ -103,10 +103,6 @@ def unsupported_reason(cfg: DictConfig) -> str | None:
     """Why a job cannot train in a population (it then runs on its own), or None."""
     if cfg.train.trainer == "single":
         return "train.trainer=single"
-    if cfg.env.sim != "torch":
-        # a hand-over to a smaller population rebuilds the simulator, and pymunk's solver caches are not
-        # part of its saved state: a member would then depend on when its mates finish
-        return f"env.sim={cfg.env.sim}: populations step the torch backend"
     return None
 
 
@@ -373,9 +369,11 @@ class Population:
         A finished member would otherwise cost its share of every step until the last one ends; in a
         population of the rest each goes on exactly as here (a member does not depend on its mates).
         """
-        active = self.active_members()
+        active, sim = self.active_members(), self.nav_env.task.sim
         for member in active:
-            member.state = self.member_state(self.members.index(member), with_buffer=True)
+            p = self.members.index(member)
+            member.state = self.member_state(p, with_buffer=True)
+            member.state["live_sim"] = sim.live_rows(slice(p * self.num_envs, (p + 1) * self.num_envs))
         return active
 
     def store(self, data: TensorDictBase) -> None:
@@ -677,6 +675,9 @@ class Population:
         task, blocks = self.nav_env.task, [s["task"] for s in states]
         sim = {k: torch.cat([b["sim"][k] for b in blocks], -1) for k in blocks[0]["sim"]}
         task.sim.load_state_dict(sim)
+        live = [s.get("live_sim") for s in states]  # handed over in this process: the robots themselves
+        if all(part is not None for part in live):
+            task.sim.adopt_rows(live)
         task.goal = torch.cat([b["goal"] for b in blocks]).to(self.device)
         task.steps = torch.cat([b["steps"] for b in blocks]).to(self.device)
         task.last = type(task.last)(

@@ -61,6 +61,13 @@ class Simulator(Protocol):
     def load_state_dict(self, state: dict[str, Tensor]) -> None:
         """Put the robots back where ``state_dict`` found them."""
 
+    def live_rows(self, rows: slice) -> object | None:
+        """Robots ``rows`` as they are, to hand to another simulator of this process (``adopt_rows``); None
+        where ``state_dict`` already restores them to the bit."""
+
+    def adopt_rows(self, parts: list[object]) -> None:
+        """Take over the robots ``live_rows`` gave, in order, in place of this simulator's own."""
+
 
 def wheel_targets(linear: Tensor, angular: Tensor, wheel_separation: float, dim: int = -1) -> Tensor:
     """Wheel surface speeds (left, right) of a differential drive, stacked along ``dim``."""

@@ -124,19 +124,31 @@ class PymunkSimulator:
         return torch.tensor(contacts, dtype=torch.bool, device=self.device)
 
     def state_dict(self) -> dict[str, Tensor]:
-        """Bodies and wheels; pymunk's own solver caches are not saved, so a restored space agrees
-        to about 1e-3 m, not to the bit (tests/test_envs.py)."""
+        """Bodies and wheels, robots on the last dimension (as the torch backend's); pymunk's own solver
+        caches are not saved, so a restored space agrees to about 1e-3 m, not to the bit
+        (tests/test_envs.py): a hand-over within the process moves the spaces instead (``live_rows``)."""
         rows = [
             (*r.body.position, r.body.angle, *r.body.velocity, r.body.angular_velocity, *r.wheels) for r in self._robots
         ]
-        return {"bodies": torch.tensor(rows, dtype=torch.float64)}
+        return {"body_rows": torch.tensor(rows, dtype=torch.float64).reshape(len(rows), 8).T.contiguous()}
 
     def load_state_dict(self, state: dict[str, Tensor]) -> None:
-        for r, (x, y, angle, vx, vy, spin, left, right) in zip(self._robots, state["bodies"].tolist(), strict=True):
+        """``body_rows`` [8, N]; ``bodies`` [N, 8] is the layout of checkpoints written before it."""
+        bodies = state["body_rows"].T if "body_rows" in state else state["bodies"]
+        for r, (x, y, angle, vx, vy, spin, left, right) in zip(self._robots, bodies.tolist(), strict=True):
             r.body.position, r.body.angle = (x, y), angle
             r.body.velocity, r.body.angular_velocity = (vx, vy), spin
             r.wheels = [left, right]
             r.space.reindex_shapes_for_body(r.body)
+
+    def live_rows(self, rows: slice) -> list[_RobotSpace]:
+        return self._robots[rows]
+
+    def adopt_rows(self, parts: list[object]) -> None:
+        robots = [robot for part in parts for robot in part]  # type: ignore[attr-defined]
+        if len(robots) != self.num_envs:
+            raise ValueError(f"{len(robots)} robots handed over to a simulator of {self.num_envs}")
+        self._robots = robots
 
     def _selected(self, env_ids: Tensor | None) -> list[_RobotSpace]:
         return self._robots if env_ids is None else [self._robots[i] for i in env_ids.tolist()]

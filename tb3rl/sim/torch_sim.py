@@ -143,6 +143,12 @@ class TorchSimulator:
         self._pose = state["pose"].to(self.device, self.dtype).clone()
         self._wheels = state["wheels"].to(self.device, self.dtype).clone()
 
+    def live_rows(self, rows: slice) -> None:
+        return None  # its state_dict is the whole state
+
+    def adopt_rows(self, parts: list[object]) -> None:
+        pass
+
     def poses(self, env_ids: Tensor | None = None) -> Tensor:
         x, y, yaw = self._pose if env_ids is None else self._pose[:, env_ids]
         # built from the rows, so that compiled, the wrap runs vectorised over robots (same numbers)

@@ -1,9 +1,9 @@
 """``train_job(cfg)``: one job of ``launch/run.py``, on the trainer its config selects.
 
 ``train.trainer=population`` (the default): a single run is a population of one, so a run alone
-and the same seed inside a sweep's population give the same numbers; jobs the population trainer
-cannot train (``tb3rl.population.trainer.unsupported_reason``) and ``train.trainer=single`` use
-the TorchRL ``DQNLoss`` trainer of ``tb3rl.training.train``.
+and the same seed inside a sweep's population give the same numbers; ``train.trainer=single``
+(``tb3rl.population.trainer.unsupported_reason``) uses the TorchRL ``DQNLoss`` trainer of
+``tb3rl.training.train``.
 """
 
 from __future__ import annotations
