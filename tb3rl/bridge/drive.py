@@ -166,7 +166,7 @@ def run_drive(cfg: Any, out_dir: Path) -> dict[str, Any]:
             if cfg.goal is not None:
                 _take_goal(driver, node, list(cfg.goal), node.now())
             while cfg.max_seconds is None or node.now() < cfg.max_seconds:
-                steps += tick(driver, node) == "policy"
+                steps += tick(driver, node, cfg.max_seconds) == "policy"
                 if cfg.exit_when_done and driver.status in ("goal reached", "collision reading"):
                     reason = driver.status
                     break
@@ -182,11 +182,14 @@ def run_drive(cfg: Any, out_dir: Path) -> dict[str, Any]:
     return summary
 
 
-def tick(driver: Driver, node: _Node) -> str | None:
+def tick(driver: Driver, node: _Node, until: float | None = None) -> str | None:
     """One pass of the node's loop: take what arrived, step on a new scan (or stop on stale data), send;
-    the reason of the command sent, if one was."""
+    the reason of the command sent, if one was. Nothing is sent at or past ``until`` (``max_seconds``):
+    the last step does not depend on whether that period's scan came in before the loop looked."""
     _receive(driver, node, node.now())
     now = node.now()  # on the simulated clock, the newest stamp received (a scan may overtake its clock)
+    if until is not None and now >= until:
+        return None
     command = driver.step(now) if driver.due(now) else driver.watchdog(now)
     if command is None:
         time.sleep(0.0005)

@@ -45,6 +45,7 @@ class SimulatedBurger:
         self.touched = False
         self.placements: list[dict[str, Any]] = [{"time": 0.0, "pose": list(pose), "touched": False}]
         self.last_placement: tuple[int, int] | None = None
+        self._scan: tuple[tuple[float, int], list[float]] | None = None  # (time, placement): that period's scan
 
     def place(self, pose: tuple[float, float, float]) -> None:
         """Put the robot at ``pose``, wheels at rest (``initialpose``): a new placement, a new contact record."""
@@ -63,7 +64,15 @@ class SimulatedBurger:
         return x, y, yaw
 
     def scan(self) -> list[float]:
-        """LDS-01 ranges: noisy, 0.0 where there is no return or the obstacle is inside the blind zone."""
+        """LDS-01 ranges: noisy, 0.0 where there is no return or the obstacle is inside the blind zone. One
+        scan a period and placement: a lockstep robot republishes its first period until the drive answers,
+        as often as discovery takes, and that must not move the noise stream."""
+        key = (self.time, len(self.placements))
+        if self._scan is None or self._scan[0] != key:
+            self._scan = (key, self._fresh_scan())
+        return self._scan[1]
+
+    def _fresh_scan(self) -> list[float]:
         ranges = self.sim.scan_at(self.angles)[0]
         if self.noise_std > 0:
             ranges = ranges + self.noise_std * torch.randn(LDS_RAYS, generator=self.generator, dtype=torch.float64)
