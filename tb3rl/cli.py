@@ -73,11 +73,8 @@ def composition_error(config_dir: str, config_name: str, argv: Sequence[str]) ->
 
     register_configs()  # the schemas the configs list first (idempotent)
 
-    # task overrides, plus the search path, which decides where groups such as world/ are found
-    candidates = []
-    for arg in argv:  # ${hydra:...} resolves only inside a job, which checks it then
-        if "=" in arg and not arg.startswith("-") and "${hydra:" not in arg:
-            candidates.append(arg)
+    # every override, hydra's too; ${hydra:...} resolves only inside a job, which checks it then
+    candidates = [arg for arg in argv if "=" in arg and not arg.startswith("-") and "${hydra:" not in arg]
     try:
         parsed = OverridesParser.create().parse_overrides(candidates)
         _check_world_files(config_dir, parsed)
@@ -86,17 +83,8 @@ def composition_error(config_dir: str, config_name: str, argv: Sequence[str]) ->
     except Exception as error:  # Hydra's parser raises many types; all are the user's override
         return _one_line(error)
     try:
-        overrides = []
-        for override in parsed:
-            text = override.input_line or ""
-            if override.is_sweep_override():
-                if not _enumerable(override):
-                    continue  # interval(...) is a sweeper's search space (Optuna): Hydra checks it itself
-                first = next(iter(override.sweep_string_iterator()))
-                text = f"{override.get_key_element()}={first}"
-            overrides.append(text)
         with initialize_config_dir(config_dir=config_dir, version_base="1.3"):
-            cfg = compose(config_name=config_name, overrides=overrides, return_hydra_config=True)
+            cfg = compose(config_name=config_name, overrides=_first_values(parsed), return_hydra_config=True)
         with open_dict(cfg):
             hydra_node = cfg.pop("hydra")
         _resolve_interpolations(cfg)
@@ -110,6 +98,18 @@ def composition_error(config_dir: str, config_name: str, argv: Sequence[str]) ->
     except UserInputError as error:
         return str(error)
     return None
+
+
+def _first_values(parsed: Sequence[Any]) -> list[str]:
+    """The overrides with each sweep at its first value; an ``interval(...)`` is a sweeper's search space
+    (Optuna), left to Hydra to check."""
+    overrides = []
+    for override in parsed:
+        if not override.is_sweep_override():
+            overrides.append(override.input_line or "")
+        elif _enumerable(override):
+            overrides.append(f"{override.get_key_element()}={next(iter(override.sweep_string_iterator()))}")
+    return overrides
 
 
 def _resolve_interpolations(cfg: Any) -> None:
