@@ -159,3 +159,28 @@ def test_pictures_hold_every_wall_whole(name: str) -> None:
     (x0, x1), (y0, y1) = frame_limits(world)
     points = [p for obstacle in world.obstacles for p in obstacle.vertices()]
     assert all(x0 < x < x1 and y0 < y < y1 for x, y in points)  # strictly inside: no wall on the frame's edge
+
+
+@pytest.mark.parametrize(("gap", "reachable"), [(0.0, False), (0.15, False), (0.25, True)])
+def test_a_test_goal_behind_walls_is_refused_unless_the_robot_fits_through(gap: float, reachable: bool) -> None:
+    """A ring of walls around the goal: closed, no trial can succeed; with a gap wider than the robot
+    (0.21 m across) the goal is reachable and the world is accepted; a narrower one does not let it through."""
+    ring = [
+        {"kind": "segment", "start": [1.8, 1.8], "end": [1.8, 2.9 - gap]},
+        {"kind": "segment", "start": [1.8, 2.9], "end": [2.9, 2.9]},
+        {"kind": "segment", "start": [2.9, 2.9], "end": [2.9, 1.8]},
+        {"kind": "segment", "start": [2.9, 1.8], "end": [1.8, 1.8]},
+    ]
+    data = {
+        "name": "ring",
+        "arena": {"x": [-3.0, 3.0], "y": [-3.0, 3.0]},
+        "start": {"x": 0.0, "y": 0.0},
+        "goal_region": {"x": [-1.0, 1.0], "y": [-1.0, 1.0]},
+        "test_goals": [[2.35, 2.35]],
+        "obstacles": ring,
+    }
+    if reachable:
+        assert parse_world(data).test_goals == ((2.35, 2.35),)
+    else:
+        with pytest.raises(WorldError, match=r"test_goals\[0\] .* cannot be reached from the start pose"):
+            parse_world(data)
