@@ -81,7 +81,8 @@ class _Node:
 
         self.cfg = cfg
         node = self.participant = Participant(cfg.dds)
-        self.placements: Any = None
+        self.placements: Any = None  # initialpose and the simulated robot's echo: placement_writer()
+        self.placed: Any = None
         self.placements_sent = 0
         self.readers = {
             "scan": node.reader("scan", LaserScan, **SENSOR_QOS),
@@ -133,11 +134,14 @@ class _Node:
             self.record(Q_VALUES_TOPIC, float_array(command.q_values, "q_values"), now)
 
     def placement_writer(self) -> Any:
-        """``initialpose``, for the protocol (tb3rl.bridge.protocol): made on first use."""
+        """``initialpose`` and the simulated robot's echo of it, for the protocol (tb3rl.bridge.protocol):
+        made on first use."""
         from tb3rl.bridge.messages import PoseWithCovarianceStamped
+        from tb3rl.bridge.sim_robot import PLACED_TOPIC
 
         if self.placements is None:
             self.placements = self.participant.writer("initialpose", PoseWithCovarianceStamped)
+            self.placed = self.participant.reader(PLACED_TOPIC, PoseWithCovarianceStamped, reliable=True)
         return self.placements
 
     def stop_and_close(self) -> None:

@@ -55,6 +55,7 @@ def run_protocol(cfg: Any, out_dir: Path) -> dict[str, Any]:
 
 def _place(driver: Driver, node: Any, pose: tuple[float, float, float]) -> None:
     """``initialpose`` until odometry shows the robot there (answering every scan with a stop meanwhile)."""
+    from tb3rl.bridge.dds import take
     from tb3rl.bridge.drive import tick
     from tb3rl.bridge.messages import (
         Header,
@@ -73,15 +74,18 @@ def _place(driver: Driver, node: Any, pose: tuple[float, float, float]) -> None:
     message = PoseWithCovarianceStamped(header=header, pose=placed)
     writer = node.placement_writer()
     driver.goal, driver.status = None, "no goal"
-    deadline, sent, asked = time.monotonic() + PLACEMENT_TIMEOUT_S, -math.inf, math.inf
+    deadline, sent, asked, placed_at = time.monotonic() + PLACEMENT_TIMEOUT_S, -math.inf, math.inf, math.inf
     while time.monotonic() < deadline:
-        if time.monotonic() - sent > 5.0:  # reliable on the wire: repeated only if it seems lost
+        if time.monotonic() - sent > 5.0 and placed_at == math.inf:  # reliable: repeated only if it seems lost
             writer.write(message)
             sent, asked = time.monotonic(), node.now()
+        for echo in take(node.placed):  # the robot's word: on its clock, stamped with the period it took effect
+            at = node.message_time(echo, node.now())
+            placed_at = min(placed_at, at) if at >= asked else placed_at
         tick(driver, node)
-        placed = driver.odom is not None and driver.odom_time > asked and _at(driver.odom, pose)
-        if placed and driver.last_step_time >= driver.scan_time >= driver.odom_time:
-            return  # and the scan published with that odometry answered: the trial's first step is the next scan
+        seen = driver.odom is not None and driver.odom_time >= placed_at and _at(driver.odom, pose)
+        if seen and driver.last_step_time >= driver.scan_time >= placed_at:
+            return  # the placement's own scan answered (with a stop): the trial's first step is the next scan
     raise UserInputError(f"protocol: the robot did not show up at the start within {PLACEMENT_TIMEOUT_S:g} s")
 
 

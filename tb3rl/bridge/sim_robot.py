@@ -152,12 +152,14 @@ def run_sim_robot(cfg: Any, world: Any, out_dir: Path) -> dict[str, Any]:
     odoms = node.writer("odom", Odometry)
     clock = node.writer("clock", Clock, reliable=False, depth=1)
     commands = node.reader("cmd_vel", TwistStamped if cfg.cmd_vel == "twist_stamped" else Twist)
-    placements = node.reader("initialpose", PoseWithCovarianceStamped)
+    placements = node.reader("initialpose", PoseWithCovarianceStamped, reliable=True)
+    placed = node.writer(PLACED_TOPIC, PoseWithCovarianceStamped)
     wall_start, driven = time.monotonic(), False
     with sigterm_as_interrupt():
         try:
             while cfg.max_seconds is None or burger.time < cfg.max_seconds:
-                driven = _one_period(cfg, burger, (clock, odoms, scans), commands, placements, wall_start, driven)
+                writers = (clock, odoms, scans, placed)
+                driven = _one_period(cfg, burger, writers, commands, placements, wall_start, driven)
         finally:
             write_text_atomic(out_dir / "contacts.json", json.dumps(burger.placements, indent=1))
     x, y, yaw = burger.pose()
@@ -187,12 +189,14 @@ def _one_period(
     spoken yet (lockstep: time starts with its first command, once discovery is done)."""
     from tb3rl.bridge.messages import Clock, stamp
 
-    clock, odoms, scans = writers
+    clock, odoms, scans, placed = writers
     for message in take(placements):
         pose, stamp_of = placement_of(message), (message.header.stamp.sec, message.header.stamp.nanosec)
         if pose is not None and stamp_of != burger.last_placement:  # a repeated initialpose is the same one
             burger.place(pose)
             burger.last_placement = stamp_of
+            message.header.stamp = stamp(burger.time)  # when it took effect: the period published next
+            placed.write(message)
     clock.write(Clock(clock=stamp(burger.time)))
     odoms.write(odom_message(burger))
     scans.write(scan_message(burger))
@@ -206,6 +210,9 @@ def _one_period(
         time.sleep(max(lag, 0.0))
     burger.step()
     return driven
+
+
+PLACED_TOPIC = "tb3rl/placed"  # the simulated robot's echo of an initialpose, stamped with the period it took effect
 
 
 def placement_of(message: Any) -> tuple[float, float, float] | None:
