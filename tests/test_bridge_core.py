@@ -172,6 +172,8 @@ def test_on_a_simulated_clock_the_driver_waits_for_odometry_as_new_as_the_scan()
     assert not driver.due(0.4)  # the scan of 0.4 is in, its odometry not yet
     driver.on_odom(Odom(0.0, 0.0, 0.0), 0.4)
     assert driver.due(0.4) and driver.step(0.4).reason == "policy" and len(seen) == 1
+    driver.on_scan(lds01([0.5] * 360), 0.2)  # an older scan that arrives late is dropped
+    assert driver.scan_time == 0.4 and driver.scan.min() > 1.0
     plain, _ = _driver()
     plain.set_goal([2.0, 0.0])
     assert plain.watchdog(0.4).reason == "stale scan"  # on a wall clock, no data yet is a stop

@@ -277,11 +277,15 @@ class Driver:
         self.status = "driving"
 
     def on_scan(self, scan: Scan, now: float) -> None:
+        """A scan taken at ``now``; one older than the scan in hand (overtaken on the wire) is dropped."""
+        if now < self.scan_time:
+            return
         self.scan, self.scan_time = scan_to_beams(scan, self.contract), now
         self.scan_touches = contact_anywhere(scan, self.contract)
 
     def on_odom(self, odom: Odom, now: float) -> None:
-        self.odom, self.odom_time = odom, now
+        if now >= self.odom_time:  # likewise
+            self.odom, self.odom_time = odom, now
 
     def due(self, now: float) -> bool:
         """A fresh scan since the last step, and a control period gone (a faster sensor is not stepped faster):

@@ -106,13 +106,15 @@ class _Node:
 
     def message_time(self, message: Any, now: float) -> float:
         """On the simulated clock a message counts from its own stamp, which also moves the clock on (in
-        lockstep the clock, odometry and scan of a step are published together and may arrive in any order)."""
+        lockstep the clock, odometry and scan of a step are published together and may arrive in any
+        order); it is recorded at that stamp, so a replay sorts it where the drive's clock had it."""
         if self.clock is None:
             return now
         from tb3rl.bridge.messages import seconds
 
-        self.sim_now = max(self.sim_now, seconds(message.header.stamp))
-        return self.sim_now
+        stamped = seconds(message.header.stamp)
+        self.sim_now = max(self.sim_now, stamped)
+        return stamped
 
     def record(self, topic: str, message: Any, now: float) -> None:
         if self.recorder is not None:
@@ -220,10 +222,10 @@ def _receive(driver: Driver, node: _Node, now: float) -> None:
                 if name == "goal_pose":
                     _take_goal(driver, node, goal_of(message), now)
                     continue
-                now = node.message_time(message, now)
-                node.record(f"/{name}", message, now)
+                at = node.message_time(message, now)
+                node.record(f"/{name}", message, at)
                 convert, handle = handlers[name]
-                handle(convert(message), now)
+                handle(convert(message), at)
             except MalformedMessage as error:
                 log.warning(f"{error}; stopping until a good one arrives")
                 if name == "goal_pose":
