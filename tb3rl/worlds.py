@@ -310,9 +310,8 @@ def parse_world(data: Mapping[str, Any], source: str = "world") -> World:
 
 def _validate_geometry(world: World, where: str) -> None:
     """Reject obstacles outside the arena and poses that are inside or touching obstacles."""
-    from tb3rl.sim.geometry import (
-        WorldGeometry,
-    )  # loads torch: not at `import tb3rl`, which a program's numerics precede
+    # loads torch: here, not at `import tb3rl`, which a program's numerics (tb3rl.numerics) must precede
+    from tb3rl.sim.geometry import WorldGeometry
 
     for i, obstacle in enumerate(world.obstacles):
         for vertex in obstacle.vertices():

@@ -165,7 +165,7 @@ def test_on_a_simulated_clock_the_driver_waits_for_odometry_as_new_as_the_scan()
     """In lockstep a step's scan and odometry share a stamp and arrive in either order; a stop sent before
     the robot has spoken would answer a period the policy never saw (both made a replay differ)."""
     driver, seen = _driver()
-    driver.await_odometry = True
+    driver.simulated_clock = True
     driver.set_goal([2.0, 0.0])
     assert driver.watchdog(0.4) is None  # the clock runs ahead of the first scan: nothing is stale yet
     driver.on_scan(lds01([2.0] * 360), 0.4)

@@ -42,7 +42,7 @@ class DriveConfig:
     goal: list[float] | None = None  # [x, y] in the odom frame; None: wait for goal_pose
     cmd_vel: str = "twist"  # twist (Humble) | twist_stamped (Jazzy)
     use_sim_time: bool = False  # follow the published clock (tb3rl-sim-robot, Gazebo) instead of the wall clock
-    stale_after_s: float | None = bounded(None, 0.0, 60.0, low_open=True)  # None: two control periods
+    stale_after_s: float | None = bounded(None, 0.0, 60.0, low_open=True)  # None: 1.5 control periods (Driver)
     exit_when_done: bool = False  # exit once the goal is reached or a collision reading stopped the robot
     max_seconds: float | None = bounded(None, 0.0, 10**7, low_open=True)  # of the followed clock, then stop
     # the test protocol over the wire instead of one goal: a world's test goals, each trials_per_goal times from

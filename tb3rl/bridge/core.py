@@ -256,7 +256,7 @@ class Driver:
     # odometry carry one stamp and arrive in either order, so without the wait a loaded machine steps on
     # the older odometry, and a replay of the bag would not see what the drive saw); no watchdog stop
     # before the first of both
-    await_odometry: bool = False
+    simulated_clock: bool = False
     scan: np.ndarray | None = None
     scan_touches: bool = False
     scan_time: float = -math.inf
@@ -291,14 +291,14 @@ class Driver:
         """A fresh scan since the last step, and a control period gone (a faster sensor is not stepped faster):
         the policy acts once per scan, as in training, never twice on the same one."""
         fresh = self.scan_time > self.last_step_time and now - self.last_step_time >= 0.9 * self.contract.control_dt
-        return fresh and (not self.await_odometry or self.odom_time >= self.scan_time)
+        return fresh and (not self.simulated_clock or self.odom_time >= self.scan_time)
 
     def watchdog(self, now: float) -> Command | None:
         """Between steps: a stop once the scan or odometry is stale (repeated every control period), else
         nothing (the robot keeps the last command until the next scan)."""
         if self.status != "driving" or now - self.last_watchdog_time < self.contract.control_dt:
             return None
-        if self.await_odometry and (self.scan is None or self.odom is None):
+        if self.simulated_clock and (self.scan is None or self.odom is None):
             # simulated time stands until the robot has spoken: a stop before its first scan would be taken
             # by a lockstep robot as the answer to a period the policy has not seen
             return None

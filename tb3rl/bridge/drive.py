@@ -164,7 +164,7 @@ def run_drive(cfg: Any, out_dir: Path) -> dict[str, Any]:
     require_cyclonedds()  # before the policy loads: a missing extra is the first thing to say
     check_drive_config(cfg)
     policy, contract = load_policy(cfg)
-    driver = Driver(policy, contract, cfg.stale_after_s, await_odometry=cfg.use_sim_time)
+    driver = Driver(policy, contract, cfg.stale_after_s, simulated_clock=cfg.use_sim_time)
     node = _Node(cfg, out_dir)
     steps, reason = 0, "max_seconds"
     with sigterm_as_interrupt():

@@ -32,7 +32,7 @@ def run_protocol(cfg: Any, out_dir: Path) -> dict[str, Any]:
     check_drive_config(cfg)
     world = world_from_config(cfg.protocol)
     policy, contract = load_policy(cfg)
-    driver = Driver(policy, contract, cfg.stale_after_s, await_odometry=cfg.use_sim_time)
+    driver = Driver(policy, contract, cfg.stale_after_s, simulated_clock=cfg.use_sim_time)
     node = _Node(cfg, out_dir)
     trials: list[dict[str, Any]] = []
     started = time.monotonic()

@@ -19,7 +19,7 @@ from gymnasium.vector.utils import batch_space
 
 from tb3rl.envs.config import EnvConfig
 from tb3rl.envs.gym_env import observation_space, step_info
-from tb3rl.envs.task import NavTask
+from tb3rl.envs.task import NavTask, check_num_envs
 from tb3rl.worlds import world_from_config
 
 
@@ -40,8 +40,7 @@ class TurtleBot3NavVectorEnv(gym.vector.VectorEnv):
         device: str = "cpu",
         **overrides: Any,
     ) -> None:
-        if num_envs < 1:
-            raise ValueError(f"num_envs: expected >= 1, got {num_envs}")
+        check_num_envs(num_envs)  # before any argument below is read
         if max_episode_steps is not None and overrides.setdefault("max_steps", max_episode_steps) != max_episode_steps:
             raise ValueError(
                 f"max_episode_steps={max_episode_steps} and max_steps={overrides['max_steps']} differ: "
