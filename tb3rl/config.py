@@ -16,7 +16,7 @@ from omegaconf import MISSING
 
 from tb3rl.envs.config import EnvConfig, env_config_from
 from tb3rl.errors import ConfigError
-from tb3rl.ranges import bounded, check_ranges
+from tb3rl.ranges import MAX_SEED, bounded, check_ranges
 from tb3rl.resources import conf_dir
 
 CONF_DIR = conf_dir()
@@ -156,7 +156,7 @@ class RunConfig:
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     logger: LoggerConfig = field(default_factory=LoggerConfig)
-    seed: int = bounded(0, 0, 2**63 - 1)
+    seed: int = bounded(0, 0, MAX_SEED)
     device: str = "auto"  # auto | cpu | cuda | cuda:N
     resume: bool = False  # continue from <run dir>/checkpoint.pt
     run_dir: str | None = None  # where artefacts go; None uses Hydra's output directory
@@ -171,7 +171,7 @@ class EvaluateConfig:
     label: str = "protocol"  # the evaluation's name under runs= (e.g. greedy, large); finished ones are skipped
     world: Any = None  # from the world group (world=third); None: the world it was trained in
     eval: EvalConfig = field(default_factory=EvalConfig)
-    seed: int = bounded(0, 0, 2**63 - 1)
+    seed: int = bounded(0, 0, MAX_SEED)
     device: str = "auto"
     out_dir: str | None = None  # None uses Hydra's output directory
     video: bool = False  # also animate test trials as GIFs in <out_dir>/video/ (Pillow)

@@ -15,6 +15,8 @@ from typing import Any
 
 from tb3rl.errors import ConfigError
 
+MAX_SEED = 2**63 - 1  # torch's generators take a signed 64-bit seed
+
 
 @dataclass(frozen=True)
 class Range:

@@ -10,7 +10,7 @@ from typing import Any
 
 from tb3rl import robot
 from tb3rl.errors import ConfigError
-from tb3rl.ranges import bounded
+from tb3rl.ranges import MAX_SEED, bounded
 
 CMD_VEL_TYPES = ("twist", "twist_stamped")
 DISTROS = ("humble", "jazzy")
@@ -79,6 +79,6 @@ class SimRobotConfig:
     lockstep_timeout_s: float = bounded(2.0, 0.01, 60.0)  # wall seconds to wait for a command in lockstep
     max_seconds: float | None = bounded(None, 0.0, 10**7, low_open=True)  # simulated seconds, then exit
     cmd_vel: str = "twist"  # twist (Humble) | twist_stamped (Jazzy)
-    seed: int = bounded(0, 0, 2**63 - 1)
+    seed: int = bounded(0, 0, MAX_SEED)
     out_dir: str | None = None  # None uses Hydra's output directory (contacts.json: body contact per placement)
     dds: DdsConfig = field(default_factory=DdsConfig)

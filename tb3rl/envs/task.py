@@ -16,15 +16,13 @@ from torch import Tensor
 
 from tb3rl.envs.config import EnvConfig
 from tb3rl.errors import ConfigError, shown
+from tb3rl.ranges import MAX_SEED
 from tb3rl.sim.base import SimParams, Simulator, wrap_angle
 from tb3rl.sim.geometry import LOOP_THRESHOLD, WorldGeometry
 from tb3rl.worlds import World
 
 OBSERVATION_SIZE_EXTRA = 2  # heading and distance follow the ranges
 MAX_GOAL_ROUNDS = 100  # rejection rounds before a goal region is declared too crowded
-
-
-MAX_SEED = 2**63 - 1  # torch's generators take a signed 64-bit seed
 
 
 def check_seed(seed: Any) -> None:

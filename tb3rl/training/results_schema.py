@@ -13,9 +13,10 @@ import re
 from collections.abc import Callable
 from typing import Any
 
+from tb3rl.ranges import MAX_SEED
+
 OUTCOMES = ("success", "collision", "timeout")  # how a test trial ends
 NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}")  # an algorithm's or a world's name
-MAX_SEED = 2**63 - 1
 MAX_TRIALS = 1_000_000
 
 
