@@ -2,12 +2,12 @@
 
 The paper's configuration collects one transition per update, so the collector's per-step
 TensorDict bookkeeping is half of a training step. Variants, each a fresh first-world pipeline
-(policy and exploration as the trainer builds them, no updates):
+(the Q-network's greedy actor and torchrl's epsilon-greedy module, no updates):
 
 - ``torchrl defaults``: every environment key (poses, goals, times, collision flags too) and the
   collector's trajectory ids, which uniform replay never reads;
-- ``trainer``: what ``tb3rl.training.train`` builds (``NavEnv(trace_keys=False)``,
-  ``track_traj_ids=False``) - the same transitions, fewer leaves to copy per step;
+- ``trainer``: the environment and collector the trainer builds (``NavEnv(trace_keys=False)``,
+  ``factories.make_collector``: ``track_traj_ids=False``) - the same transitions, fewer leaves to copy;
 - ``trainer, env.sim_compile=true``: the same with the compiled torch backend (about 30 s of
   compiling first; numbers within 1e-4 of eager, not bit-identical, so not the default).
 
@@ -28,6 +28,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
+from torchrl.modules import EGreedyModule
 
 from tb3rl.config import compose_config
 from tb3rl.envs.config import env_config_from
@@ -48,7 +49,7 @@ def make_steps(variant: str) -> Iterator[TensorDictBase]:
     nav_env = NavEnv(world_from_config(cfg.world), env_config_from(cfg), num_envs=1, seed=1, trace_keys=not lean)
     env = factories.with_episode_stats(nav_env)
     policy = TensorDictSequential(
-        factories.make_actor(cfg.network, env, cpu), factories.make_exploration(cfg.exploration, env, cpu)
+        factories.make_actor(cfg.network, env, cpu), EGreedyModule(env.action_spec_unbatched, eps_init=0.5, eps_end=0.5)
     )
     if lean:
         collector = factories.make_collector(env, policy, 1, cpu)

@@ -4,9 +4,9 @@ first world with DDQN (evaluated every --eval-every episodes), median over seeds
     python benchmarks/time_to_solve.py [--seeds 1 2 3] [--eval-every 20] [--max-episodes 600] [--together]
                                        [overrides ...]
 
-Each seed is a run of its own (``train.trainer`` selects the trainer: a population of one by
-default); ``--together`` trains the seeds as one population, each timed until its own solve.
-Extra arguments are Hydra overrides (e.g. train.num_envs=8 train.trainer=single train.compile=true).
+Each seed is a run of its own (a population of one); ``--together`` trains the seeds as one
+population, each timed until its own solve. Extra arguments are Hydra overrides (e.g.
+train.num_envs=8 train.learner=torchrl).
 """
 
 from __future__ import annotations

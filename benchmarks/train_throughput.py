@@ -4,7 +4,8 @@ Both train DQN (SB3 has no double DQN, so tb3rl runs ``algo=dqn``) on ``tb3rl/Tu
 (first world) with the authors' settings: batch 64, one gradient step per environment step, Adam
 2.5e-4, gamma 0.99, 1M buffer, learning starts at 64, target copy every 2000 steps, a 256x256 ReLU
 MLP (no dropout: SB3's MlpPolicy has none).
-Prints env-steps/s (updates included) and updates/s after a warm-up, and the ratio to SB3.
+tb3rl runs as ``launch/run.py`` does (a population of one), with each learner (``train.learner``).
+Prints env-steps/s (updates included) after a warm-up, and the ratio to SB3.
 
     python benchmarks/train_throughput.py [--frames 4000] [--warmup 1000]
 """
@@ -21,11 +22,11 @@ import numpy as np
 import torch
 
 from tb3rl.config import compose_config
+from tb3rl.training.job import train_job
 from tb3rl.training.plots import read_scalar_csv
-from tb3rl.training.train import train
 
 
-def sb3_steps_per_second(frames: int, warmup: int) -> tuple[float, float]:
+def sb3_steps_per_second(frames: int, warmup: int) -> float:
     import gymnasium as gym
     from stable_baselines3 import DQN
 
@@ -54,10 +55,10 @@ def sb3_steps_per_second(frames: int, warmup: int) -> tuple[float, float]:
     start = time.perf_counter()
     model.learn(total_timesteps=frames, reset_num_timesteps=False)
     rate = frames / (time.perf_counter() - start)
-    return rate, rate  # one update per step
+    return rate
 
 
-def tb3rl_steps_per_second(frames: int, warmup: int, extra: list[str]) -> tuple[float, float]:
+def tb3rl_steps_per_second(frames: int, warmup: int, extra: list[str]) -> float:
     with tempfile.TemporaryDirectory() as run_dir:
         cfg = compose_config(
             [
@@ -73,11 +74,9 @@ def tb3rl_steps_per_second(frames: int, warmup: int, extra: list[str]) -> tuple[
                 *extra,
             ]
         )
-        train(cfg)
+        train_job(cfg)
         steps, rates = read_scalar_csv(Path(run_dir) / "csv/scalars/train/steps_per_second.csv")
-        _, updates = read_scalar_csv(Path(run_dir) / "csv/scalars/train/updates_per_second.csv")
-        steady = steps > warmup
-        return float(np.mean(rates[steady])), float(np.mean(updates[steady]))
+        return float(np.mean(rates[steps > warmup]))
 
 
 def bare_update_rate(updates: int, one_graph: bool = False) -> float:
@@ -143,30 +142,25 @@ def main() -> None:
         f"machine: {platform.processor() or platform.machine()}, {torch.get_num_threads()} torch thread(s), "
         f"torch {torch.__version__}"
     )
-    rows = [("stable-baselines3 DQN (1 env)", *sb3_steps_per_second(args.frames, args.warmup))]
+    rows = [("stable-baselines3 DQN (1 env)", sb3_steps_per_second(args.frames, args.warmup))]
     variants = {
-        "tb3rl, 1 env, eager": ["train.num_envs=1"],
-        "tb3rl, 1 env, compiled": ["train.num_envs=1", "train.compile=true"],
-        "tb3rl, 8 envs, compiled": [
+        "tb3rl, stacked learner, 1 env": [],
+        "tb3rl, torchrl learner, 1 env": ["train.learner=torchrl"],
+        "tb3rl, stacked learner, 8 envs": ["train.num_envs=8", "algo.target_update.copy_on_episode_end=false"],
+        "tb3rl, torchrl learner, 8 envs": [
+            "train.learner=torchrl",
             "train.num_envs=8",
-            "train.compile=true",
-            "algo.target_update.copy_on_episode_end=false",
-        ],
-        "tb3rl, 16 envs, compiled": [
-            "train.num_envs=16",
-            "train.compile=true",
             "algo.target_update.copy_on_episode_end=false",
         ],
     }
     for name, extra in variants.items():
-        rows.append((name, *tb3rl_steps_per_second(args.frames, args.warmup, extra)))
+        rows.append((name, tb3rl_steps_per_second(args.frames, args.warmup, extra)))
     for name, one_graph in (("bare PyTorch update only (ceiling)", False), ("bare, fwd+bwd one compiled graph", True)):
-        bare = bare_update_rate(args.frames, one_graph)
-        rows.append((name, bare, bare))
+        rows.append((name, bare_update_rate(args.frames, one_graph)))
     baseline = rows[0][1]
-    print(f"\n{'trainer':36s} {'env-steps/s':>12s} {'updates/s':>10s} {'vs SB3':>7s}")
-    for name, rate, updates in rows:
-        print(f"{name:36s} {rate:12.0f} {updates:10.0f} {rate / baseline:6.2f}x")
+    print(f"\n{'trainer':36s} {'env-steps/s':>12s} {'vs SB3':>7s}  (one update a step: updates/s the same)")
+    for name, rate in rows:
+        print(f"{name:36s} {rate:12.0f} {rate / baseline:6.2f}x")
 
 
 if __name__ == "__main__":

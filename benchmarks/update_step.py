@@ -1,8 +1,9 @@
 """One DQN update of tb3rl's TorchRL pipeline, compiled three ways: CPU time per update.
 
-Same network, loss (torchrl ``DQNLoss``), fused Adam and batch 64 as the trainer, on a batch of real
-first-world transitions; no environment or replay buffer in the loop. Prints milliseconds of the
-process's CPU time (``time.process_time``, robust to other jobs on the cores) per update.
+Same network, loss (torchrl ``DQNLoss``), fused Adam and batch 64 as ``train.learner=torchrl``, on
+batches of real first-world transitions (random actions); no environment or replay buffer in the
+loop. Prints milliseconds of the process's CPU time (``time.process_time``, robust to other jobs on
+the cores) per update.
 
     python benchmarks/update_step.py [--updates 500] [--repeats 3]
 """
@@ -15,7 +16,6 @@ from collections.abc import Callable
 
 import torch
 from tensordict import TensorDictBase
-from tensordict.nn import TensorDictSequential
 
 from tb3rl.config import compose_config
 from tb3rl.envs.config import env_config_from
@@ -23,7 +23,7 @@ from tb3rl.envs.nav_env import NavEnv
 from tb3rl.training import factories
 from tb3rl.worlds import world_from_config
 
-VARIANTS = ("loss compiled (trainer)", "whole update compiled", "whole update, compiled autograd")
+VARIANTS = ("loss compiled", "whole update compiled", "whole update, compiled autograd")
 
 
 def make_update(variant: str) -> tuple[Callable[[TensorDictBase], None], list[TensorDictBase]]:
@@ -32,10 +32,9 @@ def make_update(variant: str) -> tuple[Callable[[TensorDictBase], None], list[Te
     torch.manual_seed(0)
     env = NavEnv(world_from_config(cfg.world), env_config_from(cfg), num_envs=1, seed=0)
     actor = factories.make_actor(cfg.network, env, torch.device("cpu"))
-    policy = TensorDictSequential(actor, factories.make_exploration(cfg.exploration, env, torch.device("cpu")))
     loss = factories.make_loss(cfg.algo, actor)
     optimizer = factories.make_optimizer(cfg.optim, loss)
-    rollout = env.rollout(512, policy, break_when_any_done=False).reshape(-1)
+    rollout = env.rollout(512, break_when_any_done=False).reshape(-1)
     batches = [rollout[i * 64 : (i + 1) * 64].clone() for i in range(8)]
 
     loss_only = variant == VARIANTS[0]

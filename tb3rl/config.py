@@ -120,11 +120,10 @@ class TrainConfig:
     stop_at_success_rate: float | None = bounded(None, 0.0, 1.0)  # stop once a periodic eval reaches this SR
     log_every_frames: int = bounded(1000, 1)
     progress: bool = True  # tqdm progress bar
-    compile: bool = False  # torch.compile the single trainer's loss (its speed-up: benchmarks/update_step.py)
     torch_threads: int | None = bounded(1, 1, 1024)  # intra-op threads; 1 is fastest for batch-64 updates
-    # population: tb3rl.population's stacked trainer, a single run being a population of one;
-    # single: the TorchRL DQNLoss trainer (how docs/results/full was made)
-    trainer: str = "population"
+    # how the members update (tb3rl.population.learner): stacked, all members in one update; torchrl,
+    # each member its own TorchRL loss module (for algorithms without a stacked update)
+    learner: str = "stacked"
 
 
 @dataclass
@@ -187,7 +186,7 @@ class ExportConfig:
     out_dir: str | None = None  # None uses Hydra's output directory
 
 
-TRAINERS = ("population", "single")
+LEARNERS = ("stacked", "torchrl")  # train.learner: tb3rl.population.learner
 DEVICE = re.compile(r"auto|cpu|cuda(:\d+)?")  # whether CUDA is there is checked where the job runs
 NETWORK_HEADS = ("q", "dueling")
 LOGGER_BACKENDS = {"csv": None, "tensorboard": "tensorboard", "mlflow": "mlflow", "wandb": "wandb"}  # -> package
@@ -252,8 +251,8 @@ def check_run_config(cfg: Any) -> None:
             f"replay_buffer.capacity: {cfg.replay_buffer.capacity} is below replay_buffer.batch_size "
             f"{cfg.replay_buffer.batch_size}; expected at least one batch of rows"
         )
-    if cfg.train.trainer not in TRAINERS:
-        raise ConfigError(f"train.trainer: unknown '{cfg.train.trainer}' (expected one of {list(TRAINERS)})")
+    if cfg.train.learner not in LEARNERS:
+        raise ConfigError(f"train.learner: unknown '{cfg.train.learner}' (expected one of {list(LEARNERS)})")
     check_logger(cfg.logger)
     check_network(cfg.network)
     check_distributional(cfg.algo, cfg.network)

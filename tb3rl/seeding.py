@@ -1,8 +1,7 @@
 """Independent random streams derived from one run seed (numpy's SeedSequence).
 
-The environment keeps the plain seed, as a single run's always has; a population member's agent
-(exploration, dropout, replay sampling) and each evaluation get their own stream, and so does the
-single trainer's prioritised sampler.
+The environment keeps the plain seed; a population member's agent (exploration, dropout, noise,
+replay sampling) and each evaluation get their own stream.
 """
 
 from __future__ import annotations
@@ -12,7 +11,7 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
-AGENT_STREAM, EVAL_STREAM, REPLAY_STREAM = 1, 2, 3
+AGENT_STREAM, EVAL_STREAM = 1, 2  # 3 was the single trainer's prioritised sampler
 
 
 def derived_seed(seed: int, stream: int) -> int:

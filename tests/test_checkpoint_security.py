@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 import torch
 
-from tb3rl.training.checkpoint import FORMAT, CheckpointError, load_checkpoint
-from tb3rl.training.train import train
+from tb3rl.training.checkpoint import POPULATION_FORMAT, CheckpointError, load_checkpoint
+from tb3rl.training.job import train_job
 
 from .helpers import TINY_RUN, compose_run
 from .test_pipeline import run_launcher
@@ -27,7 +27,7 @@ class _Payload:
 
 
 def _write_malicious(path: Path, marker: Path) -> None:
-    torch.save({"format": FORMAT, "config": {}, "payload": _Payload(marker)}, path)
+    torch.save({"format": POPULATION_FORMAT, "config": {}, "payload": _Payload(marker)}, path)
 
 
 def test_a_pickled_payload_is_refused_without_running(tmp_path: Path) -> None:
@@ -61,23 +61,22 @@ def test_launchers_refuse_a_payload_in_one_line(tmp_path: Path, launcher: str) -
 
 
 def test_real_checkpoints_load_weights_only_and_resume(tmp_path: Path) -> None:
-    train(compose_run(TINY_RUN, run_dir=tmp_path))
+    train_job(compose_run(TINY_RUN, run_dir=tmp_path))
     state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
-    assert state["format"] == FORMAT and isinstance(state["buffer"], dict)
+    assert state["format"] == POPULATION_FORMAT and isinstance(state["buffer"], dict)
     (tmp_path / "results.json").unlink()  # pretend the run was killed after its last checkpoint
-    assert train(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))["success_rate"] is not None
+    assert train_job(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))["success_rate"] is not None
 
 
 def test_a_checkpoint_with_missing_keys_or_wrong_shapes_is_one_line(tmp_path: Path) -> None:
-    train(compose_run(TINY_RUN, run_dir=tmp_path))
+    train_job(compose_run(TINY_RUN, run_dir=tmp_path))
     (tmp_path / "results.json").unlink()
     path = tmp_path / "checkpoint.pt"
     state = torch.load(path, weights_only=True)
     torch.save({k: v for k, v in state.items() if k != "optimizer"}, path)
     with pytest.raises(CheckpointError, match=r"lacks \['optimizer'\]"):
-        train(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))
-    first = next(iter(state["actor"]))
-    state["actor"][first] = torch.zeros(3, 3)
+        train_job(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))
+    state["network"][0] = torch.zeros(3, 3)
     torch.save(state, path)
-    with pytest.raises(CheckpointError, match="does not fit this run"):
-        train(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))
+    with pytest.raises(CheckpointError, match="do not fit this population"):
+        train_job(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))

@@ -27,15 +27,11 @@ def build_everything(cfg) -> None:
     device = torch.device("cpu")
     env = factories.with_episode_stats(NavEnv(world_from_config(cfg.world), env_config_from(cfg), num_envs=2))
     actor = factories.make_actor(cfg.network, env, device, cfg.algo)
-    exploration = factories.make_exploration(cfg.exploration, env, device)
     loss = factories.make_loss(cfg.algo, actor)
     factories.make_target_updater(cfg.algo, loss)
     factories.make_optimizer(cfg.optim, loss)
-    buffer = factories.make_replay_buffer(cfg.replay_buffer, device)
-    td = env.rollout(3)
-    buffer.extend(td.reshape(-1).select(*factories.TRANSITION_KEYS))
-    exploration(actor(env.reset()))
-    assert loss(buffer.sample(2))["loss"].isfinite()
+    transitions = env.rollout(3, actor).reshape(-1).select(*factories.TRANSITION_KEYS)
+    assert loss(transitions)["loss"].isfinite()
 
 
 def test_groups_hold_the_expected_options() -> None:

@@ -9,8 +9,8 @@ import pytest
 import torch
 
 from tb3rl.errors import ConfigError
+from tb3rl.training.job import train_job
 from tb3rl.training.run_folder import RunFolderError, exclusive
-from tb3rl.training.train import train
 
 from .helpers import TINY_RUN, compose_run
 from .test_pipeline import run_launcher
@@ -24,9 +24,9 @@ def test_a_second_writer_is_refused_and_changes_nothing(tmp_path: Path) -> None:
     with exclusive(tmp_path):
         before = _snapshot(tmp_path)
         with pytest.raises(RunFolderError, match="in use by another run"):
-            train(compose_run(TINY_RUN, run_dir=tmp_path))
+            train_job(compose_run(TINY_RUN, run_dir=tmp_path))
         assert _snapshot(tmp_path) == before
-    train(compose_run(TINY_RUN, run_dir=tmp_path))  # the lock goes with its holder
+    train_job(compose_run(TINY_RUN, run_dir=tmp_path))  # the lock goes with its holder
     assert (tmp_path / "results.json").is_file()
 
 
@@ -39,7 +39,7 @@ def test_results_without_a_checkpoint_are_not_overwritten(tmp_path: Path) -> Non
 
 def test_evaluating_into_a_training_run_is_refused(tmp_path: Path) -> None:
     run = tmp_path / "run"
-    train(compose_run(TINY_RUN, run_dir=run))
+    train_job(compose_run(TINY_RUN, run_dir=run))
     before = _snapshot(run)
     result = run_launcher([f"checkpoint={run}/checkpoint.pt", f"out_dir={run}"], cwd=tmp_path, script="evaluate.py")
     assert result.returncode != 0 and "already holds a run's results or checkpoint" in result.stderr
@@ -52,16 +52,16 @@ def test_evaluating_into_a_training_run_is_refused(tmp_path: Path) -> None:
     ids=["truncated", "a list", "impossible values"],
 )
 def test_a_damaged_results_file_is_evaluated_again_on_resume(tmp_path: Path, damaged: str) -> None:
-    train(compose_run(TINY_RUN, run_dir=tmp_path))
+    train_job(compose_run(TINY_RUN, run_dir=tmp_path))
     whole = json.loads((tmp_path / "results.json").read_text())
     (tmp_path / "results.json").write_text(damaged)  # a kill in an old-style write, or a hand edit
-    train(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))
+    train_job(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))
     assert json.loads((tmp_path / "results.json").read_text()) == whole
     assert not list(tmp_path.glob("*.tmp"))
 
 
 def test_results_are_written_after_everything_else(tmp_path: Path) -> None:
-    train(compose_run(TINY_RUN, run_dir=tmp_path))
+    train_job(compose_run(TINY_RUN, run_dir=tmp_path))
     results = (tmp_path / "results.json").stat().st_mtime_ns
     for name in ("trajectories.json", "test_trajectories.png", "timing.json", "learning_curve.png"):
         assert (tmp_path / name).stat().st_mtime_ns <= results, name

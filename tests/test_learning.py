@@ -9,14 +9,14 @@ from pathlib import Path
 
 import pytest
 
-from tb3rl.training.train import train
+from tb3rl.training.job import train_job
 
 from .helpers import compose_run
 
 
 @pytest.mark.slow
 def test_ddqn_learns_the_first_world(tmp_path: Path) -> None:
-    metrics = train(
+    metrics = train_job(
         compose_run(
             [
                 "algo=ddqn",

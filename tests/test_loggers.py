@@ -22,12 +22,11 @@ def _csv_scalars(run: Path) -> dict[str, list[tuple[int, float]]]:
     return scalars
 
 
-@pytest.mark.parametrize("trainer", ["population", "single"])
-def test_tensorboard_gets_the_csv_files_scalars(trainer: str, tmp_path: Path) -> None:
+def test_tensorboard_gets_the_csv_files_scalars(tmp_path: Path) -> None:
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     run = tmp_path / "run"
-    train_job(compose_run([*TINY_RUN, "logger=tensorboard", f"train.trainer={trainer}"], run_dir=run))
+    train_job(compose_run([*TINY_RUN, "logger=tensorboard"], run_dir=run))
     events = EventAccumulator(str(run / "tensorboard" / "run"))
     events.Reload()
     written = {tag: [(e.step, e.value) for e in events.Scalars(tag)] for tag in events.Tags()["scalars"]}

@@ -14,10 +14,9 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from tb3rl.envs.config import env_config_from
+from tb3rl.population.trainer import Population
 from tb3rl.training.checkpoint import CheckpointError
-from tb3rl.training.train import _Run, train
-from tb3rl.worlds import world_from_config
+from tb3rl.training.job import train_job
 
 from .helpers import TINY_RUN, compose_run, same_run
 
@@ -62,7 +61,6 @@ def test_paper_subset_sweep_shares_folders_with_a_larger_sweep(tmp_path: Path) -
         "world=first",
         "algo=dqn",
         "train.budget_scale=0.001",
-        "train.compile=false",
         "eval.trials_per_goal=1",
         "env.max_steps=60",
         f"hydra.sweep.dir={tmp_path}/sweep",
@@ -80,7 +78,7 @@ def test_paper_subset_sweep_shares_folders_with_a_larger_sweep(tmp_path: Path) -
 
 
 def test_run_folder_holds_every_artefact(tmp_path: Path) -> None:
-    metrics = train(compose_run(TINY_RUN, run_dir=tmp_path))
+    metrics = train_job(compose_run(TINY_RUN, run_dir=tmp_path))
     for name in ("results.json", "checkpoint.pt", "learning_curve.png", "test_trajectories.png", "trajectories.json"):
         assert (tmp_path / name).is_file(), name
     scalars = tmp_path / "csv" / "scalars"
@@ -95,18 +93,18 @@ def test_run_folder_holds_every_artefact(tmp_path: Path) -> None:
     assert results["counters"]["frames"] >= 300
     # resuming a finished run (as a resumed sweep does) returns its results without training again
     before = (tmp_path / "results.json").stat().st_mtime_ns
-    again = train(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))
+    again = train_job(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))
     assert again == metrics and (tmp_path / "results.json").stat().st_mtime_ns == before
 
 
 def test_same_seed_same_results_on_cpu(tmp_path: Path) -> None:
     first = tmp_path / "a"
     second = tmp_path / "b"
-    train(compose_run([*TINY_RUN, "seed=3"], run_dir=first))
-    train(compose_run([*TINY_RUN, "seed=3"], run_dir=second))
+    train_job(compose_run([*TINY_RUN, "seed=3"], run_dir=first))
+    train_job(compose_run([*TINY_RUN, "seed=3"], run_dir=second))
     assert (first / "results.json").read_text() == (second / "results.json").read_text()
     other = tmp_path / "c"
-    train(compose_run([*TINY_RUN, "seed=4"], run_dir=other))
+    train_job(compose_run([*TINY_RUN, "seed=4"], run_dir=other))
     a = (first / "csv/scalars/train/episode_reward.csv").read_text()
     assert a == (second / "csv/scalars/train/episode_reward.csv").read_text()
     assert a != (other / "csv/scalars/train/episode_reward.csv").read_text()
@@ -115,8 +113,8 @@ def test_same_seed_same_results_on_cpu(tmp_path: Path) -> None:
 def test_periodic_evaluation_leaves_training_unchanged(tmp_path: Path) -> None:
     """The paper experiment evaluates along the way; that must not move training's random streams."""
     plain, evaluated = tmp_path / "plain", tmp_path / "evaluated"
-    train(compose_run([*TINY_RUN, "seed=5"], run_dir=plain))
-    train(compose_run([*TINY_RUN, "seed=5", "train.eval_every_episodes=2"], run_dir=evaluated))
+    train_job(compose_run([*TINY_RUN, "seed=5"], run_dir=plain))
+    train_job(compose_run([*TINY_RUN, "seed=5", "train.eval_every_episodes=2"], run_dir=evaluated))
     for name in ("episode_reward.csv", "episode_length.csv"):
         assert (plain / "csv/scalars/train" / name).read_text() == (evaluated / "csv/scalars/train" / name).read_text()
     assert json.loads((evaluated / "results.json").read_text())["periodic_eval"]
@@ -124,11 +122,11 @@ def test_periodic_evaluation_leaves_training_unchanged(tmp_path: Path) -> None:
     assert plain_eval == json.loads((evaluated / "results.json").read_text())["eval"]
 
 
-@pytest.mark.slow  # a minute; the default trainer's kill-and-resume test is in test_population.py
+@pytest.mark.slow  # a minute; the stacked learner's kill-and-resume test is in test_population.py
 def test_resume_after_sigkill_finishes_without_duplicate_rows_and_as_if_uninterrupted(tmp_path: Path) -> None:
-    """The single trainer (train.trainer=single) killed mid-run and resumed: the uninterrupted run."""
+    """The TorchRL-loss learner (train.learner=torchrl) killed mid-run and resumed: the uninterrupted run."""
     overrides = [
-        "train.trainer=single",
+        "train.learner=torchrl",
         "train.episodes=40",
         "train.progress=false",
         "train.checkpoint_every_episodes=5",
@@ -181,7 +179,7 @@ def test_resume_after_sigkill_finishes_without_duplicate_rows_and_as_if_uninterr
 def test_corrupt_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
     (tmp_path / "checkpoint.pt").write_bytes(b"not a checkpoint at all")
     with pytest.raises(CheckpointError, match="is unreadable"):
-        train(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))
+        train_job(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))
     result = run_launcher([*TINY_RUN, "resume=true", f"run_dir={tmp_path}"], cwd=tmp_path)
     assert result.returncode != 0
     assert result.stderr.strip().splitlines()[-1].startswith("error: checkpoint")
@@ -189,13 +187,13 @@ def test_corrupt_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
 
 
 def test_mismatched_checkpoint_names_the_difference(tmp_path: Path) -> None:
-    train(compose_run(TINY_RUN, run_dir=tmp_path))
+    train_job(compose_run(TINY_RUN, run_dir=tmp_path))
     with pytest.raises(CheckpointError, match=r"network.dropout: checkpoint has 0.2, this run has 0.0"):
-        train(compose_run([*TINY_RUN, "network=mlp3x256", "resume=true"], run_dir=tmp_path))
+        train_job(compose_run([*TINY_RUN, "network=mlp3x256", "resume=true"], run_dir=tmp_path))
 
 
 def test_evaluate_launcher_on_a_saved_agent(tmp_path: Path) -> None:
-    train(compose_run(TINY_RUN, run_dir=tmp_path / "run"))
+    train_job(compose_run(TINY_RUN, run_dir=tmp_path / "run"))
     result = subprocess.run(
         [
             sys.executable,
@@ -225,61 +223,48 @@ def test_checkpoint_from_an_older_schema_still_resumes(tmp_path: Path) -> None:
         check_compatible(saved, {"env": {"goal_radius": 0.35, "sim_compile": False}, "seed": 1}, tmp_path)
 
 
-def test_update_batches_drawn_together_match_one_at_a_time(tmp_path: Path) -> None:
-    """With several updates per collector batch, one buffer draw split in batches is the same
-    rows as drawing each batch on its own (the buffer does not change between those updates)."""
-    cfg = compose_run([*TINY_RUN, "train.num_envs=4"], run_dir=tmp_path)
-    run = _Run(cfg, tmp_path, world_from_config(cfg.world), env_config_from(cfg))
-    run.buffer.extend(TensorDict({"row": torch.arange(1000)}, batch_size=[1000]))
-    torch.manual_seed(0)
-    together = [batch["row"] for batch in run._samples(4)]
-    torch.manual_seed(0)
-    one_at_a_time = [run.buffer.sample(cfg.replay_buffer.batch_size)["row"] for _ in range(4)]
-    assert [len(rows) for rows in together] == [cfg.replay_buffer.batch_size] * 4
-    assert all(torch.equal(a, b) for a, b in zip(together, one_at_a_time, strict=True))
-    assert not torch.equal(together[0], together[1])
-
-
 def test_prioritised_replay_is_repeatable_and_resumes_exactly(tmp_path: Path) -> None:
     """Its sampler draws from a generator seeded by the run and checkpointed with the priorities."""
     prioritized = [*TINY_RUN, "replay_buffer.prioritized=true", "train.checkpoint_every_episodes=0"]
     for name in ("a", "b"):
-        train(compose_run([*prioritized, "train.frames=600"], run_dir=tmp_path / name))
+        train_job(compose_run([*prioritized, "train.frames=600"], run_dir=tmp_path / name))
     csv = Path("csv/scalars/train/episode_reward.csv")
     assert (tmp_path / "a" / csv).read_text() == (tmp_path / "b" / csv).read_text()
     # stopped at 300 frames and continued to 600: the run that never stopped
-    train(compose_run([*prioritized, "train.frames=300"], run_dir=tmp_path / "c"))
+    train_job(compose_run([*prioritized, "train.frames=300"], run_dir=tmp_path / "c"))
     state = torch.load(tmp_path / "c" / "checkpoint.pt", weights_only=True)
-    assert state["priorities"]["sum"].shape == (300,) and state["priorities"]["sum"].std() > 0
+    priorities = state["buffer"]["priorities"]["sum"]
+    assert priorities.shape[-1] == 300 and priorities.std() > 0
     (tmp_path / "c" / "results.json").unlink()
-    train(compose_run([*prioritized, "train.frames=600", "resume=true"], run_dir=tmp_path / "c"))
+    train_job(compose_run([*prioritized, "train.frames=600", "resume=true"], run_dir=tmp_path / "c"))
     assert (tmp_path / "c" / csv).read_text() == (tmp_path / "a" / csv).read_text()
     whole, resumed = (json.loads((tmp_path / n / "results.json").read_text()) for n in ("a", "c"))
     assert whole == resumed
 
 
-def test_the_single_trainer_with_several_envs_resumes_an_episode_cut_by_a_checkpoint(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
+def test_several_envs_resume_an_episode_cut_by_a_checkpoint(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """Four environments: a checkpoint at one's episode end cuts the others' episodes; killed right
     after it and resumed, their logged rewards and lengths are the uninterrupted run's."""
-    args = [*TINY_RUN, "train.trainer=single", "train.num_envs=4", "train.frames=600", "env.max_steps=40"]
-    train(compose_run(args, run_dir=tmp_path / "whole"))
-    checkpoint, saves = _Run.checkpoint, []
+    args = [*TINY_RUN, "train.num_envs=4", "train.frames=600", "env.max_steps=40"]
+    train_job(compose_run(args, run_dir=tmp_path / "whole"))
+    save = Population.save
 
-    def checkpoint_then_die(self: _Run) -> None:
-        checkpoint(self)
-        saves.append(self.counters["episodes"])
-        if len(saves) == 2:
+    def save_then_die(self: Population, members: list) -> None:
+        save(self, members)
+        in_flight = torch.load(self.members[0].checkpoint_path, weights_only=True)["episodes_in_flight"]
+        if (in_flight["step_count"] > 0).any():  # the first checkpoint that cuts an episode
             raise KeyboardInterrupt
 
-    monkeypatch.setattr(_Run, "checkpoint", checkpoint_then_die)
+    monkeypatch.setattr(Population, "save", save_then_die)
+    handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
     with pytest.raises(KeyboardInterrupt):
-        train(compose_run(args, run_dir=tmp_path / "killed"))
-    monkeypatch.setattr(_Run, "checkpoint", checkpoint)
+        train_job(compose_run(args, run_dir=tmp_path / "killed"))
+    # the signals ignored while the notes were written are given back (a caller keeps its Ctrl-C)
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == handlers
+    monkeypatch.setattr(Population, "save", save)
     cut = torch.load(tmp_path / "killed" / "checkpoint.pt", weights_only=True)["episodes_in_flight"]
     assert (cut["step_count"] > 0).any()
-    train(compose_run([*args, "resume=true"], run_dir=tmp_path / "killed"))
+    train_job(compose_run([*args, "resume=true"], run_dir=tmp_path / "killed"))
     same_run(tmp_path / "whole", tmp_path / "killed")
 
 

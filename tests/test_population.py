@@ -17,9 +17,10 @@ from tensordict import TensorDict
 from tb3rl.analysis.report import write_report
 from tb3rl.errors import ConfigError
 from tb3rl.population import train_population
+from tb3rl.population.loss_learner import LossModuleLearner
 from tb3rl.population.stacked import StackedLearner, StackedQNetwork
 from tb3rl.training import factories
-from tb3rl.training.checkpoint import FORMAT, POPULATION_FORMAT
+from tb3rl.training.checkpoint import LAST_SINGLE_TRAINER_COMMIT, POPULATION_FORMAT, SINGLE_RUN_FORMAT, CheckpointError
 from tb3rl.training.nstep import STEPS_KEY
 
 from .helpers import TINY_RUN, compose_run, same_run
@@ -31,7 +32,7 @@ POPULATION_RUN = [*TINY_RUN, "train.frames=600", "env.max_steps=40"]
 def _random_batches(members: int, count: int, seed: int = 0) -> list[TensorDict]:
     g = torch.Generator().manual_seed(seed)
     shape = (members, 64)
-    return [
+    batches = [
         TensorDict(
             {
                 "observation": torch.randn(*shape, 26, generator=g),
@@ -44,6 +45,9 @@ def _random_batches(members: int, count: int, seed: int = 0) -> list[TensorDict]
         )
         for _ in range(count)
     ]
+    for batch in batches:
+        batch["next", "done"] = batch["next", "terminated"]
+    return batches
 
 
 @pytest.mark.parametrize(
@@ -66,9 +70,9 @@ def _random_batches(members: int, count: int, seed: int = 0) -> list[TensorDict]
 def test_stacked_update_equals_separate_torchrl_updates(
     network: str, double: bool, n_step: int, prioritized: bool
 ) -> None:
-    """P members updated together = P TorchRL DQNLoss + Adam updates of the same networks on the same
-    batches (n-step batches: transitions of 1 to n steps, discounted by TorchRL's gamma^m; prioritised
-    ones: importance weights, and the squared TD errors TorchRL writes back as priorities; noisy
+    """P members updated together = the TorchRL-loss learner's P DQNLoss + Adam updates of the same
+    networks on the same batches (n-step batches: transitions of 1 to n steps, discounted by TorchRL's
+    gamma^m; prioritised ones: importance weights, and the squared TD errors TorchRL writes back as priorities; noisy
     layers: the references get each member's new noise after every update; targets copy it only at
     the authors' episode-end copy, as TorchRL's updaters move parameters only; C51 and Rainbow:
     TorchRL's DistributionalDQNLoss, whose per-sample cross-entropy is the priority)."""
@@ -86,40 +90,29 @@ def test_stacked_update_equals_separate_torchrl_updates(
     support = torch.linspace(atoms.v_min, atoms.v_max, atoms.atoms) if cfg.algo.loss.distributional else None
     double_dqn = torch.tensor([double] * members)
     learner = StackedLearner(stacked, double_dqn, cfg.algo, cfg.optim, cfg.exploration, streams, support)
-    references = []
-    for actor in actors:
-        loss = factories.make_loss(cfg.algo, actor)
-        updater, optimizer = factories.make_target_updater(cfg.algo, loss), factories.make_optimizer(cfg.optim, loss)
-        references.append((actor, loss, updater, optimizer))
+    reference_streams = [torch.Generator().manual_seed(20 + p) for p in range(members)]
+    algos = [cfg.algo] * members
+    reference = LossModuleLearner(actors, algos, cfg.network, cfg.optim, cfg.exploration, reference_streams)
     lengths = torch.Generator().manual_seed(1)
     for step, batch in enumerate(_random_batches(members, steps)):
         if step == 2:  # the authors' episode-end copy, for members 0 and 2 (noisy: their noise too)
             learner.copy_targets(torch.tensor([0, 2]))
-            for p in (0, 2):
-                factories.copy_target(references[p][1])
+            reference.copy_targets(torch.tensor([0, 2]))
         if n_step > 1:
             batch[STEPS_KEY] = torch.randint(1, n_step + 1, (members, 64, 1), generator=lengths).float()
         weights = torch.rand(members, 64, generator=lengths) + 0.1 if prioritized else None
-        learner.update(batch, None, weights)
-        for p, (_, loss, updater, optimizer) in enumerate(references):
-            sample = batch[p].clone()
-            sample["next", "done"] = sample["next", "terminated"]
-            if prioritized:
-                sample["priority_weight"] = weights[p]
-            optimizer.zero_grad()
-            loss(sample)["loss"].backward()
-            optimizer.step()
-            updater.step()
-            if prioritized:
-                assert torch.allclose(learner.priorities[p], sample["td_error"].flatten(), rtol=1e-4, atol=1e-5)
-                assert sample["td_error"].std() > 0
-        for p, (actor, *_rest) in enumerate(references if cfg.network.noisy else ()):
+        losses = learner.update(batch, None, weights)
+        assert torch.allclose(losses, reference.update(batch, None, weights), rtol=1e-4, atol=1e-6)
+        if prioritized:
+            assert torch.allclose(learner.priorities, reference.priorities, rtol=1e-4, atol=1e-5)
+            assert reference.priorities.std() > 0
+        for p, actor in enumerate(actors if cfg.network.noisy else ()):
             template = factories.make_actor(cfg.network, _spec_env(), torch.device("cpu"), cfg.algo)
             drawn = stacked.member_state(p, template)
             noise = {k: v for k, v in drawn.items() if k.endswith("_epsilon")}
             assert all(not torch.equal(v, actor.state_dict()[k]) for k, v in noise.items())  # new after the update
             actor.load_state_dict(noise, strict=False)
-    for p, (actor, *_rest) in enumerate(references):
+    for p, actor in enumerate(actors):
         template = factories.make_actor(cfg.network, _spec_env(), torch.device("cpu"), cfg.algo)
         mine = stacked.member_state(p, template)
         for key, value in actor.state_dict().items():
@@ -284,15 +277,6 @@ def test_population_sweep_resumes_after_sigkill_as_if_uninterrupted(tmp_path: Pa
     assert again.returncode == 0 and again.stdout.count("already finished") == 3
 
 
-def test_jobs_a_population_cannot_train_run_on_their_own(tmp_path: Path) -> None:
-    args = [*SWEEP, "seed=1,2", "train.trainer=single", "train.episodes=3", f"hydra.sweep.dir={tmp_path}/sweep"]
-    result = run_launcher(args, cwd=tmp_path)
-    assert result.returncode == 0, result.stderr[-2000:]
-    assert "trains on its own: train.trainer=single" in result.stdout + result.stderr
-    checkpoints = [torch.load(p, weights_only=True)["format"] for p in (tmp_path / "sweep").glob("*/checkpoint.pt")]
-    assert checkpoints == ["tb3rl-checkpoint/1"] * 2
-
-
 def test_a_bad_value_in_a_population_sweep_is_one_line(tmp_path: Path) -> None:
     composed = run_launcher([*SWEEP, "train.num_envs=0", f"hydra.sweep.dir={tmp_path}/a"], cwd=tmp_path)
     assert composed.returncode == 2  # the first value of every sweep is checked before any job starts
@@ -315,36 +299,40 @@ def test_a_single_run_is_a_population_of_one(tmp_path: Path) -> None:
     assert torch.load(tmp_path / "single" / "checkpoint.pt", weights_only=True)["format"] == POPULATION_FORMAT
 
 
-def test_train_trainer_selects_the_torchrl_trainer_and_a_bad_name_is_one_line(tmp_path: Path) -> None:
-    single = run_launcher([*TINY_RUN, "train.trainer=single", f"run_dir={tmp_path}/a"], cwd=tmp_path)
-    assert single.returncode == 0, single.stderr[-2000:]
-    assert torch.load(tmp_path / "a" / "checkpoint.pt", weights_only=True)["format"] == FORMAT
-    (tmp_path / "a" / "results.json").unlink()  # killed after its last checkpoint, resumed on the other trainer
-    other = run_launcher([*TINY_RUN, "resume=true", f"run_dir={tmp_path}/a"], cwd=tmp_path)
-    assert other.returncode == 1
-    hint = "(a single-trainer run's: continue it with train.trainer=single)"
-    assert other.stderr.strip().splitlines()[-1].endswith(hint), other.stderr[-2000:]
-    bad = run_launcher([*TINY_RUN, "train.trainer=pop", f"run_dir={tmp_path}/b"], cwd=tmp_path)
-    assert bad.returncode == 2
-    expected = "error: train.trainer: unknown 'pop' (expected one of ['population', 'single'])"
-    assert bad.stderr.strip().splitlines()[-1] == expected
+def test_a_single_trainer_checkpoint_evaluates_but_is_not_continued(tmp_path: Path) -> None:
+    """A ``tb3rl-checkpoint/1`` file (docs/results/full) still loads for evaluation; a resume of it is
+    refused in one line naming the last commit that trains it."""
+    from tb3rl.training.evaluate import load_actor
+    from tb3rl.training.job import train_job
+
+    train_job(compose_run(TINY_RUN, run_dir=tmp_path))
+    state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
+    keys = ("config", "actor", "loss", "optimizer", "counters", "recent_success", "periodic_eval", "rng")
+    old = {key: state.get(key, {}) for key in keys}  # the single trainer's keys, the actor's layout the same
+    torch.save({**old, "format": SINGLE_RUN_FORMAT}, tmp_path / "checkpoint.pt")
+    agent = load_actor(tmp_path / "checkpoint.pt", torch.device("cpu"))
+    assert all(torch.equal(value, state["actor"][key]) for key, value in agent.actor.state_dict().items())
+    (tmp_path / "results.json").unlink()  # killed after its last checkpoint
+    with pytest.raises(CheckpointError) as refused:
+        train_job(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))
+    message = str(refused.value)
+    assert "\n" not in message and f"continue it with commit {LAST_SINGLE_TRAINER_COMMIT}" in message
 
 
-@pytest.mark.parametrize("trainer", ["population", "single"])
-def test_checkpoints_without_the_buffer_are_light_and_still_resume(tmp_path: Path, trainer: str, capsys) -> None:
+def test_checkpoints_without_the_buffer_are_light_and_still_resume(tmp_path: Path, capsys) -> None:
     from tb3rl.training.job import train_job
 
     sizes = {}
     for keep in (True, False):
         run_dir = tmp_path / str(keep)
-        args = [*TINY_RUN, f"train.trainer={trainer}", f"train.checkpoint_buffer={str(keep).lower()}"]
+        args = [*TINY_RUN, f"train.checkpoint_buffer={str(keep).lower()}"]
         train_job(compose_run(args, run_dir=run_dir))
         sizes[keep] = (run_dir / "checkpoint.pt").stat().st_size
         state = torch.load(run_dir / "checkpoint.pt", weights_only=True)
         assert (state["buffer"] is None) == (not keep)
     assert sizes[True] - sizes[False] > 300 * 2 * 26 * 4  # at least the 300 rows' two observations, float32
     (tmp_path / "False" / "results.json").unlink()  # killed after its last checkpoint
-    args = [*TINY_RUN, f"train.trainer={trainer}", "train.checkpoint_buffer=false", "train.frames=400", "resume=true"]
+    args = [*TINY_RUN, "train.checkpoint_buffer=false", "train.frames=400", "resume=true"]
     train_job(compose_run(args, run_dir=tmp_path / "False"))
     assert "holds no replay buffer" in capsys.readouterr().out
     assert json.loads((tmp_path / "False" / "results.json").read_text())["counters"]["frames"] >= 400
@@ -385,6 +373,9 @@ def test_a_population_whose_replay_does_not_fit_is_one_line_and_the_launcher_spl
         pytest.param("network=noisy", ("dqn", "ddqn"), marks=pytest.mark.slow),
         pytest.param("", ("c51", "c51"), marks=pytest.mark.slow),
         pytest.param("", ("rainbow", "rainbow"), marks=pytest.mark.slow),
+        # the TorchRL-loss learner, dropout drawn from each member's own stream: in the default suite
+        ("train.learner=torchrl", ("dqn", "ddqn")),
+        pytest.param("train.learner=torchrl", ("rainbow", "rainbow"), marks=pytest.mark.slow),
     ],
 )
 def test_a_rainbow_part_in_a_population_is_independent_and_resumes_exactly(
@@ -396,7 +387,7 @@ def test_a_rainbow_part_in_a_population_is_independent_and_resumes_exactly(
     priorities or its noise, and the episode it was in the middle of)."""
     from tb3rl.population.trainer import Population
 
-    extra = [*([variant] if variant else []), "train.checkpoint_every_episodes=4"]
+    extra = [*variant.split(), "train.checkpoint_every_episodes=4"]
     first, second = f"{algos[0]}_1", f"{algos[1]}_2"
     whole = _population(tmp_path / "whole", [1, 2], list(algos), extra=extra)
     alone = _population(tmp_path / "alone", [2], [algos[1]], extra=extra)
@@ -406,7 +397,7 @@ def test_a_rainbow_part_in_a_population_is_independent_and_resumes_exactly(
     assert state["n_step"] is None if cfg.algo.n_step == 1 else len(state["n_step"]) == cfg.algo.n_step
     if cfg.replay_buffer.prioritized:
         assert state["buffer"]["priorities"]["sum"].std() > 0  # the updates rewrote them
-    if cfg.network.noisy:  # the noise of the online network was redrawn since the target's last copy
+    if cfg.network.noisy and cfg.train.learner == "stacked":  # online noise redrawn since the target's last copy
         assert len(state["noise"]) == 3 and not torch.equal(state["noise"][0], state["target_noise"][0])
     save, saves = Population.save, []
     # the tiny run's noisy greedy robots all time out together: no checkpoint falls inside an episode

@@ -218,14 +218,16 @@ def test_prioritised_replay_samples_by_priority_and_weights_the_loss_as_torchrl_
     TorchRL's DQNLoss writes squared TD errors as the priorities (Schaul: absolute) and reduces the
     weighted loss to sum(w l) / sum(w) (Schaul: mean(w l))."""
     from omegaconf import OmegaConf
-    from torchrl.data import Categorical
+    from torchrl.data import Categorical, LazyTensorStorage, TensorDictPrioritizedReplayBuffer
     from torchrl.modules import QValueActor
 
     from tb3rl.config import AlgoConfig, ReplayBufferConfig
-    from tb3rl.training.factories import make_loss, make_replay_buffer
+    from tb3rl.training.factories import make_loss
 
     config = OmegaConf.merge(OmegaConf.structured(ReplayBufferConfig), {"prioritized": True, "capacity": 16})
-    buffer = make_replay_buffer(config, torch.device("cpu"), seed=0)
+    buffer = TensorDictPrioritizedReplayBuffer(
+        alpha=config.alpha, beta=config.beta, storage=LazyTensorStorage(16), generator=torch.Generator().manual_seed(0)
+    )
     buffer.extend(TensorDict({"x": torch.arange(4.0)}, [4]))
     errors = torch.tensor([1.0, 2.0, 4.0, 8.0])
     buffer.update_tensordict_priority(TensorDict({"index": torch.arange(4), "td_error": errors}, [4]))
@@ -348,13 +350,12 @@ def test_a_users_own_combination_from_an_outside_folder(tmp_path: Path) -> None:
 def test_the_variant_study_is_one_experiment_and_its_population_variants_train_together() -> None:
     from omegaconf import OmegaConf
 
-    from tb3rl.population.trainer import population_key, unsupported_reason
+    from tb3rl.population.trainer import population_key
 
     study = OmegaConf.load(Path(__file__).resolve().parent.parent / "conf" / "experiment" / "variants.yaml")
     algos = study.hydra.sweeper.params.algo.split(",")
     assert {"dqn", "ddqn", "ddqn_soft", "ddqn_huber", "ddqn_dueling_per", "c51", "rainbow"} == set(algos)
     jobs = {algo: compose_run(["+experiment=variants", f"algo={algo}", "world=second"]) for algo in algos}
-    alone = {algo for algo, cfg in jobs.items() if unsupported_reason(cfg) is not None}
-    assert alone == set()  # every named variant stacks
+    assert all(cfg.train.learner == "stacked" for cfg in jobs.values())  # every named variant stacks
     assert population_key(jobs["dqn"]) == population_key(jobs["ddqn"]) != population_key(jobs["ddqn_dueling_per"])
     assert all(cfg.train.episodes == 5000 and cfg.algo.name == algo for algo, cfg in jobs.items())

@@ -2,7 +2,7 @@
 # -20 and 200, this task's collision and goal rewards), TorchRL's DistributionalQValueActor and
 # DistributionalDQNLoss; otherwise the authors' DQN settings (target copies, gamma). TorchRL's loss
 # is double by construction (the online network picks the next action, the target scores it), so
-# loss.double_dqn stays false. Trains as a population, or with train.trainer=single.
+# loss.double_dqn stays false.
 defaults:
   - dqn
   - _self_

@@ -11,7 +11,6 @@ defaults:
 train:
   episodes: ${world.paper_episodes}
   progress: false
-  compile: true  # the single trainer's loss, compiled (speed only); the population trainer does not compile
   eval_every_episodes: 500  # the test protocol along the way (own RNG stream: training is unchanged)
 
 hydra:

@@ -2,7 +2,7 @@
 # The authors' 26-256-256-5 layers as TorchRL NoisyLinear (Fortunato et al. 2018), without dropout:
 # exploration comes from the learned noise (new noise after every update), so epsilon-greedy is
 # off (exploration/none). The test protocol uses the layers' means and the paper's epsilon 0.1.
-# Trains as a population (each member its own noise), or with train.trainer=single.
+# Each member draws its own noise.
 defaults:
   - /network/paper@network
   - /exploration/none@exploration

@@ -7,9 +7,7 @@ Each job still gets its own folder and log from Hydra's ``run_job`` (its saved c
 job accepts the folder: ``tb3rl.training.run_folder.hydra_job_files``); the training of
 jobs whose configs differ only in seed and DQN/DDQN happens in one ``tb3rl.population`` process,
 ``n_jobs`` of them side by side, or one submitit job each (``hydra/launcher=population_slurm``,
-``population_submitit_local``: a cluster job per population, not per seed). Jobs a population cannot
-train (``tb3rl.population.trainer.unsupported_reason``) run one after another as with
-``hydra/launcher=basic``.
+``population_submitit_local``: a cluster job per population, not per seed).
 """
 
 import logging
@@ -143,14 +141,13 @@ class PopulationLauncher(Launcher):
         self.config, self.hydra_context, self.task_function = config, hydra_context, task_function
 
     def launch(self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int) -> Sequence[JobReturn]:
-        from tb3rl.population.trainer import population_key, unsupported_reason
+        from tb3rl.population.trainer import population_key
 
         setup_globals()
         assert self.config is not None and self.hydra_context is not None and self.task_function is not None
         configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
         Path(str(self.config.hydra.sweep.dir)).mkdir(parents=True, exist_ok=True)
         returns: list[JobReturn] = []
-        alone: list[int] = []
         groups: dict[str, list[int]] = {}
         for offset, overrides in enumerate(job_overrides):
             idx = initial_job_idx + offset
@@ -159,12 +156,6 @@ class PopulationLauncher(Launcher):
             with open_dict(sweep_config):
                 sweep_config.hydra.job.id = idx
                 sweep_config.hydra.job.num = idx
-            reason = unsupported_reason(sweep_config)
-            if reason is not None:
-                log.info(f"\t#{idx} trains on its own: {reason}")
-                returns.append(self._run_alone(sweep_config))
-                alone.append(offset)
-                continue
             ret = run_job(
                 hydra_context=self.hydra_context,
                 task_function=_job_config,
@@ -206,16 +197,6 @@ class PopulationLauncher(Launcher):
             f"and {side_by_side} populations run side by side in this machine's free memory"
         )
         return size
-
-    def _run_alone(self, sweep_config: DictConfig) -> JobReturn:
-        assert self.hydra_context is not None and self.task_function is not None
-        return run_job(
-            hydra_context=self.hydra_context,
-            task_function=self.task_function,
-            config=sweep_config,
-            job_dir_key="hydra.sweep.dir",
-            job_subdir_key="hydra.sweep.subdir",
-        )
 
     def _train(self, chunks: list[list[int]], returns: list[JobReturn]) -> list[str]:
         """Train every population (side by side where there are several); the one-line errors."""

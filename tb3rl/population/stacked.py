@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import torch
 from tensordict import TensorDictBase
@@ -22,6 +23,7 @@ from torchrl.objectives.utils import distance_loss
 from torchrl.objectives.value.functional import td0_return_estimate
 
 from tb3rl.config import AlgoConfig, ExplorationConfig, OptimConfig
+from tb3rl.population.learner import Learner
 from tb3rl.training.nstep import STEPS_KEY
 
 
@@ -212,13 +214,16 @@ def _per_member(tensor: Tensor, values: Tensor) -> Tensor:
     return values.view(-1, *([1] * (tensor.dim() - 1)))
 
 
-class StackedLearner:
+class StackedLearner(Learner):
     """Online and target weights, Adam, epsilon and the update rule of P members at equal progress.
 
     Noisy layers as the single trainer has them through TorchRL: every member draws new noise from
     its ``noise_streams`` generator after every update (Fortunato et al. 2018); the target keeps the
     noise it was built with, because TorchRL's Hard/SoftUpdate move parameters only (not buffers),
-    until the authors' episode-end copy, which copies the noise with the weights (factories.copy_target)."""
+    until the authors' episode-end copy, which copies the noise with the weights (factories.copy_target).
+    Its ``priorities`` are the squared TD errors, or C51's per-sample losses."""
+
+    name = "stacked"
 
     def __init__(
         self,
@@ -229,8 +234,11 @@ class StackedLearner:
         exploration: ExplorationConfig,
         noise_streams: Sequence[torch.Generator] = (),
         support: Tensor | None = None,
+        template: nn.Module | None = None,
     ) -> None:
-        """``support``: C51's atoms (algo.support, as factories.make_actor lays them), None for Q-values."""
+        """``support``: C51's atoms (algo.support, as factories.make_actor lays them), None for Q-values;
+        ``template``: one member's TorchRL actor, the layout ``actor_state`` writes."""
+        super().__init__(network.members, exploration, network.weights[0].device)
         if network.noisy and len(noise_streams) != network.members:
             raise ValueError(f"noisy layers need one noise generator a member ({network.members})")
         self.network, self.noise_streams, self.support = network, noise_streams, support
@@ -238,17 +246,24 @@ class StackedLearner:
             self.v_min, self.v_max = float(support[0]), float(support[-1])
         self.double_dqn = double_dqn  # [P] bool
         self.any_double = bool(double_dqn.any())  # read once: a device tensor's truth value syncs the host
-        self.algo, self.optim_cfg, self.exploration = algo, optim, exploration
+        self.double = double_dqn.tolist()  # the dropout masks' per-member count, read once
+        self.algo, self.optim_cfg, self.template = algo, optim, template
+        self.acting_draws = network.last_hidden if network.dropout > 0 else 0
         self.params = list(network.parameters())
         self.target = [p.detach().clone() for p in self.params]
         self.target_noise = [n.clone() for n in network.noise]
         self._target_weights: Sequence[Tensor] | None = None  # built once per target change (noisy layers)
         self.optimizer = torch.optim.Adam(self.params, lr=optim.lr, fused=optim.fused)
-        self.epsilon = torch.full((network.members,), float(exploration.eps_init), device=self.params[0].device)
-        self.updates = 0
-        self.priorities: Tensor | None = None  # the last update's new priorities [P, B]: squared TD errors, C51 losses
 
     # ------------------------------------------------------------------ acting
+
+    def acting_actions(self, observation: Tensor, draws: Tensor) -> Tensor:
+        keep = draws >= self.network.dropout if self.acting_draws else None
+        return self.action_values(observation, keep).argmax(-1)
+
+    def greedy_actions(self, observation: Tensor, members: Tensor) -> Tensor:
+        weights = [w.detach()[members] for w in self.network.weights]
+        return self.action_values(observation, None, weights).argmax(-1)
 
     def q_values(self, observation: Tensor, keep: Tensor | None) -> Tensor:
         return self.network(observation, keep)
@@ -280,6 +295,25 @@ class StackedLearner:
         return outputs if self.support is None else self.expected(self.log_probabilities(outputs))
 
     # ------------------------------------------------------------------ learning
+
+    def dropout_masks(self, streams: Sequence[torch.Generator], count: int, rows: int) -> Tensor | None:
+        """[forwards, P, count, rows, H] keep-masks: two forwards a DQN update, three a DDQN one.
+
+        Each member draws only its own masks, in one call (so its stream does not depend on its mates'
+        algorithms), into its row of one buffer; a DQN member's third block beside DDQN mates keeps
+        every unit (its result is not used).
+        """
+        network = self.network
+        if network.dropout <= 0:
+            return None
+        members, hidden = network.members, network.last_hidden
+        forwards = 3 if self.any_double else 2
+        block = count * rows * hidden
+        draws = torch.ones((members, forwards * block), device=self.params[0].device)
+        for row, stream, double in zip(draws, streams, self.double, strict=True):
+            row[: (3 if double else 2) * block].uniform_(generator=stream)
+        keep = draws.view(members, forwards, count, rows, hidden) >= network.dropout
+        return keep.transpose(0, 1)
 
     def td_loss(self, batch: TensorDictBase, keep: Tensor | None, weights: Tensor | None = None) -> Tensor:
         """[P]: each member's mean TD loss over its batch; with prioritised replay's importance ``weights``
@@ -378,15 +412,47 @@ class StackedLearner:
                 target.index_copy_(0, members, online.index_select(0, members))
         self._target_weights = None
 
-    def step_epsilon(self, count: int) -> None:
-        """The exploration schedule after ``count`` learning steps (tb3rl.training.exploration and
-        torchrl's EGreedyModule: multiplicative or linear)."""
-        cfg = self.exploration
-        if count == 0:
-            return
-        if cfg.schedule == "multiplicative":
-            self.epsilon = torch.clamp(self.epsilon * cfg.decay**count, min=cfg.eps_end)
-        else:
-            self.epsilon = torch.clamp(
-                self.epsilon - count * (cfg.eps_init - cfg.eps_end) / cfg.annealing_steps, min=cfg.eps_end
-            )
+    # ------------------------------------------------------------------ state
+
+    def actor_state(self, member: int) -> dict[str, Tensor]:
+        assert self.template is not None, "a learner built without a template actor"
+        return self.network.member_state(member, self.template)
+
+    def member_state(self, member: int) -> dict[str, Any]:
+        adam = [self.optimizer.state.get(param, {}) for param in self.params]
+        return {
+            "network": [param.detach()[member].clone() for param in self.params],
+            "target": [target[member].clone() for target in self.target],
+            "noise": [noise[member].clone() for noise in self.network.noise],  # noisy layers' draws
+            "target_noise": [noise[member].clone() for noise in self.target_noise],
+            "optimizer": {
+                "step": [float(s["step"]) if s else 0.0 for s in adam],
+                "exp_avg": [s["exp_avg"][member].clone() if s else None for s in adam],
+                "exp_avg_sq": [s["exp_avg_sq"][member].clone() if s else None for s in adam],
+            },
+            "epsilon": self.epsilon[member].clone(),
+            "updates": self.updates,
+        }
+
+    def load_members(self, states: Sequence[dict[str, Any]]) -> None:
+        with torch.no_grad():
+            for i, (param, target) in enumerate(zip(self.params, self.target, strict=True)):
+                param.copy_(torch.stack([s["network"][i] for s in states]))
+                target.copy_(torch.stack([s["target"][i] for s in states]))
+            for key, buffers in (("noise", self.network.noise), ("target_noise", self.target_noise)):
+                for i, buffer in enumerate(buffers):
+                    buffer.copy_(torch.stack([s[key][i] for s in states]))
+        self.weights_changed()
+        if states[0]["optimizer"]["exp_avg"][0] is not None:
+            saved = self.optimizer.state_dict()
+            saved["state"] = {
+                i: {
+                    "step": torch.tensor(states[0]["optimizer"]["step"][i]),
+                    "exp_avg": torch.stack([s["optimizer"]["exp_avg"][i] for s in states]),
+                    "exp_avg_sq": torch.stack([s["optimizer"]["exp_avg_sq"][i] for s in states]),
+                }
+                for i in range(len(self.params))
+            }
+            self.optimizer.load_state_dict(saved)
+        self.epsilon = torch.stack([s["epsilon"] for s in states]).to(self.epsilon.device)
+        self.updates = states[0]["updates"]

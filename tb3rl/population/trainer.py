@@ -1,11 +1,11 @@
 """``train_population(cfgs)``: train P runs that differ only in seed (and DQN/DDQN) in lockstep.
 
 The story: open each member's run folder (fresh, resumed or finished), group the unfinished ones
-by progress, and for each group build one batched environment ([P x num_envs] robots on the torch
-backend), one stacked learner and one collector; then collect, learn, do the periodic work, and
-finish each member as its own budget runs out, handing the others over to a smaller population. Each
-member writes the run folder a single run writes, so ``launch/report.py`` and ``launch/evaluate.py``
-read it unchanged.
+by progress, and for each group build one batched environment ([P x num_envs] robots), one learner
+(``train.learner``: tb3rl.population.learner) and one collector; then collect, record, store, learn,
+do the periodic work, and finish each member as its own budget runs out, handing the others over to
+a smaller population. Each member writes its own run folder, which ``launch/report.py`` and
+``launch/evaluate.py`` read.
 """
 
 from __future__ import annotations
@@ -32,6 +32,8 @@ from tb3rl.envs.config import env_config_from
 from tb3rl.envs.nav_env import NavEnv
 from tb3rl.errors import ConfigError
 from tb3rl.numerics import invariance_warning
+from tb3rl.population.learner import Learner
+from tb3rl.population.loss_learner import LossModuleLearner
 from tb3rl.population.memory import check_population_fits
 from tb3rl.population.replay import StackedPrioritizedReplay, StackedReplay, uniform
 from tb3rl.population.stacked import StackedLearner, StackedQNetwork
@@ -97,13 +99,6 @@ def population_key(cfg: DictConfig) -> str:
             node = node[part]
         node.pop(leaf, None)
     return json.dumps(config, sort_keys=True)
-
-
-def unsupported_reason(cfg: DictConfig) -> str | None:
-    """Why a job cannot train in a population (it then runs on its own), or None."""
-    if cfg.train.trainer == "single":
-        return "train.trainer=single"
-    return None
 
 
 def steps_per_batch(cfg: DictConfig) -> int:
@@ -192,11 +187,10 @@ class PopulationPolicy(TensorDictModuleBase):
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         pop = self.population
         observation = td["observation"].view(pop.size, pop.num_envs, -1)
-        hidden = pop.network.last_hidden if pop.dropout else 0
+        hidden = pop.learner.acting_draws
         draws = uniform(pop.agent_streams, (pop.num_envs, hidden + 2), pop.device)
-        keep = draws[..., :hidden] >= pop.network.dropout if hidden else None
         with torch.no_grad():
-            greedy = pop.learner.action_values(observation, keep).argmax(-1)
+            greedy = pop.learner.acting_actions(observation, draws[..., :hidden])
         explore = draws[..., hidden] < pop.learner.epsilon[:, None]
         random = (draws[..., hidden + 1] * pop.num_actions).long().clamp_max(pop.num_actions - 1)
         td.set("action", torch.where(explore, random, greedy).reshape(-1))
@@ -216,7 +210,7 @@ class Session:
 
 
 class Population:
-    """P members at equal progress: one environment batch, one stacked learner, one collector."""
+    """P members at equal progress: one environment batch, one learner, one collector."""
 
     def __init__(self, members: list[Member], session: Session | None = None) -> None:
         """``session``: set when ``members`` come handed over (their state in memory) from a larger one."""
@@ -246,12 +240,8 @@ class Population:
         )
         self.nav_env, self.env = nav, factories.with_episode_stats(nav)
         self.num_actions = nav.action_spec_unbatched.n
-        self.template = factories.make_actor(cfg.network, self.env, self.device, cfg.algo)  # one member's layout
-        self.network = self._stacked_network(nav.observation_spec["observation"].shape[-1])
-        self.dropout = self.network.dropout > 0
         self.agent_streams = generators(seeds, AGENT_STREAM, self.device)
-        self.learner = self._stacked_learner()
-        self.double = self.learner.double_dqn.tolist()  # read once: the dropout masks' per-member count
+        self.learner = self._make_learner()
         self.batch_size = cfg.replay_buffer.batch_size
         self.replay = self._stacked_replay()
         n_step = cfg.algo.n_step
@@ -272,14 +262,24 @@ class Population:
         for member in members:
             self._start_logging(member)
 
-    def _stacked_learner(self) -> StackedLearner:
-        """The members' networks, targets, Adam and epsilon; each member's double flag its own."""
+    def _make_learner(self) -> Learner:
+        """``train.learner``'s learner (tb3rl.population.learner): the members' networks, targets,
+        optimisers and epsilon, each member's initial weights drawn as a run alone draws them."""
+        optim, exploration = OmegaConf.to_object(self.cfg.optim), OmegaConf.to_object(self.cfg.exploration)
+        if self.train_cfg.learner == "torchrl":
+            actors = []
+            for member in self.members:
+                torch.manual_seed(member.cfg.seed)
+                actors.append(factories.make_actor(self.cfg.network, self.env, self.device, member.cfg.algo))
+            algos = [m.cfg.algo for m in self.members]
+            return LossModuleLearner(actors, algos, self.cfg.network, optim, exploration, self.agent_streams)
+        template = factories.make_actor(self.cfg.network, self.env, self.device, self.cfg.algo)  # one member's layout
+        network = self._stacked_network(self.nav_env.observation_spec["observation"].shape[-1])
         # C51's loss selects the next action with the online network too: three forwards, as DDQN's
         double = [bool(m.cfg.algo.loss.double_dqn or m.cfg.algo.loss.distributional) for m in self.members]
         double = torch.tensor(double, device=self.device)
-        optim, exploration = OmegaConf.to_object(self.cfg.optim), OmegaConf.to_object(self.cfg.exploration)
-        noise = self.agent_streams if self.network.noisy else ()
-        return StackedLearner(self.network, double, self.algo, optim, exploration, noise, self._support())
+        noise = self.agent_streams if network.noisy else ()
+        return StackedLearner(network, double, self.algo, optim, exploration, noise, self._support(), template)
 
     def _stacked_replay(self) -> StackedReplay | StackedPrioritizedReplay:
         """One replay per member, stored together: uniform, or prioritised with each member's sampler."""
@@ -335,12 +335,7 @@ class Population:
         batches = iter(self.collector)
         progress = self._progress_bar()
         try:
-            while any(m.active for m in self.members):
-                batch = next(batches).reshape(self.size, self.num_envs, self.steps)
-                for step in range(self.steps):
-                    self.take_step(batch[..., step])
-                self.learn()
-                self.periodic_work(self.session.started)
+            while True:  # checked first: a member resumed at the end of its budget takes no step
                 finishing = [m for m in self.active_members() if m.reached_target or not m.budget_left()]
                 if finishing:
                     if len(finishing) == len(self.active_members()):
@@ -348,6 +343,13 @@ class Population:
                     self.finish(finishing)
                     if self.active_members():
                         return self.hand_over(), self.session
+                if not self.active_members():
+                    break
+                batch = next(batches).reshape(self.size, self.num_envs, self.steps)
+                for step in range(self.steps):
+                    self.take_step(batch[..., step])
+                self.learn()
+                self.periodic_work(self.session.started)
                 progress.update(self._progress_count(progress) - progress.n)
         finally:
             progress.close()
@@ -438,7 +440,7 @@ class Population:
         """One draw of count x batch rows split in count: the buffer does not change in between."""
         size = self.batch_size
         batches = self.replay.sample(self.agent_streams, count * size).reshape(self.size, count, size)
-        keep = self._dropout_masks(count, size)
+        keep = self.learner.dropout_masks(self.agent_streams, count, size)
         for k in range(count):
             self.last_loss = self.learner.update(batches[:, k], None if keep is None else keep[:, :, k])
 
@@ -447,27 +449,9 @@ class Population:
         assert isinstance(self.replay, StackedPrioritizedReplay)
         for _ in range(count):
             batch, index, weights = self.replay.sample_weighted(self.batch_size)
-            keep = self._dropout_masks(1, self.batch_size)
+            keep = self.learner.dropout_masks(self.agent_streams, 1, self.batch_size)
             self.last_loss = self.learner.update(batch, None if keep is None else keep[:, :, 0], weights)
             self.replay.update_priorities(index, self.learner.priorities)
-
-    def _dropout_masks(self, count: int, rows: int) -> torch.Tensor | None:
-        """[forwards, P, count, rows, H] keep-masks: two forwards a DQN update, three a DDQN one.
-
-        Each member draws only its own masks, in one call (so its stream does not depend on its mates'
-        algorithms), into its row of one buffer; a DQN member's third block beside DDQN mates keeps
-        every unit (its result is not used).
-        """
-        if not self.dropout:
-            return None
-        hidden = self.network.last_hidden
-        forwards = 3 if self.learner.any_double else 2
-        block = count * rows * hidden
-        draws = torch.ones((self.size, forwards * block), device=self.device)
-        for row, stream, double in zip(draws, self.agent_streams, self.double, strict=True):
-            row[: (3 if double else 2) * block].uniform_(generator=stream)
-        keep = draws.view(self.size, forwards, count, rows, hidden) >= self.network.dropout
-        return keep.transpose(0, 1)
 
     # ------------------------------------------------------------------ periodic work
 
@@ -534,12 +518,11 @@ class Population:
             check_actions=False,
         )
         index = torch.tensor([self.members.index(m) for m in members], device=self.device)
-        weights = [w.detach()[index] for w in self.network.weights]
         streams = generators(seeds, EVAL_STREAM, self.device)
 
         def policy(td: TensorDictBase) -> TensorDictBase:
             observation = td["observation"].view(len(members), trials, -1)
-            greedy = self.learner.action_values(observation, None, weights).argmax(-1)
+            greedy = self.learner.greedy_actions(observation, index)
             draws = uniform(streams, (trials, 2), self.device)
             random = (draws[..., 1] * self.num_actions).long().clamp_max(self.num_actions - 1)
             return td.set("action", torch.where(draws[..., 0] < ev.epsilon, random, greedy).reshape(-1))
@@ -580,23 +563,12 @@ class Population:
 
     def member_state(self, p: int, with_buffer: bool = False) -> dict[str, Any]:
         """Member p's checkpoint; its replay too where ``train.checkpoint_buffer`` or ``with_buffer`` asks."""
-        member, learner = self.members[p], self.learner
+        member = self.members[p]
         buffer = self.train_cfg.checkpoint_buffer or with_buffer
-        adam = [learner.optimizer.state.get(param, {}) for param in learner.params]
         return {
             "config": OmegaConf.to_container(member.cfg, resolve=True),
-            "actor": self.network.member_state(p, self.template),  # what launch/evaluate.py loads
-            "network": [param.detach()[p].clone() for param in learner.params],
-            "target": [target[p].clone() for target in learner.target],
-            "noise": [noise[p].clone() for noise in self.network.noise],  # noisy layers' draws: online, target
-            "target_noise": [noise[p].clone() for noise in learner.target_noise],
-            "optimizer": {
-                "step": [float(s["step"]) if s else 0.0 for s in adam],
-                "exp_avg": [s["exp_avg"][p].clone() if s else None for s in adam],
-                "exp_avg_sq": [s["exp_avg_sq"][p].clone() if s else None for s in adam],
-            },
-            "epsilon": learner.epsilon[p].clone(),
-            "updates": learner.updates,
+            "actor": self.learner.actor_state(p),  # what launch/evaluate.py loads
+            **self.learner.member_state(p),
             "update_credit": self.update_credit,
             "counters": dict(member.counters),
             "recent_success": list(member.recent_success),
@@ -640,28 +612,7 @@ class Population:
         self.nav_env.resume_in_flight()
 
     def _load_states(self, states: list[dict[str, Any]]) -> None:
-        learner = self.learner
-        with torch.no_grad():
-            for i, (param, target) in enumerate(zip(learner.params, learner.target, strict=True)):
-                param.copy_(torch.stack([s["network"][i] for s in states]))
-                target.copy_(torch.stack([s["target"][i] for s in states]))
-            for key, buffers in (("noise", self.network.noise), ("target_noise", learner.target_noise)):
-                for i, buffer in enumerate(buffers):
-                    buffer.copy_(torch.stack([s[key][i] for s in states]))
-        learner.weights_changed()
-        if states[0]["optimizer"]["exp_avg"][0] is not None:
-            saved = learner.optimizer.state_dict()
-            saved["state"] = {
-                i: {
-                    "step": torch.tensor(states[0]["optimizer"]["step"][i]),
-                    "exp_avg": torch.stack([s["optimizer"]["exp_avg"][i] for s in states]),
-                    "exp_avg_sq": torch.stack([s["optimizer"]["exp_avg_sq"][i] for s in states]),
-                }
-                for i in range(len(learner.params))
-            }
-            learner.optimizer.load_state_dict(saved)
-        learner.epsilon = torch.stack([s["epsilon"] for s in states]).to(self.device)
-        learner.updates = states[0]["updates"]
+        self.learner.load_members(states)
         self.update_credit = states[0]["update_credit"]
         for stream, state in zip(self.agent_streams, states, strict=True):
             stream.set_state(state["generator"])
@@ -685,6 +636,20 @@ class Population:
         )
         for generator, block in zip(task.generators, blocks, strict=True):
             generator.set_state(block["generator"])
+
+
+def _note_interrupted(members: list[Member]) -> None:
+    """Each member's note of where it stopped, which a second signal must not cut short: SIGINT and SIGTERM
+    are ignored while writing, then given back (a caller in a notebook keeps its Ctrl-C, and the
+    processes it starts do not inherit the ignored signals)."""
+    stops = (signal.SIGINT, signal.SIGTERM)
+    previous = [signal.signal(stop, signal.SIG_IGN) for stop in stops]
+    try:
+        for member in members:
+            note_interrupted(member.run_dir, member.counters)
+    finally:
+        for stop, handler in zip(stops, previous, strict=True):
+            signal.signal(stop, handler)
 
 
 def _progress(member: Member) -> tuple[int, int]:
@@ -717,9 +682,6 @@ def train_population(cfgs: list[DictConfig], hydra_files: list[dict[str, str]] |
                     group, session = Population(group, session).run()
                     gc.collect()  # the finished population's replay (collector and policy hold it in a cycle)
         except KeyboardInterrupt:
-            for stop in (signal.SIGINT, signal.SIGTERM):  # a second signal must not cut the notes short
-                signal.signal(stop, signal.SIG_IGN)
-            for member in (m for m in pending if m.active):
-                note_interrupted(member.run_dir, member.counters)
+            _note_interrupted([m for m in pending if m.active])
             raise
     return [m.result for m in members]

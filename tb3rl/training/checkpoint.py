@@ -17,8 +17,10 @@ from tb3rl.files import open_for_writing
 if TYPE_CHECKING:
     from torchrl.data import PrioritizedSampler
 
-FORMAT = "tb3rl-checkpoint/1"  # a single run's (tb3rl.training.train)
-POPULATION_FORMAT = "tb3rl-population-member/1"  # one member of a population (tb3rl.population)
+POPULATION_FORMAT = "tb3rl-population-member/1"  # what the trainer writes: one member (tb3rl.population)
+# the single trainer's, which trained until this commit: evaluated and reported still, not continued
+SINGLE_RUN_FORMAT = "tb3rl-checkpoint/1"
+LAST_SINGLE_TRAINER_COMMIT = "e7a8c26"
 
 # the parts of a config that must match for a checkpoint to be continued
 IDENTITY_KEYS = (
@@ -41,12 +43,14 @@ class CheckpointError(UserInputError):
     """A checkpoint is unreadable, not ours, or made with a different configuration."""
 
 
-def save_checkpoint(path: Path, state: Mapping[str, Any], format: str = FORMAT) -> None:
+def save_checkpoint(path: Path, state: Mapping[str, Any], format: str = POPULATION_FORMAT) -> None:
     """Write to a temporary file, fsync, then rename: a kill at any moment leaves a whole file."""
     os.replace(_write_temporary(path, state, format), path)
 
 
-def save_checkpoints(states: Iterable[tuple[Path, Callable[[], Mapping[str, Any]]]], format: str = FORMAT) -> None:
+def save_checkpoints(
+    states: Iterable[tuple[Path, Callable[[], Mapping[str, Any]]]], format: str = POPULATION_FORMAT
+) -> None:
     """Checkpoints that belong together (a population's members, each state built when its turn comes):
     every file written first, then all renamed, so a kill while writing leaves the previous set whole,
     at one moment; only a kill among the renames splits it, and a resume then keeps members of unequal
@@ -83,7 +87,7 @@ def load_checkpoint(
     path: Path,
     map_location: torch.device | str = "cpu",
     required: tuple[str, ...] = ("config",),
-    formats: tuple[str, ...] = (FORMAT,),
+    formats: tuple[str, ...] = (POPULATION_FORMAT,),
 ) -> dict[str, Any]:
     """Load with ``weights_only=True``: tensors, numbers and plain containers only, so a crafted
     file (a pickle with a ``__reduce__`` payload) is refused before any of it runs."""
@@ -103,14 +107,14 @@ def load_checkpoint(
     if not isinstance(state, dict) or state.get("format") not in formats:
         found = state.get("format") if isinstance(state, dict) else None
         raise CheckpointError(
-            f"checkpoint '{path}' is a {found if found in (FORMAT, POPULATION_FORMAT) else 'foreign'} file, "
-            f"expected {' or '.join(formats)}"
+            f"checkpoint '{path}' is a {found if found in (SINGLE_RUN_FORMAT, POPULATION_FORMAT) else 'foreign'} "
+            f"file, expected {' or '.join(formats)}"
             + (
-                " (a population member's: continue it with train.trainer=population)"
-                if found == POPULATION_FORMAT
+                f" (the single trainer's, which this version evaluates but does not continue: "
+                f"continue it with commit {LAST_SINGLE_TRAINER_COMMIT}, the last that trains it)"
+                if found == SINGLE_RUN_FORMAT
                 else ""
             )
-            + (" (a single-trainer run's: continue it with train.trainer=single)" if found == FORMAT else "")
         )
     missing = [key for key in required if key not in state]
     if missing:

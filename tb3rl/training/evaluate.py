@@ -15,18 +15,23 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from omegaconf import OmegaConf, open_dict
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 from torchrl.modules import EGreedyModule
 
+from tb3rl.analysis.runs import EVALUATIONS, find_runs
+from tb3rl.config import AlgoConfig, NetworkConfig
 from tb3rl.envs.config import EnvConfig, env_config_from
 from tb3rl.envs.nav_env import NavEnv
-from tb3rl.envs.render import plot_trajectories
+from tb3rl.envs.render import plot_trajectories, save_trial_gif
 from tb3rl.files import refuse_links, write_text_atomic
+from tb3rl.training import factories
+from tb3rl.training.checkpoint import POPULATION_FORMAT, SINGLE_RUN_FORMAT, CheckpointError, load_checkpoint
 from tb3rl.training.results_schema import OUTCOMES
 from tb3rl.training.run_folder import RESULTS_NAME, RunFolderError, write_json_atomic
-from tb3rl.worlds import World
+from tb3rl.worlds import World, world_from_config
 
 
 def _mean_std(values: Sequence[float]) -> tuple[float | None, float | None]:
@@ -231,15 +236,8 @@ class LoadedAgent:
 
 def load_actor(checkpoint: Path, device: torch.device) -> LoadedAgent:
     """Load a checkpoint (weights only) and rebuild its actor in the network layout it was trained with."""
-    from omegaconf import OmegaConf
-
-    from tb3rl.config import AlgoConfig, NetworkConfig
-    from tb3rl.training import factories
-    from tb3rl.training.checkpoint import FORMAT, POPULATION_FORMAT, CheckpointError, load_checkpoint
-    from tb3rl.worlds import world_from_config
-
     state = load_checkpoint(
-        checkpoint, device, required=("config", "actor", "counters"), formats=(FORMAT, POPULATION_FORMAT)
+        checkpoint, device, required=("config", "actor", "counters"), formats=(POPULATION_FORMAT, SINGLE_RUN_FORMAT)
     )
     trained = OmegaConf.create(state["config"])
     env_config = env_config_from(trained)
@@ -261,8 +259,6 @@ def load_actor(checkpoint: Path, device: torch.device) -> LoadedAgent:
 def _refuse_oversized_network(trained: Any, env: NavEnv, weights: Any, checkpoint: Path) -> None:
     """A network config that needs more parameters than the checkpoint holds is refused before it is built:
     a crafted config could ask for gigabytes (``hidden_sizes: [65536, 65536]``) beside a few weights."""
-    from tb3rl.training.checkpoint import CheckpointError
-
     outputs = env.action_spec_unbatched.n * (trained.algo.support.atoms if trained.algo.loss.distributional else 1)
     sizes = [env.observation_spec["observation"].shape[-1], *trained.network.hidden_sizes, outputs]
     needed = sum((a + 1) * b for a, b in itertools.pairwise(sizes))
@@ -276,9 +272,6 @@ def _refuse_oversized_network(trained: Any, env: NavEnv, weights: Any, checkpoin
 
 def evaluate_checkpoint(cfg: Any, out_dir: Path) -> dict[str, Any]:
     """Rebuild the agent a checkpoint holds and run the test protocol in ``cfg.world``."""
-    from tb3rl.training import factories
-    from tb3rl.worlds import world_from_config
-
     if cfg.checkpoint is None:
         raise RunFolderError("checkpoint: expected checkpoint=<run>/checkpoint.pt or runs=<sweep folder>")
     if (out_dir / "checkpoint.pt").exists() or (out_dir / RESULTS_NAME).exists():
@@ -313,8 +306,6 @@ def save_videos(
 ) -> list[Path]:
     """Animate ``count`` recorded trials as GIFs, one goal after another (each goal's first trial,
     then its second, ...), in simulated real time."""
-    from tb3rl.envs.render import save_trial_gif
-
     goals = len(world.test_goals)
     order = [goal * trials_per_goal + k for k in range(trials_per_goal) for goal in range(goals)][:count]
     assert played.poses is not None and played.observations is not None, "play the trials with record=True"
@@ -334,10 +325,6 @@ def evaluate_runs(cfg: Any) -> list[dict[str, Any]]:
     """``runs=<folder>``: the same evaluation of every training run's final network under a folder,
     each into ``<run>/evaluations/<label>/``; runs already evaluated under that label are skipped,
     so an interrupted pass continues where it stopped."""
-    from omegaconf import OmegaConf, open_dict
-
-    from tb3rl.analysis.runs import EVALUATIONS, find_runs
-
     if cfg.checkpoint is not None:
         raise RunFolderError("checkpoint and runs: give one (a run's checkpoint.pt, or a folder of runs)")
     if not cfg.label or "/" in cfg.label or cfg.label.startswith("."):

@@ -10,23 +10,15 @@ import functools
 import torch
 from torch import nn
 from torchrl.collectors import Collector
-from torchrl.data import LazyTensorStorage, TensorDictPrioritizedReplayBuffer, TensorDictReplayBuffer
 from torchrl.envs import Compose, EnvBase, InitTracker, RewardSum, StepCounter, TransformedEnv
-from torchrl.modules import MLP, DistributionalQValueActor, EGreedyModule, NoisyLinear, QValueActor
+from torchrl.modules import MLP, DistributionalQValueActor, NoisyLinear, QValueActor
 from torchrl.modules.models import DuelingMlpDQNet
 from torchrl.objectives import DistributionalDQNLoss, DQNLoss, HardUpdate, SoftUpdate
 from torchrl.objectives.utils import TargetNetUpdater
 
-from tb3rl.config import (
-    AlgoConfig,
-    ExplorationConfig,
-    NetworkConfig,
-    OptimConfig,
-    ReplayBufferConfig,
-)
+from tb3rl.config import AlgoConfig, NetworkConfig, OptimConfig
 from tb3rl.envs.nav_env import NavEnv
 from tb3rl.errors import ConfigError
-from tb3rl.training.exploration import MultiplicativeEGreedy
 
 # what the loss reads from a transition; the rest (poses, goals, flags) stays out of the buffer
 TRANSITION_KEYS = (
@@ -119,23 +111,6 @@ def make_actor(
     return QValueActor(network.to(device), in_keys=["observation"], spec=spec.to(device))
 
 
-def make_exploration(config: ExplorationConfig, env: EnvBase, device: torch.device) -> EGreedyModule:
-    spec = env.action_spec_unbatched.to(device)
-    if config.schedule == "multiplicative":
-        return MultiplicativeEGreedy(
-            spec, eps_init=config.eps_init, eps_end=config.eps_end, decay=config.decay, device=device
-        )
-    if config.schedule == "linear":
-        return EGreedyModule(
-            spec,
-            eps_init=config.eps_init,
-            eps_end=config.eps_end,
-            annealing_num_steps=config.annealing_steps,
-            device=device,
-        )
-    raise ConfigError(f"exploration.schedule: unknown '{config.schedule}' (expected 'multiplicative' or 'linear')")
-
-
 def make_loss(config: AlgoConfig, actor: QValueActor) -> DQNLoss | DistributionalDQNLoss:
     if config.loss.distributional:
         return DistributionalDQNLoss(actor, gamma=config.gamma, delay_value=config.loss.delay_value)
@@ -172,34 +147,14 @@ def make_optimizer(config: OptimConfig, loss: DQNLoss) -> torch.optim.Optimizer:
     return torch.optim.Adam(loss.parameters(), lr=config.lr, fused=config.fused)
 
 
-def make_replay_buffer(
-    config: ReplayBufferConfig, device: torch.device, seed: int = 0
-) -> TensorDictReplayBuffer | TensorDictPrioritizedReplayBuffer:
-    """``replay_buffer.capacity`` rows (the authors' 1M by default); the batch size is given at
-    sampling, where the trainer may draw several update batches in one call. A prioritised buffer
-    samples from its own generator, seeded from the run's seed (without one, TorchRL's sampler
-    draws from numpy's global stream, which nothing seeds or checkpoints)."""
-    storage = LazyTensorStorage(config.capacity, device=device)
-    if config.prioritized:
-        return TensorDictPrioritizedReplayBuffer(
-            alpha=config.alpha,
-            beta=config.beta,
-            storage=storage,
-            priority_key="td_error",
-            generator=torch.Generator().manual_seed(seed),
-        )
-    return TensorDictReplayBuffer(storage=storage)
-
-
 def make_collector(
     env: EnvBase, policy: nn.Module, frames_per_batch: int, device: torch.device, trust_policy: bool = False
 ) -> Collector:
     """An endless collector writing into one preallocated batch it returns every time (no per-step
-    stack and clone: ~15 % of a one-env collector step) and without trajectory ids, which the
-    uniform replay never reads (~5 %). The trainer copies each batch into the replay buffer
-    before asking for the next. `trust_policy` is for a policy that holds no parameters of its
-    own (the population's: they live in its stacked learner), which TorchRL would warn it cannot
-    move to the device."""
+    stack and clone) and without trajectory ids, which the replay never reads (what each saves:
+    benchmarks/collector_step.py). The trainer copies each batch into the replay before asking for
+    the next. `trust_policy` is for a policy that holds no parameters of its own (the population's:
+    they live in its learner), which TorchRL would warn it cannot move to the device."""
     return Collector(
         env,
         policy,
