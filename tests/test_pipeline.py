@@ -284,7 +284,7 @@ def test_episode_stats_add_a_cut_episode_s_first_part_to_its_end_only() -> None:
         },
         batch_size=[2, 3],
     )
-    completed = stats.complete_steps(following)
+    completed = torch.stack([stats.complete(following[:, t]) for t in range(3)], 1)  # the trainer's steps
     assert completed["episode_reward"].squeeze(-1).tolist() == [[6, 7, 1], [2, 3, 4]]
     assert completed["step_count"].squeeze(-1).tolist() == [[4, 5, 1], [3, 4, 5]]
     in_flight = stats.in_flight(slice(None))

@@ -41,7 +41,7 @@ class NavEnv(EnvBase):
     ) -> None:
         """``trace_keys=False`` leaves ``TRACE_KEYS`` out of every step: the trainer reads none of
         them, and the collector copies every leaf every step (~5 % of a one-env step).
-        ``check_actions=False``: the policy is the trainers' own, whose actions are valid indices
+        ``check_actions=False``: the policy is the trainer's own, whose actions are valid indices
         (``NavTask``)."""
         check_num_envs(num_envs)  # before TorchRL builds a batch size of it
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
@@ -89,13 +89,6 @@ class NavEnv(EnvBase):
         if with_reward:
             data["reward"] = result.reward[:, None]
         return TensorDict(data, batch_size=self.batch_size, device=self.device)
-
-    def restore_episodes(self, task_state: dict[str, Any]) -> None:
-        """Continue a checkpoint's episodes in flight: load ``task.state_dict()`` and answer the next
-        full reset (the collector's first) with the robots where they were instead of new episodes.
-        TorchRL has no hook to hand a collector its carrier back, so the env re-emits it."""
-        self.task.load_state_dict(task_state)
-        self._emit_restored_episodes = "sim" in task_state  # older checkpoints: the stream only
 
     def resume_in_flight(self) -> None:
         """Answer the next full reset with the task's current episodes (restored by the caller)."""

@@ -1,4 +1,5 @@
-"""Population training: the seeds of a sweep trained in one process, in lockstep, one batched update.
+"""The trainer: a run, or the seeds of a sweep, trained in one process in lockstep (a run alone is a
+population of one), the members updated by one learner (tb3rl.population.learner).
 
 Every member stays an independent run (its own random streams, replay rows, epsilon, targets,
 budget and run folder); the members only share the arithmetic. ``train_population`` is the

@@ -217,7 +217,7 @@ def _per_member(tensor: Tensor, values: Tensor) -> Tensor:
 class StackedLearner(Learner):
     """Online and target weights, Adam, epsilon and the update rule of P members at equal progress.
 
-    Noisy layers as the single trainer has them through TorchRL: every member draws new noise from
+    Noisy layers as TorchRL has them (train.learner=torchrl): every member draws new noise from
     its ``noise_streams`` generator after every update (Fortunato et al. 2018); the target keeps the
     noise it was built with, because TorchRL's Hard/SoftUpdate move parameters only (not buffers),
     until the authors' episode-end copy, which copies the noise with the weights (factories.copy_target).

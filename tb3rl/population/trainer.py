@@ -58,13 +58,13 @@ from tb3rl.training.lifecycle import (
     headline,
     log_episodes,
     log_eval,
+    next_multiple,
     refuse_stray_results,
     scaled_budget,
     write_run_folder,
 )
 from tb3rl.training.loggers import RunLogger
 from tb3rl.training.nstep import LockstepNStepWindow
-from tb3rl.training.periodic import next_multiple
 from tb3rl.training.run_folder import exclusive, note, note_interrupted, read_results, write_hydra_files
 from tb3rl.worlds import world_from_config
 

@@ -43,11 +43,6 @@ class CheckpointError(UserInputError):
     """A checkpoint is unreadable, not ours, or made with a different configuration."""
 
 
-def save_checkpoint(path: Path, state: Mapping[str, Any], format: str = POPULATION_FORMAT) -> None:
-    """Write to a temporary file, fsync, then rename: a kill at any moment leaves a whole file."""
-    os.replace(_write_temporary(path, state, format), path)
-
-
 def save_checkpoints(
     states: Iterable[tuple[Path, Callable[[], Mapping[str, Any]]]], format: str = POPULATION_FORMAT
 ) -> None:

@@ -38,13 +38,6 @@ class EpisodeStatsAcrossResume:
         self._latest = following
         return following
 
-    def complete_steps(self, following: TensorDictBase) -> TensorDictBase:
-        """``following``: ``next`` entries [N, T] (T steps of each environment, oldest first), completed."""
-        if self.carried is None:
-            self._latest = following[:, -1]
-            return following
-        return torch.stack([self.complete(following[:, t]) for t in range(following.shape[1])], 1)
-
     def in_flight(self, rows: slice) -> dict[str, Tensor] | None:
         """The episodes in flight after the latest step, rows ``rows`` (zero where one just ended)."""
         if self._latest is None:

@@ -75,21 +75,6 @@ def summarise_trials(trials: Sequence[dict[str, Any]], goals: Sequence[Sequence[
 
 
 @torch.no_grad()
-def run_test_protocol(
-    actor: TensorDictModuleBase,
-    world: World,
-    env_config: EnvConfig,
-    *,
-    trials_per_goal: int = 25,
-    epsilon: float = 0.1,
-    seed: int = 0,
-    device: torch.device | str = "cpu",
-) -> tuple[dict[str, Any], list[list[list[float]]]]:
-    """Run the protocol; returns (summary with per-trial outcomes, per-trial x/y trajectories)."""
-    played = play_protocol(actor, world, env_config, trials_per_goal, epsilon, seed, torch.device(device))
-    return summarise_protocol(played, world, trials_per_goal, epsilon)
-
-
 @torch.no_grad()
 def play_protocol(
     actor: TensorDictModuleBase,
@@ -225,7 +210,8 @@ def one_line_summary(results: dict[str, Any], where: Path) -> str:
 
 @dataclass
 class LoadedAgent:
-    """What a checkpoint (either trainer's) holds for using the agent: the greedy actor and its settings."""
+    """What a checkpoint (a population member's, or the former single trainer's) holds for using the
+    agent: the greedy actor and its settings."""
 
     actor: Any  # a TorchRL QValueActor
     trained: Any  # the training run's config (OmegaConf), network and algo completed from the schema

@@ -1,7 +1,7 @@
-"""A run's lifecycle, whichever trainer trains it: its budget, its folder (resume, refusal, the
-finished folder's files) and its episode and evaluation logging.
+"""A run's lifecycle: its budget, its folder (resume, refusal, the finished folder's files), its
+periodic schedule, and its episode and evaluation logging.
 
-Trainers and evaluation import these; nothing here imports a trainer.
+The trainer (tb3rl.population.trainer) and evaluation import these; nothing here imports the trainer.
 """
 
 from __future__ import annotations
@@ -31,6 +31,14 @@ NO_BUFFER_NOTE = (
     "the checkpoint holds no replay buffer (train.checkpoint_buffer=false): resuming with an empty one, "
     "which is not an exact continuation"
 )
+
+
+def next_multiple(value: int, every: int | None) -> int | None:
+    """When periodic work (log, evaluate, checkpoint) is next due: the first multiple of ``every``
+    above ``value``, so a resumed run keeps its cadence; None when the work is off (every 0 or None)."""
+    if not every:
+        return None
+    return (value // every + 1) * every
 
 
 def resolve_run_dir(cfg: DictConfig) -> Path:

@@ -16,7 +16,7 @@ class RunLogger:
     """CSV plus the chosen logger (TorchRL has no logger that writes to several)."""
 
     def __init__(self, run_dir: Path, cfg: Any) -> None:
-        """``cfg``: the ``logger`` node, already checked (tb3rl.config.check_run_config, both trainers)."""
+        """``cfg``: the ``logger`` node, already checked (tb3rl.config.check_run_config)."""
         self.run_dir = run_dir
         self.loggers: list[Logger] = [CSVLogger(exp_name="csv", log_dir=str(run_dir))]
         if cfg.backend != "csv":
