@@ -11,10 +11,18 @@ removes it). A member's rate is its frames over the steady log windows after ``-
 replay that ``--warmup`` collected steps filled, with no environment, collector or logging - an
 upper bound on any population step at UTD 1 with this arithmetic.
 
+Each tb3rl row also prints the arithmetic limit (benchmarks/step_arithmetic.py), measured in its own
+process after its run: the agent-steps/s the device's best rate on the update's largest stacked
+product allows for the configured update's FLOPs, and the row's fraction of it. ``--breakdown P``
+prints where one step of a P-member population goes (products, dropout masks, replay sampling,
+Adam, clipping, the loss and other elementwise work, record and store, the collector and
+environment, logging).
+
 ``--numerics portable fast`` measures every row under each of tb3rl.numerics' modes, side by side (each
 child process pins its mode before torch loads, as the programs do; default: the programs' default).
 
     python benchmarks/population.py [--sizes 1 5 10 30] [--frames 3000] [--warmup 1000] [--updates-only 10]
+                                    [--breakdown 10] [--override algo=ddqn]
 """
 
 from __future__ import annotations
@@ -35,7 +43,7 @@ import numpy as np
 def measure_sb3(frames: int, warmup: int) -> dict[str, float]:
     from train_throughput import sb3_steps_per_second  # beside this script (its folder is on sys.path)
 
-    return {"agent_steps_per_second": sb3_steps_per_second(frames, warmup)[0]}
+    return {"agent_steps_per_second": sb3_steps_per_second(frames, warmup)}
 
 
 def member_configs(
@@ -71,26 +79,57 @@ def measure_population(
     from tb3rl.training.plots import read_scalar_csv
 
     with tempfile.TemporaryDirectory() as root:
-        train_population(member_configs(root, members, frames + warmup, max(frames // 6, 100), dropout, overrides))
+        cfgs = member_configs(root, members, frames + warmup, max(frames // 6, 100), dropout, overrides)
+        train_population(cfgs)
         steps, rates = read_scalar_csv(Path(root) / "0" / "csv/scalars/train/steps_per_second.csv")
     steady = (steps > warmup + 1) & (rates > 0)
-    return {"agent_steps_per_second": members * float(np.mean(rates[steady]))}
+    return {"agent_steps_per_second": members * float(np.mean(rates[steady])), **_limit(cfgs[0], members)}
+
+
+def _limit(cfg: object, members: int) -> dict[str, float]:
+    """The arithmetic limit in agent-steps/s at one update an agent-step, measured in this process."""
+    from step_arithmetic import product_rate, update_flops  # beside this script; torch after the numerics pin
+
+    batch = cfg.replay_buffer.batch_size
+    rate = product_rate(cfg, members, batch)
+    return {"product_gflops": rate / 1e9, "limit_agent_steps_per_second": rate / update_flops(cfg, batch)}
+
+
+def _filled_population(
+    root: str, members: int, warmup: int, frames: int, dropout: bool, overrides: tuple[str, ...]
+) -> object:
+    """A population of members budgeted ``frames`` (logging every sixth), its replay filled by ``warmup`` steps."""
+    from tb3rl.population.trainer import Population, open_member
+
+    cfgs = member_configs(root, members, frames, max(frames // 6, 100), dropout, overrides)
+    population = Population([open_member(cfg) for cfg in cfgs])
+    batches = iter(population.collector)
+    for _ in range(warmup):
+        population.store(next(batches).reshape(population.size, population.num_envs))
+    if population.replay.size < population.train_cfg.learning_starts:
+        raise SystemExit(f"--warmup {warmup}: fewer replay rows than train.learning_starts, so no update runs")
+    return population
+
+
+def measure_breakdown(
+    members: int, frames: int, warmup: int, dropout: bool, overrides: tuple[str, ...] = ()
+) -> dict[str, float]:
+    """Milliseconds per step of a P-member population by part (step_arithmetic.step_breakdown)."""
+    from step_arithmetic import step_breakdown
+
+    with tempfile.TemporaryDirectory() as root:
+        population = _filled_population(root, members, warmup, warmup + 2 * frames, dropout, overrides)
+        parts = step_breakdown(population, frames, min(warmup, 100))
+        population.collector.shutdown()
+    return parts
 
 
 def measure_updates_only(
     members: int, frames: int, warmup: int, dropout: bool, overrides: tuple[str, ...] = ()
 ) -> dict[str, float]:
     """P x ``frames`` / the time of ``frames`` calls of the trainer's ``learn()`` on a filled replay."""
-    from tb3rl.population.trainer import Population, open_member
-
     with tempfile.TemporaryDirectory() as root:
-        cfgs = member_configs(root, members, warmup, warmup, dropout, overrides)
-        population = Population([open_member(cfg) for cfg in cfgs])
-        batches = iter(population.collector)
-        for _ in range(warmup):
-            population.store(next(batches).reshape(population.size, population.num_envs))
-        if population.replay.size < population.train_cfg.learning_starts:
-            raise SystemExit(f"--warmup {warmup}: fewer replay rows than train.learning_starts, so no update runs")
+        population = _filled_population(root, members, warmup, warmup, dropout, overrides)
         for _ in range(min(warmup, 100)):  # first calls allocate; the replay does not change from here on
             population.learn()
         start = time.perf_counter()
@@ -98,7 +137,8 @@ def measure_updates_only(
             population.learn()
         elapsed = time.perf_counter() - start
         population.collector.shutdown()
-    return {"agent_steps_per_second": members * frames * population.num_envs / elapsed}
+    rate = members * frames * population.num_envs / elapsed
+    return {"agent_steps_per_second": rate, **_limit(population.cfg, members)}
 
 
 def run_one(
@@ -109,7 +149,12 @@ def run_one(
 
     torch.set_num_threads(1)
     torch.set_float32_matmul_precision(precision)
-    measure = {"sb3": measure_sb3, "population": measure_population, "updates": measure_updates_only}[kind]
+    measure = {
+        "sb3": measure_sb3,
+        "population": measure_population,
+        "updates": measure_updates_only,
+        "breakdown": measure_breakdown,
+    }[kind]
     result = measure(frames, warmup) if kind == "sb3" else measure(members, frames, warmup, dropout, overrides)
     result["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return result
@@ -136,9 +181,10 @@ def main() -> None:
     parser.add_argument(
         "--numerics", nargs="+", default=["portable"], choices=["portable", "fast"], help="tb3rl.numerics modes"
     )
+    parser.add_argument("--breakdown", type=int, nargs="*", default=[], metavar="P", help="populations to break down")
     parser.add_argument("--one", nargs=2, metavar=("KIND", "P"), help=argparse.SUPPRESS)  # a child process
     args = parser.parse_args()
-    if min(args.sizes + args.updates_only, default=1) < 1 or args.frames < 1 or args.warmup < 0:
+    if min(args.sizes + args.updates_only + args.breakdown, default=1) < 1 or args.frames < 1 or args.warmup < 0:
         parser.error("--sizes, --updates-only and --frames must be at least 1, --warmup at least 0")
     if args.one:
         from tb3rl.numerics import pin_numerics
@@ -151,6 +197,7 @@ def main() -> None:
         return
     rows = []
     jobs = [("sb3", 1)] + [("population", p) for p in args.sizes] + [("updates", p) for p in args.updates_only]
+    jobs += [("breakdown", p) for p in args.breakdown]
     for mode, (kind, members) in ((m, job) for job in jobs for m in args.numerics):
         command = [sys.executable, __file__, "--one", kind, str(members), f"--frames={args.frames}"]
         command += [f"--warmup={args.warmup}", f"--matmul-precision={args.matmul_precision}"]
@@ -160,12 +207,26 @@ def main() -> None:
         if child.returncode != 0:  # the child's last line says why (a one-line error or a traceback's end)
             sys.exit(f"{kind} P={members}: {(child.stderr.strip().splitlines() or ['failed'])[-1]}")
         rows.append((mode, kind, members, json.loads(child.stdout.strip().splitlines()[-1])))
+    _print_rates([row for row in rows if row[1] != "breakdown"])
+    for mode, _, members, parts in (row for row in rows if row[1] == "breakdown"):
+        print(f"\none step of a population of {members} ({mode} numerics), ms:")
+        for part, ms in parts.items():
+            if part != "peak_rss_mib":
+                print(f"  {part:<34}{ms:>8.2f}")
+
+
+def _print_rates(rows: list[tuple[str, str, int, dict[str, float]]]) -> None:
     sb3 = {mode: result["agent_steps_per_second"] for mode, kind, _, result in rows if kind == "sb3"}
     names = {"sb3": "Stable-Baselines3 DQN", "population": "tb3rl population P={}", "updates": "  updates only P={}"}
-    print(f"{'trainer':<26}{'numerics':>10}{'agent-steps/s':>15}{'x SB3':>8}{'peak MiB':>10}")
+    header = f"{'trainer':<26}{'numerics':>10}{'agent-steps/s':>15}{'x SB3':>8}{'limit':>8}{'of limit':>9}"
+    print(header + f"{'GFLOP/s':>9}{'peak MiB':>10}")
     for mode, kind, members, result in rows:
         rate, label = result["agent_steps_per_second"], names[kind].format(members)
-        print(f"{label:<26}{mode:>10}{rate:>15.0f}{rate / sb3[mode]:>8.2f}{result['peak_rss_mib']:>10.0f}")
+        limit = result.get("limit_agent_steps_per_second")
+        share = f"{rate / limit:>8.0%} {result['product_gflops']:>8.1f}" if limit else f"{'':>9}{'':>9}"
+        limit_text = f"{limit:>8.0f}" if limit else f"{'':>8}"
+        memory = result["peak_rss_mib"]
+        print(f"{label:<26}{mode:>10}{rate:>15.0f}{rate / sb3[mode]:>8.2f}{limit_text}{share}{memory:>10.0f}")
 
 
 if __name__ == "__main__":

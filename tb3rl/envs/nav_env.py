@@ -40,7 +40,7 @@ class NavEnv(EnvBase):
         check_actions: bool = True,
     ) -> None:
         """``trace_keys=False`` leaves ``TRACE_KEYS`` out of every step: the trainer reads none of
-        them, and the collector copies every leaf every step (~5 % of a one-env step).
+        them, and the collector copies every leaf every step (benchmarks/collector_step.py).
         ``check_actions=False``: the policy is the trainer's own, whose actions are valid indices
         (``NavTask``)."""
         check_num_envs(num_envs)  # before TorchRL builds a batch size of it
