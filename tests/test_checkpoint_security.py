@@ -80,3 +80,18 @@ def test_a_checkpoint_with_missing_keys_or_wrong_shapes_is_one_line(tmp_path: Pa
     torch.save(state, path)
     with pytest.raises(CheckpointError, match="do not fit this population"):
         train_job(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))
+
+
+@pytest.mark.parametrize("counter", [10**9, "3"])
+def test_a_torchrl_learner_s_target_counter_out_of_reach_is_refused(tmp_path: Path, counter: object) -> None:
+    """A HardUpdate counter the updater never reaches would stop the target copies without a word."""
+    args = [*TINY_RUN, "train.learner=torchrl"]
+    train_job(compose_run(args, run_dir=tmp_path))
+    (tmp_path / "results.json").unlink()
+    path = tmp_path / "checkpoint.pt"
+    state = torch.load(path, weights_only=True)
+    assert isinstance(state["target"]["counter"], int)
+    state["target"]["counter"] = counter
+    torch.save(state, path)
+    with pytest.raises(CheckpointError, match=r"do not fit this population \(target counter is not a whole number"):
+        train_job(compose_run([*args, "resume=true"], run_dir=tmp_path))

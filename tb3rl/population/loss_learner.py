@@ -124,7 +124,17 @@ class LossModuleLearner(Learner):
         for p, state in enumerate(states):
             self.losses[p].load_state_dict(state["network"])
             self.optimizers[p].load_state_dict(state["optimizer"])
-            if state["target"]["counter"] is not None:
-                self.updaters[p].counter = state["target"]["counter"]
+            counter = state["target"]["counter"]
+            if counter is not None:
+                self.updaters[p].counter = _checked_counter(counter, self.updaters[p])
         self.epsilon = torch.stack([s["epsilon"] for s in states]).to(self.epsilon.device)
         self.updates = states[0]["updates"]
+
+
+def _checked_counter(counter: object, updater: object) -> int:
+    """A HardUpdate's saved step counter, refused unless it is one the updater can reach (a bad one would
+    silently stop its target copies)."""
+    period = updater.value_network_update_interval
+    if isinstance(counter, bool) or not isinstance(counter, int) or not 0 <= counter <= period:
+        raise ValueError(f"target counter is not a whole number in [0, {period}]")
+    return counter
