@@ -190,6 +190,8 @@ def test_mismatched_checkpoint_names_the_difference(tmp_path: Path) -> None:
     train_job(compose_run(TINY_RUN, run_dir=tmp_path))
     with pytest.raises(CheckpointError, match=r"network.dropout: checkpoint has 0.2, this run has 0.0"):
         train_job(compose_run([*TINY_RUN, "network=mlp3x256", "resume=true"], run_dir=tmp_path))
+    with pytest.raises(CheckpointError, match=r"train.learner: checkpoint has 'stacked', this run has 'torchrl'"):
+        train_job(compose_run([*TINY_RUN, "train.learner=torchrl", "resume=true"], run_dir=tmp_path))
 
 
 def test_evaluate_launcher_on_a_saved_agent(tmp_path: Path) -> None:

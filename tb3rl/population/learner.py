@@ -32,7 +32,6 @@ class Learner(ABC):
     own generator, so a member's numbers do not depend on its mates.
     """
 
-    name: str  # its train.learner value, checked on resume
     acting_draws: int = 0  # uniform draws an acting row hands to ``acting_actions`` (stacked dropout masks)
 
     def __init__(self, members: int, exploration: ExplorationConfig, device: torch.device) -> None:

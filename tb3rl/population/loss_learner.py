@@ -26,8 +26,6 @@ from tb3rl.training import factories
 class LossModuleLearner(Learner):
     """P members as P TorchRL ``DQNLoss`` / ``DistributionalDQNLoss`` modules (factories.make_loss)."""
 
-    name = "torchrl"
-
     def __init__(
         self,
         actors: Sequence[torch.nn.Module],

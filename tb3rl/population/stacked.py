@@ -223,8 +223,6 @@ class StackedLearner(Learner):
     until the authors' episode-end copy, which copies the noise with the weights (factories.copy_target).
     Its ``priorities`` are the squared TD errors, or C51's per-sample losses."""
 
-    name = "stacked"
-
     def __init__(
         self,
         network: StackedQNetwork,

@@ -33,6 +33,7 @@ IDENTITY_KEYS = (
     "optim",
     "seed",
     "train.num_envs",
+    "train.learner",  # the learners' checkpoints hold different state (older ones: stacked, not compared)
 )
 
 

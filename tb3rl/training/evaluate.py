@@ -75,7 +75,6 @@ def summarise_trials(trials: Sequence[dict[str, Any]], goals: Sequence[Sequence[
 
 
 @torch.no_grad()
-@torch.no_grad()
 def play_protocol(
     actor: TensorDictModuleBase,
     world: World,
