@@ -42,15 +42,55 @@ Point = tuple[float, float]
 
 
 @dataclass(frozen=True)
+class Rotation:
+    """Turning about ``about`` at ``rate`` rad/s, counter-clockwise positive (ROBOTIS stage 3's group:
+    give each of its cylinders the same rotation)."""
+
+    about: Point
+    rate: float
+    kind: str = "rotate"
+
+
+@dataclass(frozen=True)
+class WaypointLoop:
+    """From the obstacle's centre through ``points`` and back to the centre at ``speed`` m/s, again and
+    again (ROBOTIS stage 4, ROS 2)."""
+
+    points: tuple[Point, ...]
+    speed: float
+    kind: str = "waypoints"
+
+    def vertices(self, start: Point) -> list[Point]:
+        """The closed path from ``start``, without repeated points (a zero-length leg has no direction)."""
+        path = [start]
+        for point in (*self.points, start):
+            if point != path[-1]:
+                path.append(point)
+        return path
+
+
+Motion = Rotation | WaypointLoop
+
+
+@dataclass(frozen=True)
 class Circle:
+    """A cylinder; with a ``motion`` its centre is where it stands at obstacle time 0 (tb3rl.sim.motion)."""
+
     center: Point
     radius: float
     kind: str = "circle"
+    motion: Motion | None = None
 
     def vertices(self) -> list[Point]:
-        cx, cy = self.center
+        """Corners of the box every position of the circle lies in (its whole path if it moves)."""
         r = self.radius
-        return [(cx - r, cy - r), (cx + r, cy + r)]
+        if isinstance(self.motion, Rotation):
+            (ax, ay), (cx, cy) = self.motion.about, self.center
+            orbit = math.hypot(cx - ax, cy - ay) + r
+            return [(ax - orbit, ay - orbit), (ax + orbit, ay + orbit)]
+        path = self.motion.vertices(self.center) if self.motion is not None else [self.center]
+        xs, ys = [x for x, _ in path], [y for _, y in path]
+        return [(min(xs) - r, min(ys) - r), (max(xs) + r, max(ys) + r)]
 
 
 @dataclass(frozen=True)
@@ -140,9 +180,18 @@ class World:
     obstacles: tuple[Obstacle, ...]
     description: str = ""
     paper_episodes: int | None = None  # the paper's training budget in this world (3000 / 5000 / 5000)
+    # the moving obstacles' clock at an episode's start, s: uniform in [low, high) per episode (seeded), or
+    # fixed where low == high; ROBOTIS's obstacles keep moving between episodes, so their phase varies
+    motion_start: Point = (0.0, 0.0)
+
+    @property
+    def moving(self) -> tuple[Circle, ...]:
+        """The obstacles that move (tb3rl.sim.motion places them at any time)."""
+        return tuple(o for o in self.obstacles if isinstance(o, Circle) and o.motion is not None)
 
     def primitives(self) -> tuple[list[tuple[float, float, float, float]], list[int], list[Point | float]]:
-        """Boundary segments, the closed shape each belongs to (-1: open wall) and circles.
+        """The static obstacles' boundary segments, the closed shape each belongs to (-1: open wall) and
+        circles.
 
         Returns ``(segments, owners, circles)`` with segments as (x0, y0, x1, y1) and circles
         as (cx, cy, r); boxes, thick walls and polygons become closed loops of segments.
@@ -152,6 +201,8 @@ class World:
         circles: list = []
         closed = 0
         for obstacle in self.obstacles:
+            if isinstance(obstacle, Circle) and obstacle.motion is not None:
+                continue  # not part of the static geometry: tb3rl.sim.motion places it
             if isinstance(obstacle, Circle):
                 circles.append((*obstacle.center, obstacle.radius))
                 continue
@@ -169,12 +220,22 @@ class World:
 
 # ----------------------------------------------------------------------------- parsing
 
-_TOP_KEYS = {"name", "description", "arena", "start", "goal_region", "test_goals", "obstacles", "paper_episodes"}
+_TOP_KEYS = {
+    "name",
+    "description",
+    "arena",
+    "start",
+    "goal_region",
+    "test_goals",
+    "obstacles",
+    "paper_episodes",
+    "motion_start_s",
+}
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")  # it names folders, table rows and figure titles
 _NAME_TEXT = "a name of letters, digits, '_', '.' or '-' (up to 64, starting with a letter or digit)"
-_OPTIONAL_TOP_KEYS = {"description", "paper_episodes"}
+_OPTIONAL_TOP_KEYS = {"description", "paper_episodes", "motion_start_s"}
 _SHAPE_KEYS = {
-    "circle": {"kind", "center", "radius"},
+    "circle": {"kind", "center", "radius", "motion"},
     "box": {"kind", "center", "size", "yaw_deg"},
     "polygon": {"kind", "points"},
     "segment": {"kind", "start", "end", "thickness"},
@@ -233,10 +294,16 @@ def _obstacle(where: str, data: Any) -> Obstacle:
     if kind not in _SHAPE_KEYS:
         raise WorldError(f"{where}: unknown shape kind {shown(kind)} (expected one of {sorted(_SHAPE_KEYS)})")
     allowed = _SHAPE_KEYS[kind]
-    optional = {"yaw_deg", "thickness"}
+    if "motion" in data and kind != "circle":
+        raise WorldError(f"{where}.motion: only circles move, not a {kind}")
+    optional = {"yaw_deg", "thickness", "motion"}
     _check_keys(where, data, allowed, allowed - optional)
     if kind == "circle":
-        return Circle(_point(f"{where}.center", data["center"]), _positive(f"{where}.radius", data["radius"]))
+        motion = _motion(f"{where}.motion", data["motion"]) if "motion" in data else None
+        center = _point(f"{where}.center", data["center"])
+        if isinstance(motion, WaypointLoop) and len(motion.vertices(center)) < 2:
+            raise WorldError(f"{where}.motion.points: the path has no length (every waypoint is the centre)")
+        return Circle(center, _positive(f"{where}.radius", data["radius"]), motion=motion)
     if kind == "box":
         size = _point(f"{where}.size", data["size"])
         _positive(f"{where}.size", size[0])
@@ -255,6 +322,43 @@ def _obstacle(where: str, data: Any) -> Obstacle:
     if start == end:
         raise WorldError(f"{where}: a segment needs distinct start and end, got {list(start)} twice")
     return Segment(start, end, _positive(f"{where}.thickness", data.get("thickness", 0.0), allow_zero=True))
+
+
+_MOTION_KEYS = {"rotate": {"kind", "about", "rate"}, "waypoints": {"kind", "points", "speed"}}
+
+
+def _motion(where: str, data: Any) -> Motion:
+    """A circle's motion: ``{kind: rotate, about: [x, y], rate: rad/s}`` or ``{kind: waypoints, points:
+    [[x, y], ...], speed: m/s}``."""
+    if not isinstance(data, Mapping) or data.get("kind") not in _MOTION_KEYS:
+        kind = data.get("kind") if isinstance(data, Mapping) else data
+        raise WorldError(f"{where}: unknown motion kind {shown(kind)} (expected one of {sorted(_MOTION_KEYS)})")
+    _check_keys(where, data, _MOTION_KEYS[data["kind"]], _MOTION_KEYS[data["kind"]])
+    if data["kind"] == "rotate":
+        rate = _number(f"{where}.rate", data["rate"])
+        if rate == 0:
+            raise WorldError(f"{where}.rate: expected a non-zero turning rate in rad/s, got 0")
+        return Rotation(_point(f"{where}.about", data["about"]), rate)
+    points = data["points"]
+    if not isinstance(points, Sequence) or isinstance(points, str) or not points:
+        raise WorldError(f"{where}.points: expected a non-empty list of [x, y] waypoints, got {shown(points)}")
+    speed = _number(f"{where}.speed", data["speed"])
+    if speed <= 0:
+        raise WorldError(f"{where}.speed: expected a positive speed in m/s, got {speed:g}")
+    return WaypointLoop(tuple(_point(f"{where}.points[{i}]", p) for i, p in enumerate(points)), speed)
+
+
+def _motion_start(where: str, value: Any) -> Point:
+    """``motion_start_s``: a number (every episode's clock starts there) or [low, high] (uniform)."""
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        start = _number(where, value)
+        if start < 0:
+            raise WorldError(f"{where}: expected a time >= 0 s, got {start:g}")
+        return (start, start)
+    low, high = _interval(where, value)
+    if low < 0:
+        raise WorldError(f"{where}: expected times >= 0 s, got {[low, high]}")
+    return (low, high)
 
 
 def describe_obstacle(obstacle: Obstacle) -> str:
@@ -303,7 +407,8 @@ def parse_world(data: Mapping[str, Any], source: str = "world") -> World:
     if paper_episodes is not None and (not isinstance(paper_episodes, int) or paper_episodes < 1):
         raise WorldError(f"{where}: paper_episodes: expected a positive integer, got {shown(paper_episodes)}")
     description = str(data.get("description", ""))
-    world = World(name, arena, start, goal_region, test_goals, obstacles, description, paper_episodes)
+    motion_start = _motion_start(f"{where}: motion_start_s", data.get("motion_start_s", 0.0))
+    world = World(name, arena, start, goal_region, test_goals, obstacles, description, paper_episodes, motion_start)
     _validate_geometry(world, where)
     return world
 
@@ -316,9 +421,10 @@ def _validate_geometry(world: World, where: str) -> None:
     for i, obstacle in enumerate(world.obstacles):
         for vertex in obstacle.vertices():
             if not world.arena.contains(vertex):
-                raise WorldError(
-                    f"{where}: obstacles[{i}] ({describe_obstacle(obstacle)}) lies outside the arena {world.arena}"
-                )
+                moving = isinstance(obstacle, Circle) and obstacle.motion is not None
+                state = "moves out of" if moving else "lies outside"
+                named = f"obstacles[{i}] ({describe_obstacle(obstacle)})"
+                raise WorldError(f"{where}: {named} {state} the arena {world.arena}")
     if not (
         world.arena.contains((world.goal_region.x[0], world.goal_region.y[0]))
         and world.arena.contains((world.goal_region.x[1], world.goal_region.y[1]))
@@ -337,7 +443,33 @@ def _validate_geometry(world: World, where: str) -> None:
                 f"{where}: {label} {list(point)} is {state}; it needs at least the robot radius "
                 f"{robot.BODY_RADIUS} m of clearance"
             )
+    _check_start_clear_of_moving(world, where)
     _check_reachable(world, geometry, where)
+
+
+def _check_start_clear_of_moving(world: World, where: str, spacing_s: float = 0.05) -> None:
+    """The start pose clear of every moving obstacle at every time an episode may start at (sampled every
+    ``spacing_s`` of the motion_start range): else an episode could begin in a collision."""
+    if not world.moving:
+        return
+    import torch
+
+    from tb3rl.sim.motion import ObstacleMotion
+
+    motion = ObstacleMotion.from_world(world)
+    low, high = world.motion_start
+    times = torch.linspace(low, high, max(2, math.ceil((high - low) / spacing_s) + 1), dtype=torch.float64)
+    start = torch.tensor([world.start.x, world.start.y], dtype=torch.float64)
+    gaps = motion.gaps(start.expand(len(times), 2), times)  # [T, M]
+    closest, index = gaps.min(0)
+    for m in range(len(world.moving)):
+        if closest[m] < robot.BODY_RADIUS:
+            named = f"obstacles[{world.obstacles.index(world.moving[m])}] ({describe_obstacle(world.moving[m])})"
+            raise WorldError(
+                f"{where}: {named} comes within {max(float(closest[m]), 0):.3f} m of the start pose at obstacle "
+                f"time {float(times[index[m]]):g} s (in the motion_start_s range); it needs at least the robot "
+                f"radius {robot.BODY_RADIUS} m"
+            )
 
 
 REACH_GRID_CELLS = 256  # cells a side of the grid the start's free region is flooded on
@@ -398,7 +530,21 @@ def load_world(name_or_path: str | Path) -> World:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as error:
         raise WorldError(f"world file '{path}' is not UTF-8 text ({error.reason} at byte {error.start})") from None
-    return parse_world(_safe_yaml(text, path), source=str(path))
+    data = _safe_yaml(text, path)
+    if path.parent == WORLD_DIR and isinstance(data, Mapping) and set(data) == {"defaults"}:
+        return load_world(_alias_target(data["defaults"], path))
+    return parse_world(data, source=str(path))
+
+
+def _alias_target(defaults: Any, path: Path) -> str:
+    """The built-in world a built-in alias file names (``defaults: [first]``, as Hydra composes it)."""
+    names = {p.stem for p in WORLD_DIR.glob("*.yaml") if p.stem != FILE_OPTION}
+    if not (isinstance(defaults, list) and len(defaults) == 1 and defaults[0] in names and defaults[0] != path.stem):
+        raise WorldError(f"world file '{path}': defaults: expected one other built-in world's name")
+    target = WORLD_DIR / f"{defaults[0]}.yaml"
+    if set(_safe_yaml(target.read_text(encoding="utf-8"), target)) == {"defaults"}:
+        raise WorldError(f"world file '{path}': an alias of an alias ('{defaults[0]}')")
+    return defaults[0]
 
 
 def check_world_file(path: Path) -> None:

@@ -27,7 +27,12 @@ def variant(**changes: Any) -> dict[str, Any]:
     return data
 
 
-@pytest.mark.parametrize("name", ["first", "second", "third", "third_lab4m"])
+STAGES = [f"robotis_stage{n}" for n in (1, 2, 3, 4)] + ["robotis_stage3_ros1", "robotis_stage4_ros1"]
+ALIASES = {"robotis_stage1_ros1": "first", "robotis_stage2_ros1": "second"}  # ROS 1 stages 1-2: the paper's
+WORLDS = ["first", "second", "third", "third_lab4m", *STAGES]
+
+
+@pytest.mark.parametrize("name", WORLDS)
 def test_builtin_worlds_load(name: str) -> None:
     world = load_world(name)
     assert world.name == name
@@ -35,11 +40,10 @@ def test_builtin_worlds_load(name: str) -> None:
 
 
 def test_builtin_worlds_match_the_group_folder() -> None:
-    worlds = ["first", "second", "third", "third_lab4m"]
-    assert sorted(p.stem for p in WORLD_DIR.glob("*.yaml")) == ["file", *worlds]  # file.yaml: world=<path>.yaml
-    with pytest.raises(
-        WorldError, match=r"unknown world 'file' \(expected one of \['first', 'second', 'third', 'third_lab4m'\]"
-    ):
+    stems = sorted(p.stem for p in WORLD_DIR.glob("*.yaml"))
+    assert stems == sorted(["file", *WORLDS, *ALIASES])  # file.yaml: world=<path>.yaml
+    assert {alias: load_world(alias).name for alias in ALIASES} == ALIASES
+    with pytest.raises(WorldError, match=r"unknown world 'file' \(expected one of \['first', 'robotis_stage1'"):
         load_world("file")
 
 
@@ -104,9 +108,7 @@ def test_bad_worlds_are_rejected_with_a_clear_message(data: dict[str, Any], mess
 
 
 def test_unknown_world_name_lists_the_known_ones() -> None:
-    with pytest.raises(
-        WorldError, match=r"unknown world 'fourth' \(expected one of \['first', 'second', 'third', 'third_lab4m'\]"
-    ):
+    with pytest.raises(WorldError, match=r"unknown world 'fourth' \(expected one of \['first', 'robotis_stage1'"):
         load_world("fourth")
 
 

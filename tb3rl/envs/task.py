@@ -203,7 +203,7 @@ class NavTask:
             poses = self._start_pose.expand(count, 3)
         if goals is None:
             goals = self.fixed_goals[ids] if self.fixed_goals is not None else self._per_block(ids, self.sample_goals)
-        self.sim.reset(ids, poses)
+        self.sim.reset(ids, poses, self._motion_clocks(ids))
         self.goal[ids] = goals.to(self.device, torch.float32)
         self.steps[ids] = 0
         # observe only the robots just placed: the others keep their last step's result
@@ -220,6 +220,20 @@ class NavTask:
         merged = {name: getattr(self.last, name).index_put((ids,), value) for name, value in vars(fresh).items()}
         self.last = StepResult(**merged)
         return self.last
+
+    def _motion_clocks(self, ids: Tensor) -> Tensor | None:
+        """The moving obstacles' clock at the start of the episodes of ``ids``: the world's motion_start_s,
+        uniform per episode from each block's stream where it is a range (nothing drawn otherwise)."""
+        low, high = self.world.motion_start
+        if not self.world.moving or (low == 0 and high == 0):
+            return None
+        if low == high:
+            return torch.full((ids.numel(),), low, dtype=torch.float64, device=self.device)
+
+        def draw(count: int, generator: torch.Generator) -> Tensor:
+            return torch.rand(count, generator=generator, dtype=torch.float64, device=self.device)
+
+        return low + (high - low) * self._per_block(ids, draw)
 
     def step(self, action: Tensor) -> StepResult:
         cfg = self.config

@@ -10,6 +10,7 @@ from torch import Tensor
 
 from tb3rl import robot
 from tb3rl.sim.base import SimParams, wheel_targets
+from tb3rl.sim.motion import ObstacleMotion, checked_clock
 from tb3rl.worlds import Box, Circle, Polygon, Segment, World
 
 _ROBOT_CATEGORY = 0b10
@@ -31,6 +32,8 @@ def _static_shapes(world: World, body: pymunk.Body) -> list[pymunk.Shape]:
     """pymunk shapes for a world's obstacles; non-convex polygons become their edges."""
     shapes: list[pymunk.Shape] = []
     for obstacle in world.obstacles:
+        if isinstance(obstacle, Circle) and obstacle.motion is not None:
+            continue  # a kinematic body of its own (_RobotSpace)
         if isinstance(obstacle, Circle):
             shapes.append(pymunk.Circle(body, obstacle.radius, offset=obstacle.center))
         elif isinstance(obstacle, Segment) and obstacle.thickness == 0:
@@ -55,6 +58,10 @@ class _RobotSpace:
         self.shape = pymunk.Circle(self.body, params.body_radius)
         self.shape.filter = pymunk.ShapeFilter(categories=_ROBOT_CATEGORY)
         self.space.add(self.body, self.shape)
+        # moving cylinders: kinematic bodies, placed at every sub-step where tb3rl.sim.motion says
+        self.movers = [pymunk.Body(body_type=pymunk.Body.KINEMATIC) for _ in world.moving]
+        for body, circle in zip(self.movers, world.moving, strict=True):
+            self.space.add(body, pymunk.Circle(body, circle.radius))
         self.body.velocity_func = self._command_velocity
         self.wheels = [0.0, 0.0]
         self.wheel_separation = params.wheel_separation
@@ -73,13 +80,27 @@ class _RobotSpace:
         self._next = min(self._next + 1, len(self._schedule) - 1)
         self._set_velocity(*self._schedule[self._next])
 
-    def drive(self, schedule: list[tuple[float, float]], dt: float) -> bool:
-        """Advance one control step through the per-sub-step wheel speeds; True on any contact."""
+    def place_movers(self, centers: list[list[float]], velocities: list[list[float]] | None = None) -> None:
+        """Moving cylinders at ``centers`` ([M] of [x, y]), moving at ``velocities`` until the next step."""
+        for m, body in enumerate(self.movers):
+            body.position = tuple(centers[m])
+            body.velocity = (0.0, 0.0) if velocities is None else tuple(velocities[m])
+            self.space.reindex_shapes_for_body(body)
+
+    def drive(self, schedule: list[tuple[float, float]], dt: float, movers: list | None = None) -> bool:
+        """Advance one control step through the per-sub-step wheel speeds; True on any contact.
+        ``movers``: the moving cylinders' centres [K + 1][M][x, y] at the step's start and each sub-step."""
         self._schedule, self._next = schedule, 0
         self._set_velocity(*schedule[0])
         touched = False
-        for _ in schedule:
+        for k in range(len(schedule)):
+            if movers is not None:  # where they are now, moving so that the sub-step ends where they will be
+                now, then = movers[k], movers[k + 1]
+                velocities = [[(bx - ax) / dt, (by - ay) / dt] for (ax, ay), (bx, by) in zip(now, then, strict=True)]
+                self.place_movers(now, velocities)
             self.space.step(dt)
+            if movers is not None:
+                self.place_movers(movers[k + 1])
             touched = touched or bool(self.space.shape_query(self.shape))
         return touched
 
@@ -96,8 +117,12 @@ class PymunkSimulator:
         self.device = torch.device(device)
         self._robots = [_RobotSpace(world, self.params) for _ in range(num_envs)]
         self._beams = robot.beam_angles(self.params.num_beams)
+        self.motion = ObstacleMotion.from_world(world) if world.moving else None
+        self._clock = torch.zeros(num_envs, dtype=torch.float64)  # obstacle time, s (as TorchSimulator's)
 
-    def reset(self, env_ids: Tensor, poses: Tensor) -> None:
+    def reset(self, env_ids: Tensor, poses: Tensor, clock: Tensor | None = None) -> None:
+        self._clock[env_ids.cpu()] = 0.0 if clock is None else clock.cpu().double()
+        self._place_movers(env_ids.tolist())
         for env_id, (x, y, yaw) in zip(env_ids.tolist(), poses.tolist(), strict=True):
             r = self._robots[env_id]
             r.body.position = (x, y)
@@ -112,7 +137,12 @@ class PymunkSimulator:
         max_change = p.max_wheel_acceleration * p.substep_dt
         targets = wheel_targets(linear.double(), angular.double(), p.wheel_separation).tolist()
         contacts = []
-        for r, (target_left, target_right) in zip(self._robots, targets, strict=True):
+        movers: list = [None] * self.num_envs
+        if self.motion is not None:
+            times = torch.cat((self._clock[None], self.motion.step_times(self._clock, p.substeps, p.substep_dt)))
+            movers = self.motion.centers(times).transpose(0, 1).tolist()  # [N][K + 1][M][x, y]
+            self._clock = self._clock + p.control_dt
+        for r, (target_left, target_right), centers in zip(self._robots, targets, movers, strict=True):
             left, right = r.wheels
             schedule = []
             for _ in range(p.substeps):
@@ -120,7 +150,7 @@ class PymunkSimulator:
                 right += min(max(target_right - right, -max_change), max_change)
                 schedule.append((left, right))
             r.wheels = [left, right]
-            contacts.append(r.drive(schedule, p.substep_dt))
+            contacts.append(r.drive(schedule, p.substep_dt, centers))
         return torch.tensor(contacts, dtype=torch.bool, device=self.device)
 
     def state_dict(self) -> dict[str, Tensor]:
@@ -130,7 +160,8 @@ class PymunkSimulator:
         rows = [
             (*r.body.position, r.body.angle, *r.body.velocity, r.body.angular_velocity, *r.wheels) for r in self._robots
         ]
-        return {"body_rows": torch.tensor(rows, dtype=torch.float64).reshape(len(rows), 8).T.contiguous()}
+        body_rows = torch.tensor(rows, dtype=torch.float64).reshape(len(rows), 8).T.contiguous()
+        return {"body_rows": body_rows, "clock": self._clock.clone()}
 
     def load_state_dict(self, state: dict[str, Tensor]) -> None:
         """``body_rows`` [8, N]; ``bodies`` [N, 8] is the layout of checkpoints written before it."""
@@ -140,6 +171,16 @@ class PymunkSimulator:
             r.body.velocity, r.body.angular_velocity = (vx, vy), spin
             r.wheels = [left, right]
             r.space.reindex_shapes_for_body(r.body)
+        self._clock = checked_clock(state.get("clock", torch.zeros(self.num_envs, dtype=torch.float64)), self.num_envs)
+        self._place_movers(range(self.num_envs))
+
+    def _place_movers(self, env_ids: object) -> None:
+        """The moving cylinders of robots ``env_ids`` where their clocks say, at rest."""
+        if self.motion is None:
+            return
+        ids = list(env_ids)
+        for env_id, centers in zip(ids, self.motion.centers(self._clock[ids]).tolist(), strict=True):
+            self._robots[env_id].place_movers(centers)
 
     def live_rows(self, rows: slice) -> list[_RobotSpace]:
         return self._robots[rows]
@@ -148,7 +189,7 @@ class PymunkSimulator:
         robots = [robot for part in parts for robot in part]  # type: ignore[attr-defined]
         if len(robots) != self.num_envs:
             raise ValueError(f"{len(robots)} robots handed over to a simulator of {self.num_envs}")
-        self._robots = robots
+        self._robots = robots  # their cylinders stand where they were; the clock came with load_state_dict
 
     def _selected(self, env_ids: Tensor | None) -> list[_RobotSpace]:
         return self._robots if env_ids is None else [self._robots[i] for i in env_ids.tolist()]

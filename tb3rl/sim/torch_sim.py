@@ -8,6 +8,7 @@ from torch import Tensor
 from tb3rl import robot
 from tb3rl.sim.base import SimParams, wheel_targets, wrap_angle
 from tb3rl.sim.geometry import WorldGeometry
+from tb3rl.sim.motion import ObstacleMotion, checked_clock
 from tb3rl.worlds import World
 
 
@@ -19,6 +20,8 @@ class TorchSimulator:
     once by cumulative sums. Contact is found on every sub-step pose at once;
     a robot that touches something stops at its last free sub-step pose, so it never enters an
     obstacle (pymunk instead pushes it back out; either way the task ends the episode).
+    Moving cylinders (tb3rl.sim.motion) stand where each robot's own obstacle clock puts them: at
+    every sub-step's time for contact, at the step's end for the lidar.
 
     State and intermediates keep the robots on the last dimension (pose [3, N], wheels [2, N]):
     compiled kernels vectorise over the innermost dimension, and with the three pose numbers or
@@ -52,6 +55,8 @@ class TorchSimulator:
         steps = torch.arange(1, self.params.substeps + 1, device=self.device, dtype=dtype)
         self._substep_index = steps[:, None]  # [K, 1], broadcast over the robots
         self._rows = torch.arange(num_envs, device=self.device)
+        self.motion = ObstacleMotion.from_world(world).to(self.device) if world.moving else None
+        self._clock = torch.zeros(num_envs, device=self.device, dtype=torch.float64)  # obstacle time, s
         self.cull_contacts = self.device.type in self.CULL_CONTACTS_ON
         # compiled, the lidar and the kinematics with contact each fuse into a few kernels (how much
         # faster: the torch+compile column of benchmarks/env_throughput.py)
@@ -82,9 +87,10 @@ class TorchSimulator:
             return self.geometry.hide_back_faces(arena.x, arena.y)
         return self.geometry
 
-    def reset(self, env_ids: Tensor, poses: Tensor) -> None:
+    def reset(self, env_ids: Tensor, poses: Tensor, clock: Tensor | None = None) -> None:
         self._pose[:, env_ids] = poses.to(self.device, self.dtype).T
         self._wheels[:, env_ids] = 0
+        self._clock[env_ids] = 0.0 if clock is None else clock.to(self.device, torch.float64)
 
     def step(self, linear: Tensor, angular: Tensor) -> Tensor:
         p = self.params
@@ -94,24 +100,46 @@ class TorchSimulator:
         history = torch.cat((self._pose[:, None], poses), 1)  # [3, K + 1, N]
         self._pose = history[:, first, self._rows]
         self._wheels = torch.where(contact, torch.zeros_like(self._wheels), wheels[:, -1])
+        self._clock = self._clock + self.params.control_dt
         return contact
 
     def _first_contact(self, pose: Tensor, wheels0: Tensor, target: Tensor) -> tuple[Tensor, ...]:
         """Sub-step poses and wheels, each robot's first contact sub-step and contact flag."""
         poses, wheels, near = self._integrate(pose, wheels0, target)
+        times = None
+        if self.motion is not None:
+            times = self.motion.step_times(self._clock, self.params.substeps, self.params.substep_dt)  # [K, N]
+            near = near | self._near_moving(pose, wheels0, target)
         if not self.cull_contacts:
-            touching = self._clearance_subset(poses[:2].permute(1, 2, 0)) < self.params.body_radius  # [K, N]
+            touching = self._touching(poses[:2], times)  # [K, N]
             contact = touching.any(0)
             return poses, wheels, torch.where(contact, touching.int().argmax(0), self.params.substeps), contact
         first = torch.full((self.num_envs,), self.params.substeps, device=self.device)
         contact = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
         if near.any():
             rows = near.nonzero().squeeze(-1)
-            touching = self._clearance_subset(poses[:2, :, rows].permute(1, 2, 0)) < self.params.body_radius  # [K, M]
+            touching = self._touching(poses[:2, :, rows], None if times is None else times[:, rows])  # [K, M]
             touched = touching.any(0)
             contact[rows] = touched
             first[rows] = torch.where(touched, touching.int().argmax(0), self.params.substeps)
         return poses, wheels, first, contact
+
+    def _touching(self, positions: Tensor, times: Tensor | None) -> Tensor:
+        """[K, M] whether the body at sub-step positions [2, K, M] touches anything (the moving cylinders
+        where they are at ``times`` [K, M])."""
+        points = positions.permute(1, 2, 0)
+        clearance = self._clearance_subset(points)
+        if times is not None:
+            clearance = torch.minimum(clearance, self.motion.clearance(points, times))
+        return clearance < self.params.body_radius
+
+    def _near_moving(self, pose: Tensor, wheels0: Tensor, target: Tensor) -> Tensor:
+        """[N] robots a moving cylinder may reach this step: within the body radius plus both travels
+        (the wheels end between where they start and their targets, so neither bounds is exceeded)."""
+        p = self.params
+        travel = torch.maximum(wheels0.abs(), target.abs()).amax(0).double() * p.control_dt
+        gaps = self.motion.gaps(pose[:2].T, self._clock) - self.motion.speeds * p.control_dt  # [N, M]
+        return gaps.amin(-1) < p.body_radius + travel + 1e-6
 
     def _integrate_eager(self, pose: Tensor, wheels0: Tensor, target: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """Sub-step poses [3, K, N] and wheel speeds [2, K, N], and which robots may touch something."""
@@ -137,11 +165,14 @@ class TorchSimulator:
         return poses, wheels, near
 
     def state_dict(self) -> dict[str, Tensor]:
-        return {"pose": self._pose.clone(), "wheels": self._wheels.clone()}
+        return {"pose": self._pose.clone(), "wheels": self._wheels.clone(), "clock": self._clock.clone()}
 
     def load_state_dict(self, state: dict[str, Tensor]) -> None:
+        """Checkpoints written before obstacles moved carry no ``clock``: zero, where nothing moves."""
         self._pose = state["pose"].to(self.device, self.dtype).clone()
         self._wheels = state["wheels"].to(self.device, self.dtype).clone()
+        clock = state.get("clock", torch.zeros(self.num_envs, dtype=torch.float64))
+        self._clock = checked_clock(clock, self.num_envs).to(self.device)
 
     def live_rows(self, rows: slice) -> None:
         return None  # its state_dict is the whole state
@@ -166,6 +197,9 @@ class TorchSimulator:
         # [B, 2] view of x and y rows (robots innermost, as everywhere in this backend)
         origins = torch.stack((x + offset * torch.cos(yaw), y + offset * torch.sin(yaw))).T
         ranges = cast(origins, yaw[:, None] + angles)
+        if self.motion is not None:
+            clock = self._clock if env_ids is None else self._clock[env_ids]
+            ranges = torch.minimum(ranges, self.motion.cast_rays(origins, yaw[:, None] + angles, clock))
         return torch.where(ranges > self.params.lidar_range_max, torch.inf, ranges)
 
 

@@ -1,0 +1,18 @@
+# ROBOTIS stage 3, ROS 1 (turtlebot3_stage_3.world): the paper's `second` world with its four cylinders
+# turning as a group about the centre at 0.5 rad/s.
+name: robotis_stage3_ros1
+description: "ROBOTIS stage 3 (ROS 1): the second world's cylinders turning about the centre at 0.5 rad/s."
+arena: {x: [-2.0, 2.0], y: [-2.0, 2.0]}
+start: {x: 0.0, y: 0.0, yaw_deg: 0.0}
+goal_region: {x: [-1.65, 1.65], y: [-1.65, 1.65]}  # as the second world's
+test_goals: [[-1.5, 1.5], [-1.5, -1.5], [1.5, -1.5], [1.5, 1.5]]  # the second world's
+motion_start_s: [0.0, 12.566370614359172]  # one turn (2 pi / 0.5 s): a uniform phase an episode
+obstacles:
+  - {kind: box, center: [0.0, 1.925], size: [4.0, 0.15]}
+  - {kind: box, center: [0.0, -1.925], size: [4.0, 0.15]}
+  - {kind: box, center: [1.925, 0.0], size: [0.15, 4.0]}
+  - {kind: box, center: [-1.925, 0.0], size: [0.15, 4.0]}
+  - {kind: circle, center: [0.6, 0.6], radius: 0.15, motion: {kind: rotate, about: [0.0, 0.0], rate: 0.5}}
+  - {kind: circle, center: [0.6, -0.6], radius: 0.15, motion: {kind: rotate, about: [0.0, 0.0], rate: 0.5}}
+  - {kind: circle, center: [-0.6, 0.6], radius: 0.15, motion: {kind: rotate, about: [0.0, 0.0], rate: 0.5}}
+  - {kind: circle, center: [-0.6, -0.6], radius: 0.15, motion: {kind: rotate, about: [0.0, 0.0], rate: 0.5}}
