@@ -4,6 +4,10 @@ Each configuration runs in a fresh child process so its peak resident memory is 
 Random actions, automatic partial resets, second world (four cylinders plus walls).
 
     python benchmarks/env_throughput.py [--world second] [--sizes 1 16 256 4096] [--seconds 3]
+
+``--against WORLD`` measures each cell in a second world too, alternating the two, and prints the
+first world's rate as a fraction of the second's (a moving world against a static one: ``--world
+robotis_stage4 --against second``).
 """
 
 from __future__ import annotations
@@ -67,7 +71,12 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=3.0)
     parser.add_argument("--threads", type=int, default=1, help="torch threads per process")
     parser.add_argument("--backends", nargs="+", choices=BACKENDS, default=list(BACKENDS))
+    parser.add_argument("--against", help="a second world, measured side by side: the rate as a fraction of it")
+    parser.add_argument("--repeats", type=int, default=1, help="alternations of the two worlds (with --against)")
     args = parser.parse_args()
+    if args.against:
+        compare_worlds(args)
+        return
     print(f"machine: {platform.machine()}, {args.threads} torch thread(s) per process, world {args.world}, noise on")
     backends = args.backends
     ratio = "pymunk" in backends and len(backends) > 1
@@ -81,6 +90,18 @@ def main() -> None:
             cells.append(f" {rates[backend]:22.0f} {peak:8.0f}")
         best = max(rate for backend, rate in rates.items() if backend != "pymunk") / rates["pymunk"] if ratio else None
         print(f"{n:6d}" + "".join(cells) + (f"  {best:18.1f}x" if best is not None else ""))
+
+
+def compare_worlds(args: argparse.Namespace) -> None:
+    """Each backend and size in ``--world`` and ``--against``, alternated ``--repeats`` times."""
+    print(f"machine: {platform.machine()}, {args.threads} torch thread(s) per process, noise on")
+    print(f"{'backend':>14s} {'envs':>6s} {args.world + ' steps/s':>26s} {args.against + ' steps/s':>26s}  fraction")
+    for backend in args.backends:
+        for n in args.sizes:
+            for _ in range(args.repeats):
+                first, _ = measure(backend, n, args.world, args.seconds, args.threads)
+                second, _ = measure(backend, n, args.against, args.seconds, args.threads)
+                print(f"{backend:>14s} {n:6d} {first:26.0f} {second:26.0f}  {first / second:8.2f}")
 
 
 if __name__ == "__main__":

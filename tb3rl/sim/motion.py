@@ -42,22 +42,23 @@ class _Loop:
     """A closed polyline walked at constant speed: the position is the point at arc length speed * t."""
 
     def __init__(self, vertices: list[tuple[float, float]], speed: float) -> None:
-        self.points = torch.tensor(vertices, dtype=torch.float64)  # [V, 2], closed: the last is the first
-        legs = self.points[1:] - self.points[:-1]
-        self.lengths = torch.linalg.vector_norm(legs, dim=-1)  # [V - 1]
-        self.starts = torch.cat((torch.zeros(1, dtype=torch.float64), self.lengths.cumsum(0)[:-1]))
-        self.total = float(self.lengths.sum())
-        self.speed = speed
+        points = torch.tensor(vertices, dtype=torch.float64)  # [V, 2], closed: the last is the first
+        self.origins, self.legs = points[:-1], points[1:] - points[:-1]  # [V - 1, 2] each
+        self.lengths = torch.linalg.vector_norm(self.legs, dim=-1)
+        self.starts = torch.cat((self.lengths.new_zeros(1), self.lengths.cumsum(0)[:-1]))  # arc length at each
+        self.total, self.speed = float(self.lengths.sum()), speed
 
     def to(self, device: torch.device) -> _Loop:
-        self.points, self.lengths, self.starts = (t.to(device) for t in (self.points, self.lengths, self.starts))
+        self.origins, self.legs, self.lengths, self.starts = (
+            t.to(device) for t in (self.origins, self.legs, self.lengths, self.starts)
+        )
         return self
 
     def centers(self, times: Tensor) -> Tensor:
         along = torch.remainder(self.speed * times, self.total)
-        leg = (torch.searchsorted(self.starts, along, right=True) - 1).clamp(0, len(self.lengths) - 1)
-        fraction = ((along - self.starts[leg]) / self.lengths[leg]).clamp(0, 1)[..., None]
-        return torch.lerp(self.points[leg], self.points[leg + 1], fraction)
+        leg = (torch.searchsorted(self.starts, along, right=True) - 1).clamp(0, len(self.starts) - 1)
+        fraction = ((along - self.starts[leg]) / self.lengths[leg]).clamp(0, 1)
+        return self.origins[leg] + fraction[..., None] * self.legs[leg]
 
 
 def checked_clock(clock: Tensor, num_envs: int) -> Tensor:
@@ -75,8 +76,8 @@ class ObstacleMotion:
 
     def __init__(self, paths: list[_Orbit | _Loop], radii: list[float]) -> None:
         self.paths = paths
-        self.radii = torch.tensor(radii, dtype=torch.float64)  # [M]
-        self.speeds = torch.tensor([path.speed for path in paths], dtype=torch.float64)  # [M] m/s, at most
+        self.radii = radii  # plain numbers: a tensor's values read inside a compiled graph would break it
+        self.max_speed = max(path.speed for path in paths)  # m/s: how far a cylinder may go in a step
 
     @classmethod
     def from_world(cls, world: World) -> ObstacleMotion:
@@ -97,7 +98,6 @@ class ObstacleMotion:
     def to(self, device: torch.device) -> ObstacleMotion:
         """This motion with its tables on ``device`` (moved in place)."""
         self.paths = [path.to(device) for path in self.paths]
-        self.radii, self.speeds = self.radii.to(device), self.speeds.to(device)
         return self
 
     @property
@@ -119,22 +119,31 @@ class ObstacleMotion:
     def gaps(self, points: Tensor, times: Tensor) -> Tensor:
         """[..., M] signed distance from ``points`` [..., 2] to each cylinder's surface at ``times`` [...]."""
         offset = points.double()[..., None, :] - self.centers(times)
-        return torch.linalg.vector_norm(offset, dim=-1) - self.radii
+        return torch.linalg.vector_norm(offset, dim=-1) - offset.new_tensor(self.radii)
 
-    def clearance(self, points: Tensor, times: Tensor) -> Tensor:
-        """[...] signed distance to the nearest moving cylinder, in ``points``' dtype."""
-        return self.gaps(points, times).amin(-1).to(points.dtype)
+    def planes(self, times: Tensor) -> Tensor:
+        """[M, 2, ...] float64 centres at ``times`` [...]: each cylinder's x and y with the robots innermost,
+        the layout :meth:`clearance` and :meth:`cast_rays` take (compiled kernels vectorise over it)."""
+        centers = self.centers(times)
+        return centers.permute(-2, -1, *range(times.dim())).contiguous()
 
-    def cast_rays(self, origins: Tensor, angles: Tensor, times: Tensor) -> Tensor:
+    def clearance(self, points: Tensor, planes: Tensor) -> Tensor:
+        """[...] signed distance from ``points`` [..., 2] to the nearest moving cylinder standing at ``planes``
+        [M, 2, ...] (:meth:`planes`), in ``points``' dtype."""
+        x, y = points[..., 0].double(), points[..., 1].double()
+        gaps = [torch.hypot(x - cx, y - cy) - r for (cx, cy), r in zip(planes, self.radii, strict=True)]
+        return torch.stack(gaps).amin(0).to(points.dtype)
+
+    def cast_rays(self, origins: Tensor, angles: Tensor, planes: Tensor) -> Tensor:
         """Distance along each ray ([B, 2] origins, [B, R] world-frame angles) to the nearest moving
-        cylinder at ``times`` [B], ``inf`` where none is hit; in ``angles``' dtype. The same closed form as
-        tb3rl.sim.geometry's static circles."""
-        centers = self.centers(times).to(angles.dtype)  # [B, M, 2]
-        fx = origins[:, None, 0] - centers[..., 0]  # [B, M]
-        fy = origins[:, None, 1] - centers[..., 1]
-        dx, dy = torch.cos(angles)[..., None], torch.sin(angles)[..., None]  # [B, R, 1]
-        b = dx * fx[:, None] + dy * fy[:, None]  # [B, R, M]
-        radii = self.radii.to(angles.dtype)
-        disc = b * b - (fx * fx + fy * fy - radii * radii)[:, None]
-        t = -b - torch.sqrt(disc.clamp_min(0))
-        return torch.where((disc >= 0) & (t >= 0), t, torch.inf).amin(-1)
+        cylinder standing at ``planes`` [M, 2, B], ``inf`` where none is hit; in ``angles``' dtype. The
+        closed form of tb3rl.sim.geometry's looped cast: one cylinder at a time, [R, B] temporaries."""
+        dx, dy = torch.cos(angles.T), torch.sin(angles.T)  # [R, B]
+        ox, oy = origins[:, 0], origins[:, 1]
+        best = torch.full_like(dx, torch.inf)
+        for (cx, cy), radius in zip(planes.to(angles.dtype), self.radii, strict=True):
+            fx, fy = ox - cx, oy - cy  # [B]
+            b = dx * fx + dy * fy  # [R, B]
+            t = -b - torch.sqrt(b * b - (fx * fx + fy * fy - radius * radius))  # nan where the ray misses
+            best = torch.where((t >= 0) & (t < best), t, best)
+        return best.T

@@ -141,7 +141,7 @@ class PymunkSimulator:
         if self.motion is not None:
             times = torch.cat((self._clock[None], self.motion.step_times(self._clock, p.substeps, p.substep_dt)))
             movers = self.motion.centers(times).transpose(0, 1).tolist()  # [N][K + 1][M][x, y]
-            self._clock = self._clock + p.control_dt
+            self._clock = times[-1]  # as TorchSimulator's: the last sub-step's time
         for r, (target_left, target_right), centers in zip(self._robots, targets, movers, strict=True):
             left, right = r.wheels
             schedule = []

@@ -57,12 +57,16 @@ class TorchSimulator:
         self._rows = torch.arange(num_envs, device=self.device)
         self.motion = ObstacleMotion.from_world(world).to(self.device) if world.moving else None
         self._clock = torch.zeros(num_envs, device=self.device, dtype=torch.float64)  # obstacle time, s
+        # the moving cylinders where the clocks put them now, [M, 2, N] (ObstacleMotion.planes): for the
+        # lidar and for finding the robots a cylinder may reach in the next step
+        self._planes = None if self.motion is None else self.motion.planes(self._clock)
         self.cull_contacts = self.device.type in self.CULL_CONTACTS_ON
         # compiled, the lidar and the kinematics with contact each fuse into a few kernels (how much
         # faster: the torch+compile column of benchmarks/env_throughput.py)
         self._cast = self._cast_subset = self.ray_geometry.cast_rays
         self._clearance_subset = self.geometry.clearance
         self._integrate = self._integrate_eager
+        self._moving_planes = None if self.motion is None else self.motion.planes
         if compile:
             self._cast = torch.compile(self._cast, dynamic=False)
             self._integrate = torch.compile(self._integrate_eager, dynamic=False)
@@ -70,6 +74,8 @@ class TorchSimulator:
             # dynamic-shape graph each (own wrappers, so they do not share the fixed-shape cache)
             self._cast_subset = torch.compile(lambda o, a: self.ray_geometry.cast_rays(o, a), dynamic=True)
             self._clearance_subset = torch.compile(lambda points: self.geometry.clearance(points), dynamic=True)
+            if self.motion is not None:
+                self._moving_planes = torch.compile(self.motion.planes, dynamic=False)
 
     def _ray_geometry(self, world: World) -> WorldGeometry:
         """The world's geometry for the lidar: without the faces hidden from the whole arena if it is closed.
@@ -91,6 +97,8 @@ class TorchSimulator:
         self._pose[:, env_ids] = poses.to(self.device, self.dtype).T
         self._wheels[:, env_ids] = 0
         self._clock[env_ids] = 0.0 if clock is None else clock.to(self.device, torch.float64)
+        if self.motion is not None:
+            self._planes[..., env_ids] = self.motion.planes(self._clock[env_ids])
 
     def step(self, linear: Tensor, angular: Tensor) -> Tensor:
         p = self.params
@@ -100,7 +108,6 @@ class TorchSimulator:
         history = torch.cat((self._pose[:, None], poses), 1)  # [3, K + 1, N]
         self._pose = history[:, first, self._rows]
         self._wheels = torch.where(contact, torch.zeros_like(self._wheels), wheels[:, -1])
-        self._clock = self._clock + self.params.control_dt
         return contact
 
     def _first_contact(self, pose: Tensor, wheels0: Tensor, target: Tensor) -> tuple[Tensor, ...]:
@@ -110,6 +117,8 @@ class TorchSimulator:
         if self.motion is not None:
             times = self.motion.step_times(self._clock, self.params.substeps, self.params.substep_dt)  # [K, N]
             near = near | self._near_moving(pose, wheels0, target)
+            self._clock = times[-1]  # the step's end, where the lidar sees the cylinders
+            self._planes = self._moving_planes(self._clock)
         if not self.cull_contacts:
             touching = self._touching(poses[:2], times)  # [K, N]
             contact = touching.any(0)
@@ -126,11 +135,12 @@ class TorchSimulator:
 
     def _touching(self, positions: Tensor, times: Tensor | None) -> Tensor:
         """[K, M] whether the body at sub-step positions [2, K, M] touches anything (the moving cylinders
-        where they are at ``times`` [K, M])."""
+        where they are at the sub-steps' ``times`` [K, M]: placed for these robots only, on the CPU the
+        few near something)."""
         points = positions.permute(1, 2, 0)
         clearance = self._clearance_subset(points)
         if times is not None:
-            clearance = torch.minimum(clearance, self.motion.clearance(points, times))
+            clearance = torch.minimum(clearance, self.motion.clearance(points, self.motion.planes(times)))
         return clearance < self.params.body_radius
 
     def _near_moving(self, pose: Tensor, wheels0: Tensor, target: Tensor) -> Tensor:
@@ -138,8 +148,8 @@ class TorchSimulator:
         (the wheels end between where they start and their targets, so neither bounds is exceeded)."""
         p = self.params
         travel = torch.maximum(wheels0.abs(), target.abs()).amax(0).double() * p.control_dt
-        gaps = self.motion.gaps(pose[:2].T, self._clock) - self.motion.speeds * p.control_dt  # [N, M]
-        return gaps.amin(-1) < p.body_radius + travel + 1e-6
+        reach = self.motion.max_speed * p.control_dt  # the fastest cylinder's step
+        return self.motion.clearance(pose[:2].T, self._planes) < p.body_radius + travel + reach + 1e-6
 
     def _integrate_eager(self, pose: Tensor, wheels0: Tensor, target: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """Sub-step poses [3, K, N] and wheel speeds [2, K, N], and which robots may touch something."""
@@ -173,6 +183,8 @@ class TorchSimulator:
         self._wheels = state["wheels"].to(self.device, self.dtype).clone()
         clock = state.get("clock", torch.zeros(self.num_envs, dtype=torch.float64))
         self._clock = checked_clock(clock, self.num_envs).to(self.device)
+        if self.motion is not None:
+            self._planes = self.motion.planes(self._clock)
 
     def live_rows(self, rows: slice) -> None:
         return None  # its state_dict is the whole state
@@ -198,8 +210,8 @@ class TorchSimulator:
         origins = torch.stack((x + offset * torch.cos(yaw), y + offset * torch.sin(yaw))).T
         ranges = cast(origins, yaw[:, None] + angles)
         if self.motion is not None:
-            clock = self._clock if env_ids is None else self._clock[env_ids]
-            ranges = torch.minimum(ranges, self.motion.cast_rays(origins, yaw[:, None] + angles, clock))
+            planes = self._planes if env_ids is None else self._planes[..., env_ids]
+            ranges = torch.minimum(ranges, self.motion.cast_rays(origins, yaw[:, None] + angles, planes))
         return torch.where(ranges > self.params.lidar_range_max, torch.inf, ranges)
 
 
