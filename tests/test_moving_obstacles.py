@@ -256,7 +256,7 @@ def test_bad_motions_are_refused_in_one_line(data: dict[str, Any], message: str)
     assert "\n" not in str(error.value)
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("backend", ["torch", pytest.param("pymunk", marks=pytest.mark.slow)])
 def test_a_run_in_a_moving_world_killed_mid_episode_resumes_exactly(
     backend: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
