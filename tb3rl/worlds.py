@@ -73,6 +73,18 @@ Motion = Rotation | WaypointLoop
 
 
 @dataclass(frozen=True)
+class GoalRule:
+    """How training goals are drawn (the test protocol's are ``test_goals``): uniform in the goal region
+    with ``env.goal_clearance`` from obstacles and, if set, at least ``min_separation`` m from the robot's
+    previous goal (ROBOTIS ROS 1 stages 1-3: 1 m); or, with ``points``, one of those, never the previous
+    one twice in a row unless ``repeat`` (ROBOTIS stage 4's lists)."""
+
+    min_separation: float = 0.0
+    points: tuple[Point, ...] = ()
+    repeat: bool = False
+
+
+@dataclass(frozen=True)
 class Circle:
     """A cylinder; with a ``motion`` its centre is where it stands at obstacle time 0 (tb3rl.sim.motion)."""
 
@@ -183,6 +195,7 @@ class World:
     # the moving obstacles' clock at an episode's start, s: uniform in [low, high) per episode (seeded), or
     # fixed where low == high; ROBOTIS's obstacles keep moving between episodes, so their phase varies
     motion_start: Point = (0.0, 0.0)
+    goals: GoalRule = GoalRule()
 
     @property
     def moving(self) -> tuple[Circle, ...]:
@@ -230,10 +243,11 @@ _TOP_KEYS = {
     "obstacles",
     "paper_episodes",
     "motion_start_s",
+    "goals",
 }
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")  # it names folders, table rows and figure titles
 _NAME_TEXT = "a name of letters, digits, '_', '.' or '-' (up to 64, starting with a letter or digit)"
-_OPTIONAL_TOP_KEYS = {"description", "paper_episodes", "motion_start_s"}
+_OPTIONAL_TOP_KEYS = {"description", "paper_episodes", "motion_start_s", "goals"}
 _SHAPE_KEYS = {
     "circle": {"kind", "center", "radius", "motion"},
     "box": {"kind", "center", "size", "yaw_deg"},
@@ -361,6 +375,29 @@ def _motion_start(where: str, value: Any) -> Point:
     return (low, high)
 
 
+def _goal_rule(where: str, data: Any) -> GoalRule:
+    """``goals``: ``{min_separation: m}`` or ``{points: [[x, y], ...], repeat: bool}``."""
+    if not isinstance(data, Mapping):
+        raise WorldError(f"{where}: expected a mapping with min_separation, or points and repeat")
+    _check_keys(where, data, {"min_separation", "points", "repeat"}, set())
+    if "points" in data and "min_separation" in data:
+        raise WorldError(f"{where}: min_separation applies to goals drawn in the region, not to a list of points")
+    if "repeat" in data and not isinstance(data["repeat"], bool):
+        raise WorldError(f"{where}.repeat: expected true or false, got {shown(data['repeat'])}")
+    separation = _number(f"{where}.min_separation", data.get("min_separation", 0.0))
+    if separation < 0:
+        raise WorldError(f"{where}.min_separation: expected a distance >= 0 m, got {separation:g}")
+    points: tuple[Point, ...] = ()
+    if "points" in data:
+        raw = data["points"]
+        if not isinstance(raw, Sequence) or isinstance(raw, str) or not raw:
+            raise WorldError(f"{where}.points: expected a non-empty list of [x, y] points, got {shown(raw)}")
+        points = tuple(_point(f"{where}.points[{i}]", p) for i, p in enumerate(raw))
+        if len(points) < 2 and not data.get("repeat", False):
+            raise WorldError(f"{where}.points: one point cannot change from goal to goal; set repeat: true")
+    return GoalRule(separation, points, bool(data.get("repeat", False)))
+
+
 def describe_obstacle(obstacle: Obstacle) -> str:
     """A short name for error messages and reports: its shape and where it is."""
     if isinstance(obstacle, Circle | Box):
@@ -408,7 +445,10 @@ def parse_world(data: Mapping[str, Any], source: str = "world") -> World:
         raise WorldError(f"{where}: paper_episodes: expected a positive integer, got {shown(paper_episodes)}")
     description = str(data.get("description", ""))
     motion_start = _motion_start(f"{where}: motion_start_s", data.get("motion_start_s", 0.0))
-    world = World(name, arena, start, goal_region, test_goals, obstacles, description, paper_episodes, motion_start)
+    goals = _goal_rule(f"{where}: goals", data.get("goals", {}))
+    world = World(
+        name, arena, start, goal_region, test_goals, obstacles, description, paper_episodes, motion_start, goals
+    )
     _validate_geometry(world, where)
     return world
 
@@ -433,6 +473,7 @@ def _validate_geometry(world: World, where: str) -> None:
     geometry = WorldGeometry.from_world(world)
     named = [("start pose", (world.start.x, world.start.y))]
     named += [(f"test_goals[{i}]", goal) for i, goal in enumerate(world.test_goals)]
+    named += [(f"goals.points[{i}]", goal) for i, goal in enumerate(world.goals.points)]
     for label, point in named:
         if not world.arena.contains(point):
             raise WorldError(f"{where}: {label} {list(point)} is outside the arena {world.arena}")
@@ -498,10 +539,11 @@ def _check_reachable(world: World, geometry: Any, where: str) -> None:
         return int(regions[i, j])
 
     start = region_of((world.start.x, world.start.y))
-    for i, goal in enumerate(world.test_goals):
+    named = [(f"test_goals[{i}]", goal) for i, goal in enumerate(world.test_goals)]
+    for label, goal in named + [(f"goals.points[{i}]", goal) for i, goal in enumerate(world.goals.points)]:
         if region_of(goal) != start:
             raise WorldError(
-                f"{where}: test_goals[{i}] {list(goal)} cannot be reached from the start pose: obstacles wall it off"
+                f"{where}: {label} {list(goal)} cannot be reached from the start pose: obstacles wall it off"
             )
 
 

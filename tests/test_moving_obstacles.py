@@ -292,3 +292,56 @@ def test_a_saved_clock_that_does_not_fit_is_refused(backend: str, clock: torch.T
     state = sim.state_dict()
     with pytest.raises(ValueError, match="sim clock: expected"):
         sim.load_state_dict({**state, "clock": clock})
+
+
+def goal_sequence(world, episodes: int, robots: int = 3, seeds: int | list[int] = 2) -> torch.Tensor:
+    """[episodes, robots, 2]: each robot's goals over ``episodes`` resets (two blocks of robots by default)."""
+    task = NavTask(world, EnvConfig(), robots * (len(seeds) if isinstance(seeds, list) else 1), seed=seeds)
+    return torch.stack([task.reset().goal.clone() for _ in range(episodes)])
+
+
+def test_goals_from_a_list_never_repeat_unless_asked() -> None:
+    listed = [[1.5, 1.5], [-1.5, 1.5], [1.5, -1.5]]
+    goals = goal_sequence(parse_world(world_with(goals={"points": listed})), 40, seeds=[1, 2])
+    points = torch.tensor(listed)
+    assert (goals[..., None, :] == points).all(-1).any(-1).all()  # every goal one of the list
+    assert not (goals[1:] == goals[:-1]).all(-1).any()  # never the previous one
+    repeated = goal_sequence(parse_world(world_with(goals={"points": listed, "repeat": True})), 40, seeds=[1, 2])
+    assert (repeated[1:] == repeated[:-1]).all(-1).any()
+
+
+def test_goals_drawn_in_the_region_keep_away_from_the_previous_one() -> None:
+    goals = goal_sequence(parse_world(world_with(goals={"min_separation": 1.5})), 60, seeds=[3, 4])
+    steps = torch.linalg.vector_norm(goals[1:] - goals[:-1], dim=-1)
+    assert (steps >= 1.5).all()
+    free = goal_sequence(parse_world(world_with()), 60, seeds=[3, 4])
+    assert (torch.linalg.vector_norm(free[1:] - free[:-1], dim=-1) < 1.5).any()
+
+
+def test_a_block_s_goals_do_not_depend_on_its_mates() -> None:
+    world = load_world("robotis_stage4_ros1")
+    together = goal_sequence(world, 20, robots=2, seeds=[7, 8])
+    alone = goal_sequence(world, 20, robots=2, seeds=[8])
+    assert torch.equal(together[:, 2:], alone)
+
+
+@pytest.mark.parametrize(
+    ("goals", "message"),
+    [
+        (
+            {"points": [[1.0, 1.0]], "min_separation": 1.0},
+            r"goals: min_separation applies to goals drawn in the region",
+        ),
+        ({"points": [[1.0, 1.0]]}, r"goals.points: one point cannot change from goal to goal; set repeat: true"),
+        ({"points": []}, r"goals.points: expected a non-empty list"),
+        ({"points": [[1.0, 1.0], [0.05, 0.0]], "repeat": "yes"}, r"goals.repeat: expected true or false, got 'yes'"),
+        ({"min_separation": -1}, r"goals.min_separation: expected a distance >= 0 m, got -1"),
+        ({"points": [[1.0, 1.0], [-1.0, 2.0]]}, r"goals.points\[1\] \[-1.0, 2.0\] is inside an obstacle"),
+        ({"spacing": 1}, r"goals: unknown key 'spacing'"),
+    ],
+)
+def test_bad_goal_rules_are_refused_in_one_line(goals: dict[str, Any], message: str) -> None:
+    data = world_with({"kind": "box", "center": [-1.0, 2.0], "size": [0.5, 0.5]}, goals=goals)
+    with pytest.raises(WorldError, match=message) as error:
+        parse_world(data)
+    assert "\n" not in str(error.value)

@@ -4,7 +4,10 @@ name: robotis_stage3_ros1
 description: "ROBOTIS stage 3 (ROS 1): the second world's cylinders turning about the centre at 0.5 rad/s."
 arena: {x: [-2.0, 2.0], y: [-2.0, 2.0]}
 start: {x: 0.0, y: 0.0, yaw_deg: 0.0}
-goal_region: {x: [-1.65, 1.65], y: [-1.65, 1.65]}  # as the second world's
+# ROBOTIS's randrange(-12, 13) / 10 on both axes, at least 1 m from the previous goal (its rejection near
+# the cylinders' and the start's positions is env.goal_clearance's from the walls here: the cylinders move)
+goal_region: {x: [-1.2, 1.2], y: [-1.2, 1.2]}
+goals: {min_separation: 1.0}
 test_goals: [[-1.5, 1.5], [-1.5, -1.5], [1.5, -1.5], [1.5, 1.5]]  # the second world's
 motion_start_s: [0.0, 12.566370614359172]  # one turn (2 pi / 0.5 s): a uniform phase an episode
 obstacles:

@@ -5,6 +5,10 @@ description: "ROBOTIS stage 4 (ROS 2): the 5 m arena, seven inner walls, two cyl
 arena: {x: [-2.5, 2.5], y: [-2.5, 2.5]}
 start: {x: 0.0, y: 0.0, yaw_deg: 0.0}
 goal_region: {x: [-2.1, 2.0], y: [-2.1, 2.0]}
+# ROBOTIS's stage 4 training goals: one of these, uniformly
+goals:
+  repeat: true
+  points: [[1.0, 0.0], [2.0, -1.5], [0.0, -2.0], [2.0, 1.5], [0.5, 2.0], [-1.5, 2.1], [-2.0, 0.5], [-2.0, -0.5], [-1.5, -2.0], [-0.5, -1.0], [2.0, -0.5], [-1.0, -1.0]]
 # one goal a quadrant from ROBOTIS's stage 4 goal list, the farthest from the start in each
 test_goals: [[2.0, 1.5], [-1.5, 2.1], [-1.5, -2.0], [2.0, -1.5]]
 # the loops take 122.6 s and 173.2 s: an episode starts anywhere in 600 s of their motion

@@ -6,6 +6,7 @@ Gymnasium environments, and both backends, share one definition of the paper's t
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
@@ -109,7 +110,9 @@ class NavTask:
         self.generators = [torch.Generator(device=self.device) for _ in seeds]
         self.block_size = num_envs // len(seeds)
         self.seed(seeds)
-        self.goal = torch.zeros(num_envs, 2, device=self.device)
+        # NaN: no previous goal yet, which a world's goal rule (min_separation, a list) then does not avoid
+        self.goal = torch.full((num_envs, 2), math.nan if self._goal_rule_set else 0.0, device=self.device)
+        self._goal_points = torch.tensor(world.goals.points, device=self.device).reshape(-1, 2)
         self.steps = torch.zeros(num_envs, dtype=torch.long, device=self.device)
         start, region = world.start, world.goal_region
         self._start_pose = torch.tensor([start.x, start.y, start.yaw], device=self.device)
@@ -139,20 +142,51 @@ class NavTask:
         for generator, value in zip(self.generators, seeds, strict=True):
             generator.manual_seed(int(value))
 
-    def _per_block(self, ids: Tensor | None, draw: Callable[[int, torch.Generator], Tensor]) -> Tensor:
-        """``draw(count, generator)`` for each block's robots among ``ids`` (sorted; None: all), joined in order."""
+    @property
+    def _goal_rule_set(self) -> bool:
+        rule = self.world.goals
+        return bool(rule.points) or rule.min_separation > 0
+
+    def _per_block(self, ids: Tensor | None, draw: Callable[..., Tensor], rows: Tensor | None = None) -> Tensor:
+        """``draw(count, generator)`` for each block's robots among ``ids`` (sorted; None: all), joined in order;
+        with ``rows`` (one per robot of ``ids``), ``draw(count, generator, the block's rows)``."""
         if len(self.generators) == 1:
-            return draw(self.num_envs if ids is None else ids.numel(), self.generator)
+            count = self.num_envs if ids is None else ids.numel()
+            return draw(count, self.generator) if rows is None else draw(count, self.generator, rows)
         if ids is None:
             counts = [self.block_size] * len(self.generators)
         else:
             counts = torch.bincount(ids // self.block_size, minlength=len(self.generators)).tolist()
-        return torch.cat([draw(c, g) for c, g in zip(counts, self.generators, strict=True) if c])
+        parts = [None] * len(counts) if rows is None else rows.split(counts)
+        drawn = [(c, g, part) for c, g, part in zip(counts, self.generators, parts, strict=True) if c]
+        return torch.cat([draw(c, g) if part is None else draw(c, g, part) for c, g, part in drawn])
 
     # ------------------------------------------------------------------ goals
 
-    def sample_goals(self, count: int, generator: torch.Generator | None = None) -> Tensor:
-        """Uniform goals in the world's goal region, rejecting those without free-space clearance.
+    def draw_goals(self, ids: Tensor) -> Tensor:
+        """Training goals for the robots ``ids``, by the world's goal rule (tb3rl.worlds.GoalRule)."""
+        rule = self.world.goals
+        if rule.points:
+            return self._per_block(ids, self._goal_from_list, self.goal[ids])
+        if rule.min_separation > 0:
+            return self._per_block(ids, self.sample_goals, self.goal[ids])
+        return self._per_block(ids, self.sample_goals)
+
+    def _goal_from_list(self, count: int, generator: torch.Generator, previous: Tensor) -> Tensor:
+        """One of the world's goal points each, uniformly; not a robot's previous one unless ``repeat``."""
+        points = self._goal_points
+        same = (previous[:, None, :] == points).all(-1)  # [count, L]
+        avoid = same.any(-1) & (not self.world.goals.repeat)
+        choices = points.shape[0] - avoid.long()
+        drawn = (torch.rand(count, generator=generator, device=self.device) * choices).long()
+        drawn = torch.minimum(drawn, choices - 1)
+        return points[drawn + (avoid & (drawn >= same.int().argmax(-1))).long()]
+
+    def sample_goals(
+        self, count: int, generator: torch.Generator | None = None, previous: Tensor | None = None
+    ) -> Tensor:
+        """Uniform goals in the world's goal region, rejecting those without free-space clearance (and, with
+        ``previous`` goals, those within the world's goals.min_separation of a robot's own).
 
         Rejection in rounds: each round draws one candidate for every row still without a goal, in
         order. The candidates of several rounds are drawn and checked in one block, the rounds are
@@ -176,6 +210,9 @@ class NavTask:
             while pending.numel() and used + pending.numel() <= size and rounds < MAX_GOAL_ROUNDS:
                 drawn = pending.numel()
                 accepted = free[used : used + drawn]
+                if previous is not None:  # NaN, no previous goal, is never too close
+                    gap = torch.linalg.vector_norm(block[used : used + drawn] - previous[pending], dim=-1)
+                    accepted = accepted & ~(gap < self.world.goals.min_separation)
                 goals[pending[accepted]] = block[used : used + drawn][accepted]
                 pending = pending[~accepted]
                 used += drawn
@@ -202,7 +239,7 @@ class NavTask:
         if poses is None:
             poses = self._start_pose.expand(count, 3)
         if goals is None:
-            goals = self.fixed_goals[ids] if self.fixed_goals is not None else self._per_block(ids, self.sample_goals)
+            goals = self.fixed_goals[ids] if self.fixed_goals is not None else self.draw_goals(ids)
         self.sim.reset(ids, poses, self._motion_clocks(ids))
         self.goal[ids] = goals.to(self.device, torch.float32)
         self.steps[ids] = 0
