@@ -36,7 +36,17 @@ def build_everything(cfg) -> None:
 
 def test_groups_hold_the_expected_options() -> None:
     assert GROUPS["algo"] == ["c51", "ddqn", "ddqn_dueling_per", "ddqn_huber", "ddqn_soft", "dqn", "rainbow"]
-    assert GROUPS["world"] == ["file", "first", "second", "third", "third_lab4m"]
+    stages = [
+        "robotis_stage1",
+        "robotis_stage1_ros1",
+        "robotis_stage2",
+        "robotis_stage2_ros1",
+        "robotis_stage3",
+        "robotis_stage3_ros1",
+        "robotis_stage4",
+        "robotis_stage4_ros1",
+    ]
+    assert GROUPS["world"] == ["file", "first", *stages, "second", "third", "third_lab4m"]
     assert GROUPS["network"] == ["dueling", "mlp3x256", "noisy", "paper"]
     assert GROUPS["exploration"] == ["linear", "multiplicative", "none"]
     assert GROUPS["replay_buffer"] == ["prioritized", "uniform"]
@@ -110,7 +120,9 @@ def test_schema_rejects_typos_at_compose_time(override: str, error: type) -> Non
 def test_composition_error_is_one_line_naming_the_key() -> None:
     message = composition_error(str(CONF_DIR), "config", ["algo.gama=0.9"])
     assert message is not None and "gama" in message and "\n" not in message
-    assert "first second third third_lab4m" in composition_error(str(CONF_DIR), "config", ["world=fourth"])
+    assert "robotis_stage4_ros1 second third third_lab4m" in composition_error(
+        str(CONF_DIR), "config", ["world=fourth"]
+    )
     assert composition_error(str(CONF_DIR), "config", ["algo=ddqn", "seed=range(1,6)", "--multirun"]) is None
 
 

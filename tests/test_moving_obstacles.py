@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import torch
 
@@ -345,3 +346,12 @@ def test_bad_goal_rules_are_refused_in_one_line(goals: dict[str, Any], message: 
     with pytest.raises(WorldError, match=message) as error:
         parse_world(data)
     assert "\n" not in str(error.value)
+
+
+def test_pictures_draw_moving_cylinders_where_they_are_or_their_paths(tmp_path: Path) -> None:
+    from tb3rl.envs.render import plot_trajectories, render_frame
+
+    world = load_world("robotis_stage3")
+    frames = [render_frame(world, (0.0, 0.0, 0.0), (1.8, 1.8), obstacle_time=t, size_px=200) for t in (0.0, 10.0, 0.0)]
+    assert not np.array_equal(frames[0], frames[1]) and np.array_equal(frames[0], frames[2])
+    assert plot_trajectories(world, [np.zeros((3, 2))], tmp_path / "paths.png").stat().st_size > 0

@@ -47,11 +47,19 @@ def save_with_outcome_legend(fig: Figure, axes: Any, colours: dict[str, str], ou
 
 
 def draw_world(
-    ax: Axes, world: World, goals: Sequence[tuple[float, float]] | None = None, goal_radius: float | None = None
+    ax: Axes,
+    world: World,
+    goals: Sequence[tuple[float, float]] | None = None,
+    goal_radius: float | None = None,
+    obstacle_time: float | None = None,
 ) -> None:
     """Obstacles to scale, the start pose and (by default) the world's test goals; with
-    ``goal_radius``, the circle within which a goal counts as reached, to scale."""
+    ``goal_radius``, the circle within which a goal counts as reached, to scale. Moving cylinders stand
+    where they are at ``obstacle_time`` (s of their clock); without it, their paths are drawn."""
+    _draw_moving(ax, world, obstacle_time)
     for obstacle in world.obstacles:
+        if isinstance(obstacle, Circle) and obstacle.motion is not None:
+            continue
         if isinstance(obstacle, Circle):
             ax.add_patch(CirclePatch(obstacle.center, obstacle.radius, color=OBSTACLE_COLOUR))
         elif isinstance(obstacle, Segment) and obstacle.thickness == 0:
@@ -76,6 +84,29 @@ def draw_world(
     ax.set_ylabel("y (m)")
 
 
+def _draw_moving(ax: Axes, world: World, obstacle_time: float | None) -> None:
+    """Moving cylinders at ``obstacle_time``, or (None) each one's path, dashed, and where it stands at time 0."""
+    if not world.moving:
+        return
+    import torch
+
+    from tb3rl.sim.motion import ObstacleMotion  # torch: loaded only for worlds that need it
+
+    motion = ObstacleMotion.from_world(world)
+    if obstacle_time is not None:
+        for (cx, cy), circle in zip(
+            motion.centers(torch.tensor(float(obstacle_time))).tolist(), world.moving, strict=True
+        ):
+            ax.add_patch(CirclePatch((cx, cy), circle.radius, color=OBSTACLE_COLOUR))
+        return
+    times = torch.linspace(0.0, max(path.period for path in motion.paths), 2000, dtype=torch.float64)
+    tracks = motion.centers(times).numpy()  # [T, M, 2]
+    for m, circle in enumerate(world.moving):
+        track = tracks[:, m]
+        ax.plot(track[:, 0], track[:, 1], color=OBSTACLE_COLOUR, linestyle="--", linewidth=0.8)
+        ax.add_patch(CirclePatch(circle.center, circle.radius, color=OBSTACLE_COLOUR, alpha=0.35))
+
+
 def render_frame(
     world: World,
     pose: Sequence[float],
@@ -83,12 +114,14 @@ def render_frame(
     ranges: Sequence[float] | None = None,
     size_px: int = 400,
     goal_radius: float | None = None,
+    obstacle_time: float | None = None,
 ) -> np.ndarray:
-    """An RGB array [H, W, 3] of the arena, obstacles, robot, lidar beams and goal (its radius to scale)."""
+    """An RGB array [H, W, 3] of the arena, obstacles (moving ones at ``obstacle_time``, else their
+    paths), robot, lidar beams and goal (its radius to scale)."""
     fig = Figure(figsize=(size_px / 100, size_px / 100), dpi=100)
     canvas = FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    draw_world(ax, world, goals=[tuple(goal)], goal_radius=goal_radius)
+    draw_world(ax, world, goals=[tuple(goal)], goal_radius=goal_radius, obstacle_time=obstacle_time)
     x, y, yaw = (float(v) for v in pose)
     if ranges is not None:
         ox = x + robot.LIDAR_MOUNT_OFFSET * math.cos(yaw)

@@ -34,6 +34,11 @@ class _Orbit:
     def speed(self) -> float:
         return abs(self.rate) * self.radius
 
+    @property
+    def period(self) -> float:
+        """Seconds of one turn."""
+        return 2 * math.pi / abs(self.rate)
+
     def to(self, device: torch.device) -> _Orbit:
         return self
 
@@ -47,6 +52,11 @@ class _Loop:
         self.lengths = torch.linalg.vector_norm(self.legs, dim=-1)
         self.starts = torch.cat((self.lengths.new_zeros(1), self.lengths.cumsum(0)[:-1]))  # arc length at each
         self.total, self.speed = float(self.lengths.sum()), speed
+
+    @property
+    def period(self) -> float:
+        """Seconds of one loop."""
+        return self.total / self.speed
 
     def to(self, device: torch.device) -> _Loop:
         self.origins, self.legs, self.lengths, self.starts = (
