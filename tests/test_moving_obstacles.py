@@ -355,3 +355,18 @@ def test_pictures_draw_moving_cylinders_where_they_are_or_their_paths(tmp_path: 
     frames = [render_frame(world, (0.0, 0.0, 0.0), (1.8, 1.8), obstacle_time=t, size_px=200) for t in (0.0, 10.0, 0.0)]
     assert not np.array_equal(frames[0], frames[1]) and np.array_equal(frames[0], frames[2])
     assert plot_trajectories(world, [np.zeros((3, 2))], tmp_path / "paths.png").stat().st_size > 0
+
+
+def test_failures_near_a_cylinder_s_path_are_named_after_the_moving_cylinder() -> None:
+    from tb3rl.analysis.failures import ObstacleLocator
+
+    world = parse_world(
+        world_with(
+            {"kind": "box", "center": [2.0, -2.0], "size": [0.4, 0.4]},
+            mover([1.0, 0.0], kind="rotate", about=[0.0, 0.0], rate=0.5),
+        )
+    )
+    locator = ObstacleLocator(world)
+    name, gap = locator.nearest(0.0, -1.2)  # on the orbit's far side: the cylinder passes there
+    assert name == "#2 circle at (1, 0), moving" and gap == pytest.approx(0.1, abs=1e-3)
+    assert locator.nearest(2.0, -2.4)[0] == "#1 box at (2, -2)"

@@ -21,6 +21,7 @@ import torch
 from tb3rl.analysis.runs import Run, Section, write_section
 from tb3rl.envs.render import draw_world, save_with_outcome_legend, world_grid
 from tb3rl.sim.geometry import WorldGeometry
+from tb3rl.sim.motion import ObstacleMotion
 from tb3rl.worlds import World, describe_obstacle, world_rank
 
 FAILURES_FIGURE = "failures.png"
@@ -45,15 +46,32 @@ class FailedTrial:
 
 
 class ObstacleLocator:
-    """The nearest obstacle to a point, one ``WorldGeometry`` per obstacle (a world has a handful)."""
+    """The nearest obstacle to a point, one ``WorldGeometry`` per obstacle (a world has a handful).
+
+    A moving cylinder counts by its path (the trajectories hold no obstacle clock): a trial that ends
+    nearer a cylinder's path than any static obstacle is named after that cylinder, marked moving."""
+
+    PATH_SAMPLES = 4000
 
     def __init__(self, world: World) -> None:
-        self.names = [f"#{k + 1} {describe_obstacle(o)}" for k, o in enumerate(world.obstacles)]
+        moving = set(world.moving)
+        self.names = [
+            f"#{k + 1} {describe_obstacle(o)}{', moving' if o in moving else ''}" for k, o in enumerate(world.obstacles)
+        ]
         self.geometries = [WorldGeometry.from_world(replace(world, obstacles=(o,))) for o in world.obstacles]
+        self.paths: dict[int, tuple[torch.Tensor, float]] = {}
+        if moving:
+            motion = ObstacleMotion.from_world(world)
+            times = torch.linspace(0, max(p.period for p in motion.paths), self.PATH_SAMPLES, dtype=torch.float64)
+            tracks = motion.centers(times)  # [T, M, 2]
+            for m, circle in enumerate(world.moving):
+                self.paths[world.obstacles.index(circle)] = (tracks[:, m], circle.radius)
 
     def nearest(self, x: float, y: float) -> tuple[str, float]:
         point = torch.tensor([[x, y]], dtype=torch.float64)
         gaps = [float(g.clearance(point)[0]) for g in self.geometries]
+        for k, (track, radius) in self.paths.items():
+            gaps[k] = float(torch.linalg.vector_norm(track - point, dim=-1).min()) - radius
         k = int(np.argmin(gaps))
         return self.names[k], gaps[k]
 
