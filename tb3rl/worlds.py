@@ -27,6 +27,8 @@ MAX_OBSTACLES = 1000
 MAX_YAML_DEPTH = 16  # a world nests 5 levels (obstacles, an obstacle, its points, a point)
 MAX_YAML_EVENTS = 100_000  # parser events (nodes and their ends): 1000 boxes are about 20,000
 MAX_ARENA_SIDE = 1000.0  # m
+OBSTACLE_SPEEDS = (1e-4, 5.0)  # m/s a moving cylinder's centre may go (the Burger drives at most 0.22)
+MAX_MOTION_START = 1e6  # s: an obstacle clock's start
 WORLD_DIR = conf_dir() / "world"  # == tb3rl.config.CONF_DIR / "world"
 """The built-in worlds are the Hydra ``world`` group, so Hydra and Gymnasium read the same files."""
 
@@ -317,6 +319,11 @@ def _obstacle(where: str, data: Any) -> Obstacle:
         center = _point(f"{where}.center", data["center"])
         if isinstance(motion, WaypointLoop) and len(motion.vertices(center)) < 2:
             raise WorldError(f"{where}.motion.points: the path has no length (every waypoint is the centre)")
+        if isinstance(motion, Rotation):
+            orbit = math.hypot(center[0] - motion.about[0], center[1] - motion.about[1])
+            if orbit == 0:
+                raise WorldError(f"{where}.motion.about: the centre itself; a cylinder turning on the spot stays put")
+            _check_speed(f"{where}.motion.rate (times the orbit's {orbit:g} m)", abs(motion.rate) * orbit)
         return Circle(center, _positive(f"{where}.radius", data["radius"]), motion=motion)
     if kind == "box":
         size = _point(f"{where}.size", data["size"])
@@ -359,19 +366,25 @@ def _motion(where: str, data: Any) -> Motion:
     speed = _number(f"{where}.speed", data["speed"])
     if speed <= 0:
         raise WorldError(f"{where}.speed: expected a positive speed in m/s, got {speed:g}")
+    _check_speed(f"{where}.speed", speed)
     return WaypointLoop(tuple(_point(f"{where}.points[{i}]", p) for i, p in enumerate(points)), speed)
+
+
+def _check_speed(where: str, speed: float) -> None:
+    low, high = OBSTACLE_SPEEDS
+    if not low <= speed <= high:
+        raise WorldError(f"{where}: a cylinder speed of {speed:g} m/s, expected {low:g} to {high:g} m/s")
 
 
 def _motion_start(where: str, value: Any) -> Point:
     """``motion_start_s``: a number (every episode's clock starts there) or [low, high] (uniform)."""
     if isinstance(value, int | float) and not isinstance(value, bool):
         start = _number(where, value)
-        if start < 0:
-            raise WorldError(f"{where}: expected a time >= 0 s, got {start:g}")
-        return (start, start)
-    low, high = _interval(where, value)
-    if low < 0:
-        raise WorldError(f"{where}: expected times >= 0 s, got {[low, high]}")
+        low = high = start
+    else:
+        low, high = _interval(where, value)
+    if low < 0 or high > MAX_MOTION_START:
+        raise WorldError(f"{where}: expected times from 0 to {MAX_MOTION_START:g} s, got {shown(value)}")
     return (low, high)
 
 
@@ -488,9 +501,12 @@ def _validate_geometry(world: World, where: str) -> None:
     _check_reachable(world, geometry, where)
 
 
-def _check_start_clear_of_moving(world: World, where: str, spacing_s: float = 0.05) -> None:
+MAX_PATH_SAMPLES = 200_000  # points of a path the start pose is checked against
+
+
+def _check_start_clear_of_moving(world: World, where: str, spacing_m: float = 0.005) -> None:
     """The start pose clear of every moving obstacle at every time an episode may start at (sampled every
-    ``spacing_s`` of the motion_start range): else an episode could begin in a collision."""
+    ``spacing_m`` of the cylinder's travel): else an episode could begin in a collision."""
     if not world.moving:
         return
     import torch
@@ -499,16 +515,19 @@ def _check_start_clear_of_moving(world: World, where: str, spacing_s: float = 0.
 
     motion = ObstacleMotion.from_world(world)
     low, high = world.motion_start
-    times = torch.linspace(low, high, max(2, math.ceil((high - low) / spacing_s) + 1), dtype=torch.float64)
     start = torch.tensor([world.start.x, world.start.y], dtype=torch.float64)
-    gaps = motion.gaps(start.expand(len(times), 2), times)  # [T, M]
-    closest, index = gaps.min(0)
-    for m in range(len(world.moving)):
-        if closest[m] < robot.BODY_RADIUS:
-            named = f"obstacles[{world.obstacles.index(world.moving[m])}] ({describe_obstacle(world.moving[m])})"
+    for m, path in enumerate(motion.paths):  # a path repeats: one period of the range is all of it
+        span = min(high - low, path.period)
+        count = min(max(2, math.ceil(span * path.speed / spacing_m) + 1), MAX_PATH_SAMPLES)
+        times = torch.linspace(low, low + span, count, dtype=torch.float64)
+        gaps = motion.gaps(start.expand(count, 2), times)[:, m]
+        closest, index = gaps.min(0)
+        if closest < robot.BODY_RADIUS:
+            circle = world.moving[m]
+            named = f"obstacles[{world.obstacles.index(circle)}] ({describe_obstacle(circle)})"
             raise WorldError(
-                f"{where}: {named} comes within {max(float(closest[m]), 0):.3f} m of the start pose at obstacle "
-                f"time {float(times[index[m]]):g} s (in the motion_start_s range); it needs at least the robot "
+                f"{where}: {named} comes within {max(float(closest), 0):.3f} m of the start pose at obstacle "
+                f"time {float(times[index]):g} s (in the motion_start_s range); it needs at least the robot "
                 f"radius {robot.BODY_RADIUS} m"
             )
 

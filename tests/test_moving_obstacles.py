@@ -247,7 +247,14 @@ def variant(path: str, value: Any) -> dict[str, Any]:
             world_with(mover([1.0, 0.0], points=[[-1.0, 0.0]], speed=0.1), motion_start_s=[0.0, 20.0]),
             r"obstacles\[0\] \(circle at \(1, 0\)\) comes within 0.000 m of the start pose at obstacle time 10 s",
         ),
-        ({**BASE, "motion_start_s": -1}, r"motion_start_s: expected a time >= 0 s, got -1"),
+        ({**BASE, "motion_start_s": -1}, r"motion_start_s: expected times from 0 to 1e\+06 s, got -1"),
+        ({**BASE, "motion_start_s": [0, 1e300]}, r"motion_start_s: expected times from 0 to 1e\+06 s"),
+        (
+            world_with(mover([1.0, 0.0], points=[[2.0, 0.0]], speed=1e-300)),
+            r"motion.speed: a cylinder speed of 1e-300 m/s, expected 0.0001 to 5 m/s",
+        ),
+        (variant("motion.rate", 1e9), r"motion.rate \(times the orbit's 1.41421 m\): a cylinder speed of 1.41421e\+09"),
+        (variant("motion.about", [1.0, 1.0]), r"motion.about: the centre itself"),
         ({**BASE, "motion_start_s": [5, 1]}, r"motion_start_s: expected \[low, high\] with low < high"),
     ],
 )
