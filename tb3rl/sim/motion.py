@@ -110,10 +110,6 @@ class ObstacleMotion:
         self.paths = [path.to(device) for path in self.paths]
         return self
 
-    @property
-    def count(self) -> int:
-        return len(self.paths)
-
     @staticmethod
     def step_times(clock: Tensor, substeps: int, substep_dt: float) -> Tensor:
         """[K, N] obstacle times at the end of each physics sub-step of a control step begun at ``clock``
