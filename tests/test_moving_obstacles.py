@@ -377,3 +377,25 @@ def test_failures_near_a_cylinder_s_path_are_named_after_the_moving_cylinder() -
     name, gap = locator.nearest(0.0, -1.2)  # on the orbit's far side: the cylinder passes there
     assert name == "#2 circle at (1, 0), moving" and gap == pytest.approx(0.1, abs=1e-3)
     assert locator.nearest(2.0, -2.4)[0] == "#1 box at (2, -2)"
+
+
+def test_a_recorded_trial_keeps_its_obstacle_clock_for_the_gif(tmp_path: Path) -> None:
+    from PIL import Image
+
+    from tb3rl.envs.nav_env import NavEnv
+    from tb3rl.envs.render import save_trial_gif
+    from tb3rl.training.evaluate import play_trials
+
+    world = load_world("robotis_stage3")
+    env = NavEnv(world, EnvConfig(), num_envs=2, seed=0, fixed_goals=torch.tensor([[1.8, 1.8], [1.8, 1.8]]))
+
+    def straight_on(td):
+        return td.set("action", torch.full((2,), 2))
+
+    played = play_trials(env, straight_on, 5, record=True)
+    clocks = played.clocks  # [trials, T + 1]: each trial's own start phase, then 0.2 s a step
+    assert clocks.shape == (2, 6) and not torch.equal(clocks[0], clocks[1])
+    assert torch.allclose(clocks[:, 1:] - clocks[:, :-1], torch.full((2, 5), 0.2, dtype=torch.float64))
+    path = tmp_path / "trial.gif"
+    save_trial_gif(world, played.poses[0], played.observations[0], (1.8, 1.8), path, 0.2, clocks=clocks[0].tolist())
+    assert Image.open(path).n_frames == 6

@@ -129,5 +129,5 @@ class TurtleBot3NavEnv(gym.Env):
         last = self.task.last
         ranges = last.observation[0, : self.task.num_beams].tolist()
         pose, goal = last.pose[0].tolist(), last.goal[0].tolist()
-        clock = float(self.task.sim.state_dict()["clock"][0]) if self.world.moving else None
+        clock = float(self.task.sim.obstacle_clock[0]) if self.world.moving else None
         return render_frame(self.world, pose, goal, ranges, goal_radius=self.config.goal_radius, obstacle_time=clock)

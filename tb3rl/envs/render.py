@@ -177,16 +177,21 @@ def save_trial_gif(
     path: str | Path,
     frame_seconds: float,
     goal_radius: float | None = None,
+    clocks: Sequence[float] | None = None,
 ) -> Path:
     """One episode as an animated GIF (Pillow): the robot, its lidar beams (the observation's first
-    readings; the last two are heading and distance) and the goal, a frame per control step."""
+    readings; the last two are heading and distance), the goal and the moving cylinders where each
+    frame's obstacle clock (``clocks``, s) puts them, a frame per control step."""
     from PIL import Image
 
+    times = [None] * len(poses) if clocks is None or not world.moving else list(clocks)
     frames = [
         Image.fromarray(
-            render_frame(world, list(map(float, pose)), goal, list(map(float, observation[:-2])), 400, goal_radius)
+            render_frame(
+                world, list(map(float, pose)), goal, list(map(float, observation[:-2])), 400, goal_radius, time
+            )
         )
-        for pose, observation in zip(poses, observations, strict=True)
+        for pose, observation, time in zip(poses, observations, times, strict=True)
     ]
     path = Path(path)
     frames[0].save(path, save_all=True, append_images=frames[1:], duration=round(1000 * frame_seconds), loop=0)

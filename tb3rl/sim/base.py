@@ -49,6 +49,10 @@ class Simulator(Protocol):
         Returns [N] bool: whether the body touched anything during the step.
         """
 
+    @property
+    def obstacle_clock(self) -> Tensor:
+        """[N] float64 seconds of each robot's obstacle clock (where tb3rl.sim.motion puts moving cylinders)."""
+
     def poses(self, env_ids: Tensor | None = None) -> Tensor:
         """[N, 3] x, y, yaw (yaw wrapped to [-pi, pi]); [K, 3] for ``env_ids`` only."""
 

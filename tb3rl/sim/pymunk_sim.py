@@ -194,6 +194,10 @@ class PymunkSimulator:
     def _selected(self, env_ids: Tensor | None) -> list[_RobotSpace]:
         return self._robots if env_ids is None else [self._robots[i] for i in env_ids.tolist()]
 
+    @property
+    def obstacle_clock(self) -> Tensor:
+        return self._clock
+
     def poses(self, env_ids: Tensor | None = None) -> Tensor:
         rows = [
             (r.body.position.x, r.body.position.y, math.atan2(math.sin(r.body.angle), math.cos(r.body.angle)))

@@ -192,6 +192,10 @@ class TorchSimulator:
     def adopt_rows(self, parts: list[object]) -> None:
         pass
 
+    @property
+    def obstacle_clock(self) -> Tensor:
+        return self._clock
+
     def poses(self, env_ids: Tensor | None = None) -> Tensor:
         x, y, yaw = self._pose if env_ids is None else self._pose[:, env_ids]
         # built from the rows, so that compiled, the wrap runs vectorised over robots (same numbers)

@@ -113,6 +113,7 @@ class PlayedTrials:
     path: torch.Tensor  # [trials, T + 1, 2] x/y
     poses: torch.Tensor | None = None  # [trials, T + 1, 3] x/y/yaw, when recorded (for videos)
     observations: torch.Tensor | None = None  # [trials, T + 1, 26], when recorded
+    clocks: torch.Tensor | None = None  # [trials, T + 1] obstacle clocks (s), when recorded
 
     def rows(self, start: int, stop: int) -> PlayedTrials:
         """Trials ``start:stop`` (one member's share of a population's batch)."""
@@ -134,12 +135,14 @@ def play_trials(
     td = env.reset()
     poses = [td["pose"].cpu()]
     observations = [td["observation"].cpu()] if record else []
+    clocks = [env.task.sim.obstacle_clock.cpu().clone()] if record else []
     for step in range(1, max_steps + 1):
         td = env.step(policy(td))
         after = td["next"]
         poses.append(after["pose"].cpu())
         if record:
             observations.append(after["observation"].cpu())
+            clocks.append(env.task.sim.obstacle_clock.cpu().clone())
         ended = active & after["done"].squeeze(-1)
         for i in ended.nonzero().squeeze(-1).tolist():
             if bool(after["success"][i]):
@@ -153,7 +156,7 @@ def play_trials(
             break
         td = step_mdp(td)
     path = torch.stack(poses, 1)
-    recorded = (path, torch.stack(observations, 1)) if record else (None, None)
+    recorded = (path, torch.stack(observations, 1), torch.stack(clocks, 1)) if record else (None, None, None)
     return PlayedTrials(outcome, end_time, end_step, path[..., :2], *recorded)
 
 
@@ -293,7 +296,9 @@ def save_videos(
     then its second, ...), in simulated real time."""
     goals = len(world.test_goals)
     order = [goal * trials_per_goal + k for k in range(trials_per_goal) for goal in range(goals)][:count]
-    assert played.poses is not None and played.observations is not None, "play the trials with record=True"
+    assert played.poses is not None and played.observations is not None and played.clocks is not None, (
+        "play the trials with record=True"
+    )
     folder.mkdir(parents=True, exist_ok=True)
     written = []
     for trial in order:
@@ -301,7 +306,8 @@ def save_videos(
         goal = world.test_goals[trial // trials_per_goal]
         path = folder / f"trial_{trial:03d}_goal{trial // trials_per_goal + 1}_{played.outcome[trial]}.gif"
         poses, observations = played.poses[trial, :steps], played.observations[trial, :steps]
-        save_trial_gif(world, poses, observations, goal, path, env_config.control_dt, env_config.goal_radius)
+        clocks = played.clocks[trial, :steps].tolist()
+        save_trial_gif(world, poses, observations, goal, path, env_config.control_dt, env_config.goal_radius, clocks)
         written.append(path)
     return written
 
