@@ -50,7 +50,7 @@ def test_groups_hold_the_expected_options() -> None:
     assert GROUPS["network"] == ["dueling", "mlp3x256", "noisy", "paper"]
     assert GROUPS["exploration"] == ["linear", "multiplicative", "none"]
     assert GROUPS["replay_buffer"] == ["prioritized", "uniform"]
-    assert GROUPS["thresholds"] == ["authors_code", "paper"]
+    assert GROUPS["thresholds"] == ["authors_code", "paper", "robotis_ros1", "robotis_ros2"]
     assert GROUPS["logger"] == ["csv", "mlflow", "tensorboard", "wandb"]
 
 
@@ -74,6 +74,10 @@ def test_defaults_are_the_authors_hyperparameters() -> None:
     assert (cfg.env.goal_radius, cfg.env.collision_distance) == (0.25, 0.12)
     authors = compose_run(["thresholds=authors_code"])
     assert (authors.env.goal_radius, authors.env.collision_distance) == (0.35, 0.18)
+    ros2 = compose_run(["thresholds=robotis_ros2", "world=robotis_stage4"]).env
+    assert (ros2.goal_radius, ros2.collision_distance, ros2.max_steps, ros2.linear_velocity) == (0.2, 0.15, 800, 0.2)
+    ros1 = compose_run(["thresholds=robotis_ros1"]).env
+    assert (ros1.goal_radius, ros1.collision_distance, ros1.max_steps, ros1.linear_velocity) == (0.2, 0.13, 500, 0.15)
 
 
 def _leaves(node, prefix=""):
