@@ -85,6 +85,11 @@ class GoalRule:
     points: tuple[Point, ...] = ()
     repeat: bool = False
 
+    @property
+    def uses_previous(self) -> bool:
+        """Whether a robot's next goal depends on its previous one."""
+        return bool(self.points) or self.min_separation > 0
+
 
 @dataclass(frozen=True)
 class Circle:
@@ -157,6 +162,10 @@ class Segment:
 Obstacle = Circle | Box | Polygon | Segment
 
 
+def moves(obstacle: Obstacle) -> bool:
+    return isinstance(obstacle, Circle) and obstacle.motion is not None
+
+
 @dataclass(frozen=True)
 class Bounds:
     x: Point
@@ -202,7 +211,12 @@ class World:
     @property
     def moving(self) -> tuple[Circle, ...]:
         """The obstacles that move (tb3rl.sim.motion places them at any time)."""
-        return tuple(o for o in self.obstacles if isinstance(o, Circle) and o.motion is not None)
+        return tuple(o for o in self.obstacles if moves(o))
+
+    @property
+    def static_obstacles(self) -> tuple[Obstacle, ...]:
+        """The obstacles that stand still: the static geometry, pymunk's static body, the drawn walls."""
+        return tuple(o for o in self.obstacles if not moves(o))
 
     def primitives(self) -> tuple[list[tuple[float, float, float, float]], list[int], list[Point | float]]:
         """The static obstacles' boundary segments, the closed shape each belongs to (-1: open wall) and
@@ -215,9 +229,7 @@ class World:
         owners: list[int] = []
         circles: list = []
         closed = 0
-        for obstacle in self.obstacles:
-            if isinstance(obstacle, Circle) and obstacle.motion is not None:
-                continue  # not part of the static geometry: tb3rl.sim.motion places it
+        for obstacle in self.static_obstacles:  # the moving ones: tb3rl.sim.motion places them
             if isinstance(obstacle, Circle):
                 circles.append((*obstacle.center, obstacle.radius))
                 continue
@@ -474,8 +486,7 @@ def _validate_geometry(world: World, where: str) -> None:
     for i, obstacle in enumerate(world.obstacles):
         for vertex in obstacle.vertices():
             if not world.arena.contains(vertex):
-                moving = isinstance(obstacle, Circle) and obstacle.motion is not None
-                state = "moves out of" if moving else "lies outside"
+                state = "moves out of" if moves(obstacle) else "lies outside"
                 named = f"obstacles[{i}] ({describe_obstacle(obstacle)})"
                 raise WorldError(f"{where}: {named} {state} the arena {world.arena}")
     if not (

@@ -61,9 +61,7 @@ class ObstacleLocator:
         self.geometries = [WorldGeometry.from_world(replace(world, obstacles=(o,))) for o in world.obstacles]
         self.paths: dict[int, tuple[torch.Tensor, float]] = {}
         if moving:
-            motion = ObstacleMotion.from_world(world)
-            times = torch.linspace(0, max(p.period for p in motion.paths), self.PATH_SAMPLES, dtype=torch.float64)
-            tracks = motion.centers(times)  # [T, M, 2]
+            tracks = ObstacleMotion.from_world(world).tracks(self.PATH_SAMPLES)  # [T, M, 2]
             for m, circle in enumerate(world.moving):
                 self.paths[world.obstacles.index(circle)] = (tracks[:, m], circle.radius)
 

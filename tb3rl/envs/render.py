@@ -57,9 +57,7 @@ def draw_world(
     ``goal_radius``, the circle within which a goal counts as reached, to scale. Moving cylinders stand
     where they are at ``obstacle_time`` (s of their clock); without it, their paths are drawn."""
     _draw_moving(ax, world, obstacle_time)
-    for obstacle in world.obstacles:
-        if isinstance(obstacle, Circle) and obstacle.motion is not None:
-            continue
+    for obstacle in world.static_obstacles:
         if isinstance(obstacle, Circle):
             ax.add_patch(CirclePatch(obstacle.center, obstacle.radius, color=OBSTACLE_COLOUR))
         elif isinstance(obstacle, Segment) and obstacle.thickness == 0:
@@ -99,8 +97,7 @@ def _draw_moving(ax: Axes, world: World, obstacle_time: float | None) -> None:
         ):
             ax.add_patch(CirclePatch((cx, cy), circle.radius, color=OBSTACLE_COLOUR))
         return
-    times = torch.linspace(0.0, max(path.period for path in motion.paths), 2000, dtype=torch.float64)
-    tracks = motion.centers(times).numpy()  # [T, M, 2]
+    tracks = motion.tracks(2000).numpy()  # [T, M, 2]
     for m, circle in enumerate(world.moving):
         track = tracks[:, m]
         ax.plot(track[:, 0], track[:, 1], color=OBSTACLE_COLOUR, linestyle="--", linewidth=0.8)

@@ -111,7 +111,7 @@ class NavTask:
         self.block_size = num_envs // len(seeds)
         self.seed(seeds)
         # NaN: no previous goal yet, which a world's goal rule (min_separation, a list) then does not avoid
-        self.goal = torch.full((num_envs, 2), math.nan if self._goal_rule_set else 0.0, device=self.device)
+        self.goal = torch.full((num_envs, 2), math.nan if world.goals.uses_previous else 0.0, device=self.device)
         self._goal_points = torch.tensor(world.goals.points, device=self.device).reshape(-1, 2)
         self.steps = torch.zeros(num_envs, dtype=torch.long, device=self.device)
         start, region = world.start, world.goal_region
@@ -141,11 +141,6 @@ class NavTask:
             check_seed(value)
         for generator, value in zip(self.generators, seeds, strict=True):
             generator.manual_seed(int(value))
-
-    @property
-    def _goal_rule_set(self) -> bool:
-        rule = self.world.goals
-        return bool(rule.points) or rule.min_separation > 0
 
     def _per_block(self, ids: Tensor | None, draw: Callable[..., Tensor], rows: Tensor | None = None) -> Tensor:
         """``draw(count, generator)`` for each block's robots among ``ids`` (sorted; None: all), joined in order;

@@ -122,6 +122,11 @@ class ObstacleMotion:
         times = times.double()
         return torch.stack([path.centers(times) for path in self.paths], -2)
 
+    def tracks(self, count: int) -> Tensor:
+        """[count, M, 2] centres at ``count`` times over the longest path's period: every path whole."""
+        times = torch.linspace(0.0, max(path.period for path in self.paths), count, dtype=torch.float64)
+        return self.centers(times)
+
     def gaps(self, points: Tensor, times: Tensor) -> Tensor:
         """[..., M] signed distance from ``points`` [..., 2] to each cylinder's surface at ``times`` [...]."""
         offset = points.double()[..., None, :] - self.centers(times)

@@ -31,9 +31,7 @@ def _is_convex(points: list[tuple[float, float]]) -> bool:
 def _static_shapes(world: World, body: pymunk.Body) -> list[pymunk.Shape]:
     """pymunk shapes for a world's obstacles; non-convex polygons become their edges."""
     shapes: list[pymunk.Shape] = []
-    for obstacle in world.obstacles:
-        if isinstance(obstacle, Circle) and obstacle.motion is not None:
-            continue  # a kinematic body of its own (_RobotSpace)
+    for obstacle in world.static_obstacles:  # the moving ones: kinematic bodies of their own (_RobotSpace)
         if isinstance(obstacle, Circle):
             shapes.append(pymunk.Circle(body, obstacle.radius, offset=obstacle.center))
         elif isinstance(obstacle, Segment) and obstacle.thickness == 0:
@@ -80,11 +78,10 @@ class _RobotSpace:
         self._next = min(self._next + 1, len(self._schedule) - 1)
         self._set_velocity(*self._schedule[self._next])
 
-    def place_movers(self, centers: list[list[float]], velocities: list[list[float]] | None = None) -> None:
-        """Moving cylinders at ``centers`` ([M] of [x, y]), moving at ``velocities`` until the next step."""
-        for m, body in enumerate(self.movers):
-            body.position = tuple(centers[m])
-            body.velocity = (0.0, 0.0) if velocities is None else tuple(velocities[m])
+    def place_movers(self, centers: list[list[float]]) -> None:
+        """Moving cylinders at ``centers`` ([M] of [x, y]), at rest."""
+        for body, center in zip(self.movers, centers, strict=True):
+            body.position, body.velocity = tuple(center), (0.0, 0.0)
             self.space.reindex_shapes_for_body(body)
 
     def drive(self, schedule: list[tuple[float, float]], dt: float, movers: list | None = None) -> bool:
@@ -94,10 +91,9 @@ class _RobotSpace:
         self._set_velocity(*schedule[0])
         touched = False
         for k in range(len(schedule)):
-            if movers is not None:  # where they are now, moving so that the sub-step ends where they will be
-                now, then = movers[k], movers[k + 1]
-                velocities = [[(bx - ax) / dt, (by - ay) / dt] for (ax, ay), (bx, by) in zip(now, then, strict=True)]
-                self.place_movers(now, velocities)
+            if movers is not None:  # standing at movers[k]: moving so that the sub-step ends at movers[k + 1]
+                for body, (ax, ay), (bx, by) in zip(self.movers, movers[k], movers[k + 1], strict=True):
+                    body.velocity = ((bx - ax) / dt, (by - ay) / dt)
             self.space.step(dt)
             if movers is not None:
                 self.place_movers(movers[k + 1])
