@@ -1,8 +1,9 @@
 """A trained greedy policy for a robot or another runtime: TorchScript or ONNX, weights only.
 
-The file maps a batch of observations [B, 26] (24 lidar ranges, heading to the goal, distance to
-it) to Q-values [B, 5], the greedy action [B] and a validity flag [B]; ``policy.json`` beside it says
-how to build the observation and what each action does (it is the task's contract, so a robot driver
+The file maps a batch of observations [B, inputs] (a frame of 24 lidar ranges, heading to the goal and
+distance to it, with the history the task was trained with: tb3rl.history) to Q-values [B, 5], the greedy
+action [B] and a validity flag [B]; ``policy.json`` beside it says how to build the observation and what
+each action does (it is the task's contract, so a robot driver
 need not read this code). Dropout is off: the policy a test protocol runs with epsilon 0.
 
 A row with a non-finite observation or Q-value is invalid: its flag is false and its action is
@@ -24,7 +25,8 @@ from tb3rl.errors import ConfigError
 from tb3rl.files import refuse_links, write_text_atomic
 
 FORMATS = {"torchscript": "policy.pt", "onnx": "policy.onnx"}
-POLICY_FORMAT_VERSION = 2  # policy.json's layout; 2: the outputs include the validity flag
+POLICY_FORMAT_VERSION = 3  # policy.json's layout; 2: the outputs include the validity flag; 3: history
+READABLE_FORMAT_VERSIONS = (2, 3)  # a version 2 file's observation is one frame
 STOP_ACTION = -1  # an invalid row's action: zero linear and angular velocity
 
 
@@ -50,7 +52,8 @@ def metadata(agent: Any, checkpoint: Path, num_inputs: int) -> dict[str, Any]:
     """What a runtime needs besides the weights: the observation layout, thresholds and actions
     (``agent``: :class:`tb3rl.training.evaluate.LoadedAgent`)."""
     trained, env_config = agent.trained, agent.env_config
-    beams = num_inputs - 2
+    history = env_config.history
+    beams = history.num_beams
     return {
         "format_version": POLICY_FORMAT_VERSION,
         "source_checkpoint": str(checkpoint),
@@ -66,6 +69,7 @@ def metadata(agent: Any, checkpoint: Path, num_inputs: int) -> dict[str, Any]:
             "action": STOP_ACTION,
             "meaning": "stop: zero linear and angular velocity; the Q-values of the row mean nothing",
         },
+        "history": history.describe(),  # how frames make the observation; the indices below are a frame's
         "observation": {
             "ranges": {"index": [0, beams], "beam_angles_rad": robot.beam_angles(beams), "unit": "m"},
             "heading": {"index": beams, "unit": "rad", "range": [-3.141592653589793, 3.141592653589793]},

@@ -37,9 +37,11 @@ import numpy as np
 
 from tb3rl import robot
 from tb3rl.errors import UserInputError
+from tb3rl.history import History
 
 ZERO_GUARD_RAYS = 3  # rays on each side of a 0.0 that are looked at
 ZERO_GUARD_M = 0.25  # m: a reading this close beside a 0.0 makes the 0.0 "too close"
+ONE_FRAME = {"kind": "frames", "frames": 1}  # a policy.json without a history
 MAX_GOAL_M = 1000.0  # m from the odometry origin: a goal farther away is a mistake, not a goal
 
 
@@ -63,6 +65,7 @@ class Contract:
     goal_radius: float
     collision_distance: float
     lidar_mount_offset: float = robot.LIDAR_MOUNT_OFFSET
+    history: History = field(default_factory=History)  # how the policy's input is built from frames (tb3rl.history)
 
     @classmethod
     def from_env(cls, config: Any) -> Contract:
@@ -71,7 +74,7 @@ class Contract:
             tuple(robot.beam_angles()), config.lidar_range_min, config.lidar_range_max,
             config.lidar_beyond_range_value, config.lidar_below_range_value, config.distance_decimals,
             config.linear_velocity, tuple(config.angular_velocities), config.control_dt, config.goal_radius,
-            config.collision_distance,
+            config.collision_distance, history=config.history,
         )  # fmt: skip
 
     @classmethod
@@ -92,6 +95,8 @@ class Contract:
             goal_radius=float(thresholds["goal_radius_m"]),
             collision_distance=float(thresholds["collision_distance_m"]),
             lidar_mount_offset=float(meta.get("frames", {}).get("lidar_mount_offset_m", robot.LIDAR_MOUNT_OFFSET)),
+            # format_version 2 has no history: one frame
+            history=History.from_description(meta.get("history", ONE_FRAME), meta["inputs"]["observation"][1]),
         )
 
 
@@ -266,6 +271,8 @@ class Driver:
     status: str = "no goal"
     last_step_time: float = -math.inf
     log: list[str] = field(default_factory=list)
+    # the last policy input of this drive to the goal: its history (None: the next step starts one, as an episode)
+    previous: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.stale_after_s is None:
@@ -275,6 +282,7 @@ class Driver:
     def set_goal(self, goal: Sequence[float]) -> None:
         self.goal = check_goal(goal)
         self.status = "driving"
+        self.previous = None  # a new goal is a new episode
 
     def on_scan(self, scan: Scan, now: float) -> None:
         """A scan taken at ``now``; one older than the scan in hand (overtaken on the wire) is dropped."""
@@ -309,6 +317,8 @@ class Driver:
         return None
 
     def stop(self, reason: str) -> Command:
+        """Stand still; the history starts again (training saw no gaps between steps)."""
+        self.previous = None
         return Command(0.0, 0.0, reason)
 
     def step(self, now: float) -> Command:
@@ -321,9 +331,12 @@ class Driver:
         if self.odom is None or now - self.odom_time > self.stale_after_s:
             return self.stop("stale odometry")  # odometry at 20 Hz on the robot, with each scan in the simulator
         heading, distance = goal_observation(self.odom, self.goal, self.contract)
-        observation = np.concatenate((self.scan, np.float32([heading, distance]))).astype(np.float32)
-        if not np.isfinite(observation).all():
+        frame = np.concatenate((self.scan, np.float32([heading, distance]))).astype(np.float32)
+        if not np.isfinite(frame).all():
             return self.stop("non-finite observation")
+        history = self.contract.history
+        observation = history.first(frame) if self.previous is None else history.next(self.previous, frame)
+        self.previous = observation
         if (self.scan < self.contract.collision_distance).any() or self.scan_touches:  # first, as the task
             self.status = "collision reading"
             return Command(0.0, 0.0, self.status, observation)

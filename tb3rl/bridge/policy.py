@@ -33,7 +33,7 @@ def policy_from_checkpoint(checkpoint: Path) -> tuple[Policy, Contract]:
 def policy_from_export(folder: Path) -> tuple[Policy, Contract]:
     """An export folder's ``policy.onnx`` and ``policy.json`` (launch/export.py format=onnx). A TorchScript
     archive holds code, and a file we load never runs code: drive its checkpoint instead."""
-    from tb3rl.export import POLICY_FORMAT_VERSION
+    from tb3rl.export import READABLE_FORMAT_VERSIONS
 
     folder = folder if folder.is_dir() else folder.parent
     if not (folder / "policy.onnx").is_file():
@@ -46,9 +46,10 @@ def policy_from_export(folder: Path) -> tuple[Policy, Contract]:
         raise UserInputError(
             f"export: '{folder / 'policy.json'}' is missing or not a policy's ({type(error).__name__})"
         ) from None
-    if meta.get("format_version") != POLICY_FORMAT_VERSION:
+    if meta.get("format_version") not in READABLE_FORMAT_VERSIONS:
         raise UserInputError(
-            f"export: '{folder / 'policy.json'}' is not of format_version {POLICY_FORMAT_VERSION} "
+            f"export: '{folder / 'policy.json'}' is not of format_version "
+            f"{' or '.join(map(str, READABLE_FORMAT_VERSIONS))} "
             "(an older export has no validity flag): export the checkpoint again"
         )
     try:

@@ -7,6 +7,7 @@ from typing import Any
 
 from tb3rl import robot
 from tb3rl.errors import ConfigError, UnknownSettingError
+from tb3rl.history import MAX_FRAMES, History
 from tb3rl.ranges import bounded, check_ranges
 
 
@@ -41,6 +42,9 @@ class EnvConfig:
     control_dt: float = bounded(robot.CONTROL_DT, 0.0, 10.0, low_open=True)
     physics_substeps: int = bounded(robot.PHYSICS_SUBSTEPS, 1, 10_000)
     max_wheel_acceleration: float = bounded(robot.MAX_WHEEL_ACCELERATION, 0.0, 1000.0, low_open=True)
+    # the policy's view of the past (tb3rl.history): the last K frames, oldest first (1: the paper's one frame)
+    frame_stack: int = bounded(1, 1, MAX_FRAMES)
+    scan_difference: bool = False  # this scan minus the previous one before the frame (not with frame_stack)
 
     @classmethod
     def from_overrides(cls, **overrides: object) -> EnvConfig:
@@ -62,6 +66,13 @@ class EnvConfig:
             raise ConfigError(f"env.sim_dtype: expected 'float32' or 'float64', got '{self.sim_dtype}'")
         if not self.angular_velocities:
             raise ConfigError("env.angular_velocities: expected at least one action")
+        if self.scan_difference and self.frame_stack > 1:
+            raise ConfigError("env.scan_difference: expected frame_stack=1 with it (one history at a time)")
+
+    @property
+    def history(self) -> History:
+        """The observation's layout over the past (tb3rl.history)."""
+        return History(self.frame_stack, self.scan_difference)
 
 
 SIM_BACKENDS = ("torch", "pymunk")

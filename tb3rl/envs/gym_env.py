@@ -20,13 +20,18 @@ from tb3rl.worlds import World, world_from_config
 
 def observation_space(config: EnvConfig, num_beams: int, world: World) -> gym.spaces.Box:
     """Ranges lie between the substitutes and the sensor limits; heading in [-pi, pi]; distance
-    at most the arena diagonal (rounded up)."""
+    at most the arena diagonal (rounded up); a scan difference within the ranges' span; one box per frame."""
     values = [config.lidar_range_min, config.lidar_range_max]
     values += [v for v in (config.lidar_beyond_range_value, config.lidar_below_range_value) if v is not None]
     diagonal = math.hypot(world.arena.x[1] - world.arena.x[0], world.arena.y[1] - world.arena.y[0])
-    low = np.array([min(values)] * num_beams + [-math.pi, 0.0], dtype=np.float32)
-    high = np.array([max(values)] * num_beams + [math.pi, math.ceil(diagonal)], dtype=np.float32)
-    return gym.spaces.Box(low, high, dtype=np.float32)
+    low = [min(values)] * num_beams + [-math.pi, 0.0]
+    high = [max(values)] * num_beams + [math.pi, math.ceil(diagonal)]
+    history = config.history
+    low, high = low * history.frames, high * history.frames
+    if history.scan_difference:
+        span = max(values) - min(values)
+        low, high = [-span] * num_beams + low, [span] * num_beams + high
+    return gym.spaces.Box(np.array(low, dtype=np.float32), np.array(high, dtype=np.float32), dtype=np.float32)
 
 
 def step_info(result: Any) -> dict[str, np.ndarray]:
@@ -127,7 +132,7 @@ class TurtleBot3NavEnv(gym.Env):
         if self.render_mode != "rgb_array":
             return None
         last = self.task.last
-        ranges = last.observation[0, : self.task.num_beams].tolist()
+        ranges = self.task.history.current(last.observation[0])[: self.task.num_beams].tolist()
         pose, goal = last.pose[0].tolist(), last.goal[0].tolist()
         clock = float(self.task.sim.obstacle_clock[0]) if self.world.moving else None
         return render_frame(self.world, pose, goal, ranges, goal_radius=self.config.goal_radius, obstacle_time=clock)

@@ -22,7 +22,6 @@ from tb3rl.sim.base import SimParams, Simulator, wrap_angle
 from tb3rl.sim.geometry import LOOP_THRESHOLD, WorldGeometry
 from tb3rl.worlds import World
 
-OBSERVATION_SIZE_EXTRA = 2  # heading and distance follow the ranges
 MAX_GOAL_ROUNDS = 100  # rejection rounds before a goal region is declared too crowded
 
 
@@ -59,7 +58,7 @@ def make_simulator(world: World, num_envs: int, config: EnvConfig, device: torch
 
 @dataclass
 class StepResult:
-    observation: Tensor  # [N, beams + 2] float32
+    observation: Tensor  # [N, history.size] float32: this step's frame (beams + 2) last
     reward: Tensor  # [N] float32
     terminated: Tensor  # [N] bool
     truncated: Tensor  # [N] bool
@@ -103,7 +102,8 @@ class NavTask:
         self.sim = make_simulator(world, num_envs, config, self.device)
         self.geometry = WorldGeometry.from_world(world).to(self.device, torch.float32)
         self.num_beams = SimParams().num_beams
-        self.observation_size = self.num_beams + OBSERVATION_SIZE_EXTRA
+        self.history = config.history
+        self.observation_size = self.history.size
         self.angular_table = torch.tensor(config.angular_velocities, device=self.device)
         self.num_actions = len(config.angular_velocities)
         self.fixed_goals = None if fixed_goals is None else fixed_goals.to(self.device, torch.float32)
@@ -240,8 +240,10 @@ class NavTask:
         self.steps[ids] = 0
         # observe only the robots just placed: the others keep their last step's result
         no = torch.zeros(count, dtype=torch.bool, device=self.device)
+        observed = self._observe(no, ids)
         fresh = replace(
-            self._observe(no, ids),
+            observed,
+            observation=self.history.first(observed.observation),
             reward=torch.zeros(count, device=self.device),
             terminated=no,
             truncated=no,
@@ -274,7 +276,10 @@ class NavTask:
         linear = torch.full_like(angular, cfg.linear_velocity)
         touched = self.sim.step(linear, angular)
         self.steps += 1
-        self.last = self._observe(touched)
+        observed = self._observe(touched)
+        if not self.history.trivial:
+            observed.observation = self.history.next(self.last.observation, observed.observation)
+        self.last = observed
         return self.last
 
     def _checked(self, action: Tensor) -> Tensor:

@@ -112,7 +112,7 @@ class PlayedTrials:
     end_step: list[int]
     path: torch.Tensor  # [trials, T + 1, 2] x/y
     poses: torch.Tensor | None = None  # [trials, T + 1, 3] x/y/yaw, when recorded (for videos)
-    observations: torch.Tensor | None = None  # [trials, T + 1, 26], when recorded
+    observations: torch.Tensor | None = None  # [trials, T + 1, the history's size], when recorded
     clocks: torch.Tensor | None = None  # [trials, T + 1] obstacle clocks (s), when recorded
 
     def rows(self, start: int, stop: int) -> PlayedTrials:
@@ -305,7 +305,8 @@ def save_videos(
         steps = played.end_step[trial] + 1
         goal = world.test_goals[trial // trials_per_goal]
         path = folder / f"trial_{trial:03d}_goal{trial // trials_per_goal + 1}_{played.outcome[trial]}.gif"
-        poses, observations = played.poses[trial, :steps], played.observations[trial, :steps]
+        poses = played.poses[trial, :steps]
+        observations = env_config.history.current(played.observations[trial, :steps])
         clocks = played.clocks[trial, :steps].tolist()
         save_trial_gif(world, poses, observations, goal, path, env_config.control_dt, env_config.goal_radius, clocks)
         written.append(path)
