@@ -124,6 +124,9 @@ class TrainConfig:
     # how the members update (tb3rl.population.learner): stacked, all members in one update; torchrl,
     # each member its own TorchRL loss module (for algorithms without a stacked update)
     learner: str = "stacked"
+    # a run's agent starts from this run's final checkpoint (networks, targets, optimiser, epsilon, random
+    # stream; tb3rl.training.curriculum sets it per stage); a resume of the run's own checkpoint wins
+    start_from: str | None = None
 
 
 @dataclass
@@ -144,6 +147,15 @@ class LoggerConfig:
 
 
 @dataclass
+class CurriculumConfig:
+    """Worlds one agent trains on in turn (tb3rl.training.curriculum); no worlds: no curriculum."""
+
+    worlds: list[str] = field(default_factory=list)  # built-in world names or world files, in order
+    episodes: list[int] | None = None  # each stage's train.episodes; None: train.episodes for every stage
+    carry_replay: bool = False  # a stage starts with the last stage's replay rows, not an empty buffer
+
+
+@dataclass
 class RunConfig:
     algo: AlgoConfig = field(default_factory=AlgoConfig)
     world: Any = MISSING  # validated by tb3rl.worlds.parse_world, which names the bad entry
@@ -155,6 +167,7 @@ class RunConfig:
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     logger: LoggerConfig = field(default_factory=LoggerConfig)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     seed: int = bounded(0, 0, MAX_SEED)
     device: str = "auto"  # auto | cpu | cuda | cuda:N
     resume: bool = False  # continue from <run dir>/checkpoint.pt
@@ -260,6 +273,23 @@ def check_run_config(cfg: Any) -> None:
         raise ConfigError(
             f"exploration.eps_end: {cfg.exploration.eps_end} is above exploration.eps_init {cfg.exploration.eps_init}"
         )
+    check_curriculum(cfg.curriculum)
+
+
+def check_curriculum(curriculum: Any) -> None:
+    """One budget per stage, each a whole number of episodes; every stage's world loads."""
+    from tb3rl.worlds import load_world
+
+    episodes = curriculum.episodes
+    if episodes is not None and len(episodes) != len(curriculum.worlds):
+        raise ConfigError(
+            f"curriculum.episodes: {len(episodes)} budgets for {len(curriculum.worlds)} worlds; expected one per world"
+        )
+    for k, budget in enumerate(episodes or []):
+        if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
+            raise ConfigError(f"curriculum.episodes[{k}]: expected a whole number of episodes >= 1")
+    for world in curriculum.worlds:
+        load_world(world)  # its own one-line error
 
 
 def compose_config(overrides: list[str] | None = None, config_name: str = "config") -> Any:

@@ -79,12 +79,12 @@ def _train_group(jobs: list[tuple[DictConfig, dict[str, str]]]) -> list[dict[str
     """One population, in whatever process runs it (a DictConfig pickles with its schema): its
     results, or a user's mistake as its one-line message (a string crosses any process boundary)."""
     from tb3rl.errors import UserInputError
-    from tb3rl.population import train_population
+    from tb3rl.training.curriculum import train_runs
 
     if multiprocessing.parent_process() is not None:  # a spawned population: SIGTERM stops it as Ctrl-C does
         signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:
-        return train_population([cfg for cfg, _ in jobs], [files for _, files in jobs])
+        return train_runs([cfg for cfg, _ in jobs], [files for _, files in jobs])
     except UserInputError as error:
         return str(error)
 

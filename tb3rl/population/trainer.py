@@ -61,6 +61,7 @@ from tb3rl.training.lifecycle import (
     next_multiple,
     refuse_stray_results,
     scaled_budget,
+    start_state,
     write_run_folder,
 )
 from tb3rl.training.loggers import RunLogger
@@ -86,7 +87,7 @@ MEMBER_KEYS = (
     "csv_rows",
 )
 # what may differ between the members of one population: everything else is shared arithmetic
-MEMBER_KEYS_IN_CONFIG = ("seed", "run_dir", "resume", "algo.name", "algo.loss.double_dqn")
+MEMBER_KEYS_IN_CONFIG = ("seed", "run_dir", "resume", "train.start_from", "algo.name", "algo.loss.double_dqn")
 
 
 def population_key(cfg: DictConfig) -> str:
@@ -121,6 +122,7 @@ class Member:
     periodic_eval: list[dict[str, Any]] = field(default_factory=list)
     eval_seconds: list[dict[str, float]] = field(default_factory=list)
     state: dict[str, Any] | None = None  # the checkpoint it resumes from
+    start: dict[str, Any] | None = None  # a fresh run's train.start_from: the checkpoint its agent continues
     result: dict[str, Any] | None = None  # set once finished
     active: bool = True
     reached_target: bool = False  # a periodic evaluation reached train.stop_at_success_rate
@@ -157,6 +159,8 @@ def open_member(cfg: DictConfig) -> Member:
     refuse_stray_results(member.run_dir, path)
     state = checkpoint_to_resume(cfg, member.run_dir, path, MEMBER_KEYS, (POPULATION_FORMAT,))
     if state is None:
+        if cfg.train.start_from:
+            member.start = start_state(cfg, MEMBER_KEYS, (POPULATION_FORMAT,))
         return member
     finished = read_results(member.run_dir)
     if finished is not None:
@@ -253,6 +257,9 @@ class Population:
         agent_states = [m.state["generator"] for m in members] if members[0].state is not None else None
         if agent_states is not None:  # before the collector, whose first reset must re-emit the episodes
             self._load_members()
+        elif members[0].start is not None:
+            agent_states = [m.start["generator"] for m in members]
+            self._start_agents([m.start for m in members])
         self.collector = factories.make_collector(
             self.env, PopulationPolicy(self), self.size * self.num_envs * self.steps, self.device, trust_policy=True
         )
@@ -611,6 +618,22 @@ class Population:
                 truncate_csv_files(member.csv_dir, states[self.members.index(member)]["csv_rows"])
         self.nav_env.resume_in_flight()
 
+    def _start_agents(self, states: list[dict[str, Any]]) -> None:
+        """The members' agents as their train.start_from checkpoints left them: networks, targets, optimiser
+        and epsilon (the random streams follow the collector); their replay where curriculum.carry_replay."""
+        try:
+            self.learner.load_members(states)
+            if self.cfg.curriculum.carry_replay and all(s["buffer"] is not None for s in states):
+                self.replay.load_members([s["buffer"] for s in states])
+            elif self.cfg.curriculum.carry_replay:
+                print("train.start_from: a checkpoint holds no replay buffer; the run starts with an empty one")
+        except (KeyError, RuntimeError, ValueError, TypeError, IndexError) as error:
+            reason = str(error).splitlines()[0] if str(error) else type(error).__name__
+            raise CheckpointError(f"train.start_from: the checkpoints do not fit this population ({reason})") from None
+        for member in self.members:
+            note(member.run_dir, f"its agent starts from {member.cfg.train.start_from}")
+            member.start = None
+
     def _load_states(self, states: list[dict[str, Any]]) -> None:
         self.learner.load_members(states)
         self.update_credit = states[0]["update_credit"]
@@ -652,8 +675,11 @@ def _note_interrupted(members: list[Member]) -> None:
             signal.signal(stop, handler)
 
 
-def _progress(member: Member) -> tuple[int, int]:
-    return member.counters["frames"], member.counters["updates"]
+def _progress(member: Member) -> tuple[int, int, int]:
+    """What members of one population share: their counters and their learner's update count (a member that
+    started from another run's agent carries that run's, which a stacked optimiser's step shares)."""
+    carried = member.state if member.state is not None else member.start
+    return member.counters["frames"], member.counters["updates"], int(carried["updates"]) if carried else 0
 
 
 def train_population(cfgs: list[DictConfig], hydra_files: list[dict[str, str]] | None = None) -> list[dict[str, Any]]:

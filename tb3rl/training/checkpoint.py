@@ -162,11 +162,13 @@ def _first_difference(saved: Any, current: Any, prefix: str) -> str | None:
     return None if saved == current else f"{prefix}: checkpoint has {shown(saved)}, this run has {current!r}"
 
 
-def check_compatible(saved_config: Mapping[str, Any], config: Mapping[str, Any], path: Path) -> None:
-    """Refuse to continue a checkpoint under another configuration."""
+def check_compatible(
+    saved_config: Mapping[str, Any], config: Mapping[str, Any], path: Path, keys: tuple[str, ...] = IDENTITY_KEYS
+) -> None:
+    """Refuse to continue a checkpoint under another configuration (the ``keys`` that must agree)."""
     if not isinstance(saved_config, Mapping):
         raise CheckpointError(f"checkpoint '{path}' holds no config mapping (a damaged or foreign file)")
-    for key in IDENTITY_KEYS:
+    for key in keys:
         difference = _first_difference(_lookup(saved_config, key), _lookup(config, key), key)
         if difference:
             raise CheckpointError(f"checkpoint '{path}' was made with another configuration ({difference})")

@@ -10,7 +10,7 @@ from typing import Any
 
 from omegaconf import DictConfig, open_dict
 
-from tb3rl.population.trainer import train_population
+from tb3rl.training.curriculum import train_runs
 from tb3rl.training.lifecycle import resolve_run_dir
 from tb3rl.training.run_folder import hydra_job_files
 
@@ -20,4 +20,4 @@ def train_job(cfg: DictConfig) -> dict[str, Any]:
     files = hydra_job_files(cfg)  # before run_dir joins the config, as Hydra would have saved it
     with open_dict(cfg):
         cfg.run_dir = str(resolve_run_dir(cfg))
-    return train_population([cfg], [files])[0]
+    return train_runs([cfg], [files])[0]

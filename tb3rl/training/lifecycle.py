@@ -17,7 +17,7 @@ from tensordict import TensorDictBase
 
 from tb3rl.config import check_run_config
 from tb3rl.training import factories
-from tb3rl.training.checkpoint import CheckpointError, check_compatible, load_checkpoint
+from tb3rl.training.checkpoint import IDENTITY_KEYS, CheckpointError, check_compatible, load_checkpoint
 from tb3rl.training.evaluate import one_line_summary, save_evaluation
 from tb3rl.training.loggers import RunLogger
 from tb3rl.training.plots import plot_learning_curve
@@ -88,6 +88,18 @@ def checkpoint_to_resume(
         checkpoint_path, map_location=factories.resolve_device(cfg.device), required=required, formats=formats
     )
     check_compatible(state["config"], OmegaConf.to_container(cfg, resolve=True), checkpoint_path)
+    return state
+
+
+def start_state(cfg: DictConfig, required: tuple[str, ...], formats: tuple[str, ...]) -> dict[str, Any]:
+    """``train.start_from``: the final checkpoint of the run whose agent this one continues in another
+    world (weights only), checked to hold the same agent: every identity key but the world agrees."""
+    path = Path(cfg.train.start_from)
+    if not path.is_file():
+        raise CheckpointError(f"train.start_from: '{path}' is not a checkpoint file")
+    state = load_checkpoint(path, map_location=factories.resolve_device(cfg.device), required=required, formats=formats)
+    keys = tuple(key for key in IDENTITY_KEYS if key != "world")
+    check_compatible(state["config"], OmegaConf.to_container(cfg, resolve=True), path, keys)
     return state
 
 
