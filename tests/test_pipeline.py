@@ -226,13 +226,11 @@ def test_checkpoint_from_an_older_schema_still_resumes(tmp_path: Path) -> None:
 
 
 def test_prioritised_replay_is_repeatable_and_resumes_exactly(tmp_path: Path) -> None:
-    """Its sampler draws from a generator seeded by the run and checkpointed with the priorities."""
+    """Its sampler draws from a generator seeded by the run and checkpointed with the priorities: stopped
+    at 300 frames and continued to 600, a run is the one that never stopped (so it also repeats)."""
     prioritized = [*TINY_RUN, "replay_buffer.prioritized=true", "train.checkpoint_every_episodes=0"]
-    for name in ("a", "b"):
-        train_job(compose_run([*prioritized, "train.frames=600"], run_dir=tmp_path / name))
+    train_job(compose_run([*prioritized, "train.frames=600"], run_dir=tmp_path / "a"))
     csv = Path("csv/scalars/train/episode_reward.csv")
-    assert (tmp_path / "a" / csv).read_text() == (tmp_path / "b" / csv).read_text()
-    # stopped at 300 frames and continued to 600: the run that never stopped
     train_job(compose_run([*prioritized, "train.frames=300"], run_dir=tmp_path / "c"))
     state = torch.load(tmp_path / "c" / "checkpoint.pt", weights_only=True)
     priorities = state["buffer"]["priorities"]["sum"]

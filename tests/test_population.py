@@ -166,8 +166,9 @@ def test_a_population_collects_several_steps_a_batch_and_its_members_stay_indepe
     ("algos", "backend"),
     [
         (["dqn", "ddqn", "dqn"], "torch"),
-        # pymunk's robots are handed over as they are: its saved state is not bit-exact (solver caches)
-        (["dqn", "ddqn", "dqn"], "pymunk"),
+        # pymunk's robots are handed over as they are: its saved state is not bit-exact (solver caches);
+        # slow: the hand-over itself is the torch case's
+        pytest.param(["dqn", "ddqn", "dqn"], "pymunk", marks=pytest.mark.slow),
         # slow: Rainbow's n-step windows, priorities and noise go over too (the default suite has the replay)
         pytest.param(["rainbow"] * 3, "torch", marks=pytest.mark.slow),
     ],
@@ -203,6 +204,7 @@ def test_a_dueling_member_does_not_depend_on_its_mates_and_evaluates_from_its_ch
     assert sum(p.numel() for p in agent.actor.parameters()) == 26 * 256 + 256 + 256 * 256 + 256 + 256 * 6 + 6
 
 
+@pytest.mark.slow  # the default suite has determinism (test_pipeline) and a member equal alone and beside mates
 def test_population_is_deterministic_and_reports(tmp_path: Path) -> None:
     first = _population(tmp_path / "a", [1, 2], ["dqn", "ddqn"])
     second = _population(tmp_path / "b", [1, 2], ["dqn", "ddqn"])
@@ -222,6 +224,7 @@ def test_jobs_of_different_configs_cannot_share_a_population(tmp_path: Path) -> 
         train_population(cfgs)
 
 
+@pytest.mark.slow  # the default suite evaluates a saved (population) agent in test_pipeline
 def test_population_checkpoint_evaluates_with_the_evaluate_launcher(tmp_path: Path) -> None:
     run = _population(tmp_path, [1])
     result = run_launcher(
@@ -283,7 +286,8 @@ def test_a_bad_value_in_a_population_sweep_is_one_line(tmp_path: Path) -> None:
     message = "error: train.num_envs: 0 is out of range; expected a number in [1, inf)"
     assert composed.stderr.strip().splitlines()[-1] == message
     # a later value of a sweep fails in its own population, in one line, after the others finish
-    args = [a for a in SWEEP if not a.startswith("seed=")] + ["seed=1", "train.num_envs=1,0"]
+    args = [a for a in SWEEP if not a.startswith(("seed=", "train.episodes="))]
+    args += ["seed=1", "train.episodes=4", "train.num_envs=1,0"]
     swept = run_launcher([*args, f"hydra.sweep.dir={tmp_path}/b"], cwd=tmp_path)
     assert swept.returncode == 1 and swept.stderr.strip().splitlines()[-1] == message
     assert len(list((tmp_path / "b").glob("*/results.json"))) == 1

@@ -15,7 +15,7 @@ from tb3rl.analysis.figures import algo_colour
 from tb3rl.analysis.report import write_report
 from tb3rl.analysis.statistics import mean_ci, sign_test_p
 from tb3rl.errors import UserInputError
-from tb3rl.training.job import train_job
+from tb3rl.population import train_population
 
 from .helpers import TINY_RUN, compose_run
 
@@ -25,14 +25,15 @@ ROOT = Path(__file__).resolve().parent.parent
 @pytest.fixture(scope="module")
 def sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("sweep")
-    for algo in ("dqn", "ddqn"):
-        for seed in (1, 2):
-            train_job(
-                compose_run(
-                    [*TINY_RUN, f"algo={algo}", "world=second", f"seed={seed}", "train.eval_every_episodes=2"],
-                    run_dir=root / f"{algo}_{seed}",
-                )
-            )
+    cfgs = [
+        compose_run(
+            [*TINY_RUN, f"algo={algo}", "world=second", f"seed={seed}", "train.eval_every_episodes=2"],
+            run_dir=root / f"{algo}_{seed}",
+        )
+        for algo in ("dqn", "ddqn")
+        for seed in (1, 2)
+    ]
+    train_population(cfgs)  # one population, as a sweep trains them (a member is the run it is alone)
     return root
 
 

@@ -298,13 +298,11 @@ def test_the_named_combination_is_its_parts() -> None:
 @pytest.mark.parametrize("variant", NAMED_VARIANTS)
 def test_a_variant_runs_repeats_and_resumes_exactly(variant: str, tmp_path: Path) -> None:
     base = [*TINY_RUN, variant, "train.checkpoint_every_episodes=0"]
-    for name in ("a", "b"):
-        train_job(compose_run([*base, "train.frames=600"], run_dir=tmp_path / name))
+    train_job(compose_run([*base, "train.frames=600"], run_dir=tmp_path / "a"))
     for artefact in ("results.json", "trajectories.json", "checkpoint.pt", "test_trajectories.png"):
         assert (tmp_path / "a" / artefact).is_file(), artefact
     csv = Path("csv/scalars/train/episode_reward.csv")
-    assert (tmp_path / "a" / csv).read_text() == (tmp_path / "b" / csv).read_text()
-    # stopped at 300 frames and continued to 600: the run that never stopped
+    # stopped at 300 frames and continued to 600: the run that never stopped (so it also repeats)
     train_job(compose_run([*base, "train.frames=300"], run_dir=tmp_path / "c"))
     (tmp_path / "c" / "results.json").unlink()
     train_job(compose_run([*base, "train.frames=600", "resume=true"], run_dir=tmp_path / "c"))
