@@ -151,7 +151,7 @@ class CurriculumConfig:
     """Worlds one agent trains on in turn (tb3rl.training.curriculum); no worlds: no curriculum."""
 
     worlds: list[str] = field(default_factory=list)  # built-in world names or world files, in order
-    episodes: list[int] | None = None  # each stage's train.episodes; None: train.episodes for every stage
+    episodes: list[int] | None = bounded(None, 1)  # each stage's train.episodes; None: train.episodes for all
     carry_replay: bool = False  # a stage starts with the last stage's replay rows, not an empty buffer
 
 
@@ -277,7 +277,7 @@ def check_run_config(cfg: Any) -> None:
 
 
 def check_curriculum(curriculum: Any) -> None:
-    """One budget per stage, each a whole number of episodes; every stage's world loads."""
+    """One budget per stage (their range is the schema's); every stage's world loads."""
     from tb3rl.worlds import load_world
 
     episodes = curriculum.episodes
@@ -285,9 +285,6 @@ def check_curriculum(curriculum: Any) -> None:
         raise ConfigError(
             f"curriculum.episodes: {len(episodes)} budgets for {len(curriculum.worlds)} worlds; expected one per world"
         )
-    for k, budget in enumerate(episodes or []):
-        if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
-            raise ConfigError(f"curriculum.episodes[{k}]: expected a whole number of episodes >= 1")
     for world in curriculum.worlds:
         load_world(world)  # its own one-line error
 

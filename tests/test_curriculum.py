@@ -76,7 +76,7 @@ def test_a_member_goes_through_the_stages_as_it_does_alone_and_resumes_across_th
     ("overrides", "error", "message"),
     [
         (["curriculum.episodes=[4]"], ConfigError, r"curriculum.episodes: 1 budgets for 2 worlds; expected one per"),
-        (["curriculum.episodes=[4,0]"], ConfigError, r"curriculum.episodes\[1\]: expected a whole number of episodes"),
+        (["curriculum.episodes=[4,0]"], ConfigError, r"curriculum.episodes: \[4, 0\] is out of range; expected a"),
         (["curriculum.worlds=[first,nowhere]"], Exception, r"unknown world 'nowhere'"),
         (["train.start_from=/no/such.pt"], CheckpointError, r"train.start_from: '/no/such.pt' is not a checkpoint"),
     ],
