@@ -34,6 +34,7 @@ TINY_RUN = [
     "replay_buffer.capacity=5000",
     "eval.trials_per_goal=2",
     "env.max_steps=60",
+    "train.updates_per_frame=0.25",  # the update is a tiny run's largest cost; a fractional credit is saved too
 ]
 """Overrides that make a full run (train, checkpoint, evaluate, save) take a few seconds."""
 
