@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -377,6 +378,10 @@ def test_failures_near_a_cylinder_s_path_are_named_after_the_moving_cylinder() -
     name, gap = locator.nearest(0.0, -1.2)  # on the orbit's far side: the cylinder passes there
     assert name == "#2 circle at (1, 0), moving" and gap == pytest.approx(0.1, abs=1e-3)
     assert locator.nearest(2.0, -2.4)[0] == "#1 box at (2, -2)"
+    # with the obstacle clock: where the cylinder is then (a quarter turn, pi s at 0.5 rad/s, puts it at (0, 1))
+    name, gap = locator.nearest(0.0, 1.2, clock=math.pi)
+    assert name == "#2 circle at (1, 0), moving" and gap == pytest.approx(0.2 - 0.1, abs=1e-6)
+    assert locator.nearest(0.0, -1.2, clock=math.pi)[0] == "#1 box at (2, -2)"  # the cylinder is far from it then
 
 
 def test_a_recorded_trial_keeps_its_obstacle_clock_for_the_gif(tmp_path: Path) -> None:
@@ -384,7 +389,7 @@ def test_a_recorded_trial_keeps_its_obstacle_clock_for_the_gif(tmp_path: Path) -
 
     from tb3rl.envs.nav_env import NavEnv
     from tb3rl.envs.render import save_trial_gif
-    from tb3rl.training.evaluate import play_trials
+    from tb3rl.training.evaluate import play_trials, summarise_protocol
 
     world = load_world("robotis_stage3")
     env = NavEnv(world, EnvConfig(), num_envs=2, seed=0, fixed_goals=torch.tensor([[1.8, 1.8], [1.8, 1.8]]))
@@ -395,6 +400,10 @@ def test_a_recorded_trial_keeps_its_obstacle_clock_for_the_gif(tmp_path: Path) -
     played = play_trials(env, straight_on, 5, record=True)
     clocks = played.clocks  # [trials, T + 1]: each trial's own start phase, then 0.2 s a step
     assert clocks.shape == (2, 6) and not torch.equal(clocks[0], clocks[1])
+    summary, _ = summarise_protocol(played, world, 2, 0.0)  # results.json keeps each start clock
+    assert [t["obstacle_clock"] for t in summary["trial_outcomes"]] == clocks[:, 0].tolist()
+    static, _ = summarise_protocol(played, replace(world, obstacles=world.static_obstacles), 2, 0.0)
+    assert "obstacle_clock" not in static["trial_outcomes"][0]  # a static world's results are as they were
     assert torch.allclose(clocks[:, 1:] - clocks[:, :-1], torch.full((2, 5), 0.2, dtype=torch.float64))
     path = tmp_path / "trial.gif"
     save_trial_gif(world, played.poses[0], played.observations[0], (1.8, 1.8), path, 0.2, clocks=clocks[0].tolist())

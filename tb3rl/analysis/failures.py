@@ -48,8 +48,10 @@ class FailedTrial:
 class ObstacleLocator:
     """The nearest obstacle to a point, one ``WorldGeometry`` per obstacle (a world has a handful).
 
-    A moving cylinder counts by its path (the trajectories hold no obstacle clock): a trial that ends
-    nearer a cylinder's path than any static obstacle is named after that cylinder, marked moving."""
+    A moving cylinder counts where it was at the trial's end (its obstacle clock, in ``results.json``'s
+    trials), or by its whole path where the results hold no clock (written before they did): then a trial
+    that ends nearer a cylinder's path than any static obstacle is named after that cylinder. Either way
+    the name says "moving"."""
 
     PATH_SAMPLES = 4000
 
@@ -59,17 +61,22 @@ class ObstacleLocator:
             f"#{k + 1} {describe_obstacle(o)}{', moving' if o in moving else ''}" for k, o in enumerate(world.obstacles)
         ]
         self.geometries = [WorldGeometry.from_world(replace(world, obstacles=(o,))) for o in world.obstacles]
-        self.paths: dict[int, tuple[torch.Tensor, float]] = {}
-        if moving:
-            tracks = ObstacleMotion.from_world(world).tracks(self.PATH_SAMPLES)  # [T, M, 2]
-            for m, circle in enumerate(world.moving):
-                self.paths[world.obstacles.index(circle)] = (tracks[:, m], circle.radius)
+        self.moving = [(world.obstacles.index(circle), circle.radius) for circle in world.moving]
+        self.motion = ObstacleMotion.from_world(world) if moving else None
+        self.tracks = self.motion.tracks(self.PATH_SAMPLES) if self.motion is not None else None  # [T, M, 2]
 
-    def nearest(self, x: float, y: float) -> tuple[str, float]:
+    def nearest(self, x: float, y: float, clock: float | None = None) -> tuple[str, float]:
+        """(name, clearance) of the obstacle nearest (x, y); ``clock``: the obstacle clock then (s)."""
         point = torch.tensor([[x, y]], dtype=torch.float64)
         gaps = [float(g.clearance(point)[0]) for g in self.geometries]
-        for k, (track, radius) in self.paths.items():
-            gaps[k] = float(torch.linalg.vector_norm(track - point, dim=-1).min()) - radius
+        if self.motion is not None:
+            if clock is None:
+                distances = torch.linalg.vector_norm(self.tracks - point, dim=-1).amin(0)  # [M], by path
+            else:
+                centres = self.motion.centers(torch.tensor(clock, dtype=torch.float64))  # [M, 2]
+                distances = torch.linalg.vector_norm(centres - point, dim=-1)
+            for (k, radius), distance in zip(self.moving, distances.tolist(), strict=True):
+                gaps[k] = distance - radius
         k = int(np.argmin(gaps))
         return self.names[k], gaps[k]
 
@@ -94,7 +101,8 @@ def failed_trials(runs: list[Run]) -> list[FailedTrial]:
             if trial["outcome"] == "success":
                 continue
             x, y = trajectory[-1]
-            name, gap = locator.nearest(x, y)
+            start = trial.get("obstacle_clock")
+            name, gap = locator.nearest(x, y, None if start is None else start + trial["time"])
             gx, gy = goals[trial["goal_index"]]
             world_name, algo = run.key
             failures.append(

@@ -111,6 +111,7 @@ class PlayedTrials:
     end_time: list[float]  # simulated seconds
     end_step: list[int]
     path: torch.Tensor  # [trials, T + 1, 2] x/y
+    start_clock: list[float]  # the moving obstacles' clock at each trial's start (s; 0 in a static world)
     poses: torch.Tensor | None = None  # [trials, T + 1, 3] x/y/yaw, when recorded (for videos)
     observations: torch.Tensor | None = None  # [trials, T + 1, the history's size], when recorded
     clocks: torch.Tensor | None = None  # [trials, T + 1] obstacle clocks (s), when recorded
@@ -118,7 +119,7 @@ class PlayedTrials:
     def rows(self, start: int, stop: int) -> PlayedTrials:
         """Trials ``start:stop`` (one member's share of a population's batch)."""
         s = slice(start, stop)
-        return PlayedTrials(self.outcome[s], self.end_time[s], self.end_step[s], self.path[s])
+        return PlayedTrials(self.outcome[s], self.end_time[s], self.end_step[s], self.path[s], self.start_clock[s])
 
 
 @torch.no_grad()
@@ -133,6 +134,7 @@ def play_trials(
     end_time = [0.0] * num_trials
     end_step = [max_steps] * num_trials
     td = env.reset()
+    start_clock = env.task.sim.obstacle_clock.tolist()
     poses = [td["pose"].cpu()]
     observations = [td["observation"].cpu()] if record else []
     clocks = [env.task.sim.obstacle_clock.cpu().clone()] if record else []
@@ -157,7 +159,7 @@ def play_trials(
         td = step_mdp(td)
     path = torch.stack(poses, 1)
     recorded = (path, torch.stack(observations, 1), torch.stack(clocks, 1)) if record else (None, None, None)
-    return PlayedTrials(outcome, end_time, end_step, path[..., :2], *recorded)
+    return PlayedTrials(outcome, end_time, end_step, path[..., :2], start_clock, *recorded)
 
 
 def summarise_protocol(
@@ -168,6 +170,9 @@ def summarise_protocol(
         {"goal_index": i // trials_per_goal, "outcome": o, "time": t}
         for i, (o, t) in enumerate(zip(played.outcome, played.end_time, strict=True))
     ]
+    if world.moving:  # where the cylinders were: the failure analysis places them at a trial's end
+        for trial, clock in zip(trials, played.start_clock, strict=True):
+            trial["obstacle_clock"] = clock
     trajectories = [played.path[i, : step + 1].round(decimals=3).tolist() for i, step in enumerate(played.end_step)]
     summary = summarise_trials(trials, world.test_goals)
     summary.update({"epsilon": epsilon, "trials_per_goal": trials_per_goal, "trial_outcomes": trials})

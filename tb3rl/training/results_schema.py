@@ -75,6 +75,7 @@ def _trial(trial: dict[str, Any], key: str) -> None:
     _expect(_count(trial.get("goal_index"), MAX_TRIALS), f"{key}.goal_index", "a goal's index")
     _expect(trial.get("outcome") in OUTCOMES, f"{key}.outcome", f"one of {list(OUTCOMES)}")
     _seconds(trial.get("time"), f"{key}.time")
+    _seconds(trial.get("obstacle_clock"), f"{key}.obstacle_clock", optional=True)  # moving worlds: at the start
 
 
 def _periodic(entry: dict[str, Any], key: str) -> None:
