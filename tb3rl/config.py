@@ -152,6 +152,9 @@ class CurriculumConfig:
 
     worlds: list[str] = field(default_factory=list)  # built-in world names or world files, in order
     episodes: list[int] | None = bounded(None, 1)  # each stage's train.episodes; None: train.episodes for all
+    # each stage's train.frames (without episodes: frames alone), which ends every member's stage at one
+    # update count, so a population stays one stacked population through the stages
+    frames: list[int] | None = bounded(None, 1)
     carry_replay: bool = False  # a stage starts with the last stage's replay rows, not an empty buffer
 
 
@@ -280,11 +283,12 @@ def check_curriculum(curriculum: Any) -> None:
     """One budget per stage (their range is the schema's); every stage's world loads."""
     from tb3rl.worlds import load_world
 
-    episodes = curriculum.episodes
-    if episodes is not None and len(episodes) != len(curriculum.worlds):
-        raise ConfigError(
-            f"curriculum.episodes: {len(episodes)} budgets for {len(curriculum.worlds)} worlds; expected one per world"
-        )
+    for name in ("episodes", "frames"):
+        budgets = curriculum[name]
+        if budgets is not None and len(budgets) != len(curriculum.worlds):
+            raise ConfigError(
+                f"curriculum.{name}: {len(budgets)} budgets for {len(curriculum.worlds)} worlds; expected one per world"
+            )
     for world in curriculum.worlds:
         load_world(world)  # its own one-line error
 

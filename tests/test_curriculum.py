@@ -76,6 +76,7 @@ def test_a_member_goes_through_the_stages_as_it_does_alone_and_resumes_across_th
     ("overrides", "error", "message"),
     [
         (["curriculum.episodes=[4]"], ConfigError, r"curriculum.episodes: 1 budgets for 2 worlds; expected one per"),
+        (["curriculum.frames=[4,5,6]"], ConfigError, r"curriculum.frames: 3 budgets for 2 worlds; expected one per"),
         (["curriculum.episodes=[4,0]"], ConfigError, r"curriculum.episodes: \[4, 0\] is out of range; expected a"),
         (["curriculum.worlds=[first,nowhere]"], Exception, r"unknown world 'nowhere'"),
         (["train.start_from=/no/such.pt"], CheckpointError, r"train.start_from: '/no/such.pt' is not a checkpoint"),
@@ -92,3 +93,13 @@ def test_an_agent_of_another_network_is_refused_as_a_start(tmp_path: Path) -> No
     start = f"train.start_from={tmp_path / 'small' / 'checkpoint.pt'}"
     with pytest.raises(CheckpointError, match=r"was made with another configuration \(network.dropout"):
         train_job(compose_run([*TINY_RUN, "network=mlp3x256", start], run_dir=tmp_path / "other"))
+
+
+def test_a_frame_budget_keeps_a_population_stacked_through_the_stages(tmp_path: Path) -> None:
+    frames = [a for a in CURRICULUM if not a.startswith("curriculum.episodes")] + ["curriculum.frames=[200,160]"]
+    cfgs = [compose_run([*frames, f"seed={s}"], run_dir=tmp_path / f"seed{s}") for s in (1, 2)]
+    train_runs(cfgs)
+    log = (tmp_path / "seed2" / STAGES[1] / "run.log").read_text()
+    assert "population trainer (2 members" in log  # one population: equal update counts carried over
+    counters = json.loads((tmp_path / "seed2" / STAGES[1] / "results.json").read_text())["counters"]
+    assert counters["frames"] == 160

@@ -7,10 +7,12 @@ From the second stage on, a member's agent starts from its previous stage's fina
 agent's random stream carry over. The replay buffer starts empty (the last world's rows are not this
 world's) unless ``curriculum.carry_replay``; episodes, frames and logs count from zero in each stage.
 
-Promotion is after each stage's fixed episode budget: a population's members go through the stages
-together, each stage starting once all of them finished the last. A member finishes a stage at its own
-frame count, so members carry different update counts into the next stage; those train in separate
-populations (a stacked optimiser shares Adam's step), and a member's numbers never depend on its mates.
+Promotion is after each stage's fixed budget: a population's members go through the stages together,
+each stage starting once all of them finished the last. After an episode budget a member finishes at its
+own frame count, so members carry different update counts into the next stage; those train in separate
+populations (a stacked optimiser shares Adam's step), one after another. A frame budget
+(``curriculum.frames``) ends them all at one count: they stay one stacked population. Either way a
+member's numbers never depend on its mates.
 ``train.stop_at_success_rate`` ends a member's stage early once its periodic test protocol passes: promotion
 by threshold, per member, with the same rule.
 """
@@ -58,6 +60,8 @@ def stage_configs(cfg: DictConfig) -> list[DictConfig]:
             stage.world = OmegaConf.create({"path": world})  # tb3rl.worlds.world_from_config loads it
             stage.run_dir = str(folder)
             stage.train.start_from = previous
+            if curriculum.frames is not None:
+                stage.train.frames, stage.train.episodes = curriculum.frames[k], None
             if curriculum.episodes is not None:
                 stage.train.episodes = curriculum.episodes[k]
         stages.append(stage)
