@@ -3,8 +3,13 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
+
+import pytest
+import torch
 
 from tb3rl.worlds import World, parse_world
 
@@ -53,3 +58,25 @@ def same_run(a: Path, b: Path) -> None:
     for csv in sorted((a / "csv" / "scalars").rglob("*.csv")):
         if csv.name not in ("steps_per_second.csv", "updates_per_second.csv"):
             assert csv.read_text() == (b / csv.relative_to(a)).read_text(), csv.name
+
+
+@contextmanager
+def killed_after_a_cut(monkeypatch: pytest.MonkeyPatch, where: str = "") -> Iterator[None]:
+    """The training inside dies as a kill would, right after its first checkpoint that cuts an episode (the
+    robots mid-way) in a run folder whose path holds ``where``; checkpoints are written as ever after."""
+    from tb3rl.population.trainer import Population
+
+    save = Population.save
+
+    def save_then_die(self: Population, members: list) -> None:
+        save(self, members)
+        in_flight = torch.load(self.members[0].checkpoint_path, weights_only=True)["episodes_in_flight"]
+        if where in str(self.members[0].run_dir) and (in_flight["step_count"] > 0).any():
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(Population, "save", save_then_die)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            yield
+    finally:
+        monkeypatch.setattr(Population, "save", save)

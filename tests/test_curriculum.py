@@ -14,7 +14,7 @@ from tb3rl.training.checkpoint import CheckpointError
 from tb3rl.training.curriculum import train_runs
 from tb3rl.training.job import train_job
 
-from .helpers import TINY_RUN, compose_run, same_run
+from .helpers import TINY_RUN, compose_run, killed_after_a_cut, same_run
 
 CURRICULUM = [*TINY_RUN, "curriculum.worlds=[first,second]", "curriculum.episodes=[6,4]", "env.max_steps=40"]
 CURRICULUM += ["train.num_envs=2"]
@@ -55,18 +55,8 @@ def test_a_member_goes_through_the_stages_as_it_does_alone_and_resumes_across_th
     and seed 2 alone, killed in stage 2 after a checkpoint that cuts an episode and resumed (stage 1 not
     trained again): seed 2's numbers are the same in every stage."""
     train_runs(_members(tmp_path / "pair", [1, 2]))
-    save = Population.save
-
-    def save_then_die(self: Population, members: list) -> None:
-        save(self, members)
-        in_flight = torch.load(self.members[0].checkpoint_path, weights_only=True)["episodes_in_flight"]
-        if STAGES[1] in str(self.members[0].run_dir) and (in_flight["step_count"] > 0).any():
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(Population, "save", save_then_die)
-    with pytest.raises(KeyboardInterrupt):
+    with killed_after_a_cut(monkeypatch, STAGES[1]):
         train_runs(_members(tmp_path / "killed", [2], ("train.checkpoint_every_episodes=1",)))
-    monkeypatch.setattr(Population, "save", save)
     train_runs(_members(tmp_path / "killed", [2], ("train.checkpoint_every_episodes=1", "resume=true")))
     for stage in STAGES:  # alone, killed and resumed: seed 2's numbers beside seed 1
         same_run(tmp_path / "pair" / "seed2" / stage, tmp_path / "killed" / "seed2" / stage)

@@ -19,10 +19,9 @@ from tb3rl.envs.config import EnvConfig, env_config_from
 from tb3rl.envs.nav_env import make_env
 from tb3rl.errors import ConfigError
 from tb3rl.history import History
-from tb3rl.population.trainer import Population
 from tb3rl.training.job import train_job
 
-from .helpers import TINY_RUN, compose_run, same_run
+from .helpers import TINY_RUN, compose_run, killed_after_a_cut, same_run
 
 DEG = np.pi / 180
 
@@ -144,18 +143,8 @@ def test_a_run_with_history_trains_evaluates_exports_and_resumes_exactly(
     args = [*TINY_RUN, "world=robotis_stage3", "env.frame_stack=3", "train.num_envs=4", "train.frames=600"]
     args += ["env.max_steps=40"]
     train_job(compose_run(args, run_dir=tmp_path / "whole"))
-    save = Population.save
-
-    def save_then_die(self: Population, members: list) -> None:
-        save(self, members)
-        in_flight = torch.load(self.members[0].checkpoint_path, weights_only=True)["episodes_in_flight"]
-        if (in_flight["step_count"] > 0).any():
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(Population, "save", save_then_die)
-    with pytest.raises(KeyboardInterrupt):
+    with killed_after_a_cut(monkeypatch):
         train_job(compose_run(args, run_dir=tmp_path / "killed"))
-    monkeypatch.setattr(Population, "save", save)
     saved = torch.load(tmp_path / "killed" / "checkpoint.pt", weights_only=True)["task"]["last"]["observation"]
     assert saved.shape == (4, 78) and not torch.equal(saved[:, :26], saved[:, 52:])  # a history in flight
     train_job(compose_run([*args, "resume=true"], run_dir=tmp_path / "killed"))

@@ -15,13 +15,12 @@ import torch
 from tb3rl import robot
 from tb3rl.envs.config import EnvConfig
 from tb3rl.envs.task import NavTask, make_simulator
-from tb3rl.population.trainer import Population
 from tb3rl.sim.motion import ObstacleMotion
 from tb3rl.sim.torch_sim import TorchSimulator
 from tb3rl.training.job import train_job
 from tb3rl.worlds import WorldError, load_world, parse_world
 
-from .helpers import TINY_RUN, compose_run, same_run
+from .helpers import TINY_RUN, compose_run, killed_after_a_cut, same_run
 
 BACKENDS = ("torch", "pymunk")
 MOVING_WORLDS = ["robotis_stage3", "robotis_stage4", "robotis_stage3_ros1"]
@@ -274,18 +273,8 @@ def test_a_run_in_a_moving_world_killed_mid_episode_resumes_exactly(
     args = [*TINY_RUN, "world=robotis_stage4", f"env.sim={backend}", "train.num_envs=4", "train.frames=600"]
     args += ["env.max_steps=40"]
     train_job(compose_run(args, run_dir=tmp_path / "whole"))
-    save = Population.save
-
-    def save_then_die(self: Population, members: list) -> None:
-        save(self, members)
-        in_flight = torch.load(self.members[0].checkpoint_path, weights_only=True)["episodes_in_flight"]
-        if (in_flight["step_count"] > 0).any():
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(Population, "save", save_then_die)
-    with pytest.raises(KeyboardInterrupt):
+    with killed_after_a_cut(monkeypatch):
         train_job(compose_run(args, run_dir=tmp_path / "killed"))
-    monkeypatch.setattr(Population, "save", save)
     clock = torch.load(tmp_path / "killed" / "checkpoint.pt", weights_only=True)["task"]["sim"]["clock"]
     assert (clock > 0).all()
     train_job(compose_run([*args, "resume=true"], run_dir=tmp_path / "killed"))

@@ -14,11 +14,10 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from tb3rl.population.trainer import Population
 from tb3rl.training.checkpoint import CheckpointError
 from tb3rl.training.job import train_job
 
-from .helpers import TINY_RUN, compose_run, same_run
+from .helpers import TINY_RUN, compose_run, killed_after_a_cut, same_run
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -247,21 +246,11 @@ def test_several_envs_resume_an_episode_cut_by_a_checkpoint(tmp_path: Path, monk
     after it and resumed, their logged rewards and lengths are the uninterrupted run's."""
     args = [*TINY_RUN, "train.num_envs=4", "train.frames=600", "env.max_steps=40"]
     train_job(compose_run(args, run_dir=tmp_path / "whole"))
-    save = Population.save
-
-    def save_then_die(self: Population, members: list) -> None:
-        save(self, members)
-        in_flight = torch.load(self.members[0].checkpoint_path, weights_only=True)["episodes_in_flight"]
-        if (in_flight["step_count"] > 0).any():  # the first checkpoint that cuts an episode
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(Population, "save", save_then_die)
     handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
-    with pytest.raises(KeyboardInterrupt):
+    with killed_after_a_cut(monkeypatch):
         train_job(compose_run(args, run_dir=tmp_path / "killed"))
     # the signals ignored while the notes were written are given back (a caller keeps its Ctrl-C)
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == handlers
-    monkeypatch.setattr(Population, "save", save)
     cut = torch.load(tmp_path / "killed" / "checkpoint.pt", weights_only=True)["episodes_in_flight"]
     assert (cut["step_count"] > 0).any()
     train_job(compose_run([*args, "resume=true"], run_dir=tmp_path / "killed"))
