@@ -281,7 +281,7 @@ def check_run_config(cfg: Any) -> None:
 
 def check_curriculum(curriculum: Any) -> None:
     """One budget per stage (their range is the schema's); every stage's world loads."""
-    from tb3rl.worlds import load_world
+    from tb3rl.worlds import WorldError, load_world
 
     for name in ("episodes", "frames"):
         budgets = curriculum[name]
@@ -289,8 +289,11 @@ def check_curriculum(curriculum: Any) -> None:
             raise ConfigError(
                 f"curriculum.{name}: {len(budgets)} budgets for {len(curriculum.worlds)} worlds; expected one per world"
             )
-    for world in curriculum.worlds:
-        load_world(world)  # its own one-line error
+    for k, world in enumerate(curriculum.worlds):
+        try:
+            load_world(world)
+        except WorldError as error:
+            raise WorldError(f"curriculum.worlds[{k}]: {error}") from None
 
 
 def compose_config(overrides: list[str] | None = None, config_name: str = "config") -> Any:

@@ -97,9 +97,12 @@ def start_state(cfg: DictConfig, required: tuple[str, ...], formats: tuple[str, 
     path = Path(cfg.train.start_from)
     if not path.is_file():
         raise CheckpointError(f"train.start_from: '{path}' is not a checkpoint file")
-    state = load_checkpoint(path, map_location=factories.resolve_device(cfg.device), required=required, formats=formats)
-    keys = tuple(key for key in IDENTITY_KEYS if key != "world")
-    check_compatible(state["config"], OmegaConf.to_container(cfg, resolve=True), path, keys)
+    try:
+        state = load_checkpoint(path, factories.resolve_device(cfg.device), required=required, formats=formats)
+        keys = tuple(key for key in IDENTITY_KEYS if key != "world")
+        check_compatible(state["config"], OmegaConf.to_container(cfg, resolve=True), path, keys)
+    except CheckpointError as error:
+        raise CheckpointError(f"train.start_from: {error}") from None
     return state
 
 
