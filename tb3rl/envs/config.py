@@ -39,6 +39,9 @@ class EnvConfig:
     distance_decimals: int | None = bounded(2, 0, 8)  # authors round the goal distance to 0.01 m; None keeps it raw
     linear_velocity: float = bounded(robot.LINEAR_VELOCITY, 0.0, 10.0, low_open=True)
     angular_velocities: list[float] = bounded(list(robot.ANGULAR_VELOCITIES), -100.0, 100.0)
+    # "discrete": an action is an index into angular_velocities (the paper's); "continuous": an action is
+    # the angular velocity itself, clipped to the extremes of angular_velocities (rad/s)
+    actions: str = "discrete"
     control_dt: float = bounded(robot.CONTROL_DT, 0.0, 10.0, low_open=True)
     physics_substeps: int = bounded(robot.PHYSICS_SUBSTEPS, 1, 10_000)
     max_wheel_acceleration: float = bounded(robot.MAX_WHEEL_ACCELERATION, 0.0, 1000.0, low_open=True)
@@ -66,8 +69,15 @@ class EnvConfig:
             raise ConfigError(f"env.sim_dtype: expected 'float32' or 'float64', got '{self.sim_dtype}'")
         if not self.angular_velocities:
             raise ConfigError("env.angular_velocities: expected at least one action")
+        if self.actions not in ACTION_KINDS:
+            raise ConfigError(f"env.actions: unknown '{self.actions}' (expected one of {list(ACTION_KINDS)})")
         if self.scan_difference and self.frame_stack > 1:
             raise ConfigError("env.scan_difference: expected frame_stack=1 with it (one history at a time)")
+
+    @property
+    def angular_range(self) -> tuple[float, float]:
+        """A continuous action's bounds: the discrete actions' extremes (the paper's [-1.5, 1.5] rad/s)."""
+        return min(self.angular_velocities), max(self.angular_velocities)
 
     @property
     def history(self) -> History:
@@ -76,6 +86,7 @@ class EnvConfig:
 
 
 SIM_BACKENDS = ("torch", "pymunk")
+ACTION_KINDS = ("discrete", "continuous")
 
 
 def env_config_from(cfg: Any) -> EnvConfig:

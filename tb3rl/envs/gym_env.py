@@ -34,6 +34,15 @@ def observation_space(config: EnvConfig, num_beams: int, world: World) -> gym.sp
     return gym.spaces.Box(np.array(low, dtype=np.float32), np.array(high, dtype=np.float32), dtype=np.float32)
 
 
+def action_space(config: EnvConfig, num_actions: int) -> gym.spaces.Space:
+    """An index into the angular velocities, or (env.actions=continuous) an angular velocity in their range;
+    Gymnasium's contract: a step outside the space is refused (the TorchRL env clips)."""
+    if config.actions == "continuous":
+        low, high = config.angular_range
+        return gym.spaces.Box(np.float32(low), np.float32(high), shape=(1,), dtype=np.float32)
+    return gym.spaces.Discrete(num_actions)
+
+
 def step_info(result: Any) -> dict[str, np.ndarray]:
     """A step's info for every robot of a task (a StepResult), as arrays (``is_success``: the name
     Stable-Baselines3's callbacks read)."""
@@ -61,7 +70,7 @@ class TurtleBot3NavEnv(gym.Env):
         self.task = NavTask(self.world, self.config, num_envs=1)
         self.render_mode = render_mode
         self.observation_space = observation_space(self.config, self.task.num_beams, self.world)
-        self.action_space = gym.spaces.Discrete(self.task.num_actions)
+        self.action_space = action_space(self.config, self.task.num_actions)
         self._seeded = False
         self._ended = True  # no episode until reset
 
@@ -105,10 +114,11 @@ class TurtleBot3NavEnv(gym.Env):
         """Gymnasium's contract: ``action`` in the action space, and no step after an episode ended
         (terminated or truncated) until ``reset``; both are errors here, naming what was wrong."""
         if isinstance(action, bool) or not self.action_space.contains(action):
-            raise ValueError(f"action {action!r} is not in the action space {self.action_space} (an integer 0..4)")
+            raise ValueError(f"action {action!r} is not in the action space {self.action_space}")
         if self._ended:
             raise RuntimeError("step() after the episode ended (or before reset()): call reset() first")
-        result = self.task.step(torch.as_tensor([int(action)]))
+        continuous = self.config.actions == "continuous"
+        result = self.task.step(torch.as_tensor(action).reshape(1) if continuous else torch.as_tensor([int(action)]))
         self._ended = bool(result.terminated[0] | result.truncated[0])
         return (
             result.observation[0].numpy(),

@@ -18,7 +18,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from tb3rl.envs.config import EnvConfig
-from tb3rl.envs.gym_env import observation_space, step_info
+from tb3rl.envs.gym_env import action_space, observation_space, step_info
 from tb3rl.envs.task import NavTask, check_num_envs
 from tb3rl.worlds import world_from_config
 
@@ -52,11 +52,27 @@ class TurtleBot3NavVectorEnv(gym.vector.VectorEnv):
         self.num_envs = num_envs
         self.task = NavTask(self.world, self.config, num_envs=num_envs, device=torch.device(device))
         self.single_observation_space = observation_space(self.config, self.task.num_beams, self.world)
-        self.single_action_space = gym.spaces.Discrete(self.task.num_actions)
+        self.single_action_space = action_space(self.config, self.task.num_actions)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self._seeded = False
         self._started = False
+
+    def _checked(self, actions: np.ndarray) -> torch.Tensor:
+        """The batch of actions as the task takes it; one outside the action space is an error (2.7 is no
+        discrete action, not action 2)."""
+        if self.config.actions == "continuous":
+            inside = actions.shape == (self.num_envs, 1) and self.action_space.contains(actions.astype(np.float32))
+            dtype = torch.float32
+        else:
+            integers = np.issubdtype(actions.dtype, np.integer)
+            inside = (
+                actions.shape == (self.num_envs,) and integers and self.action_space.contains(actions.astype(np.int64))
+            )
+            dtype = torch.int64
+        if not inside:
+            raise ValueError(f"actions {actions!r} are not in the action space {self.action_space}")
+        return torch.as_tensor(actions, dtype=dtype, device=self.task.device)
 
     def reset(
         self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
@@ -77,15 +93,7 @@ class TurtleBot3NavVectorEnv(gym.vector.VectorEnv):
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if not self._started:
             raise RuntimeError("step() before reset(): call reset() first")
-        actions = np.asarray(actions)
-        integers = np.issubdtype(actions.dtype, np.integer)  # 2.7 is no action, not action 2
-        if (
-            actions.shape != (self.num_envs,)
-            or not integers
-            or not self.action_space.contains(actions.astype(np.int64))
-        ):
-            raise ValueError(f"actions {actions!r} are not in the action space {self.action_space}")
-        result = self.task.step(torch.as_tensor(actions, dtype=torch.int64, device=self.task.device))
+        result = self.task.step(self._checked(np.asarray(actions)))
         values = step_info(result)
         info = self._info(values)
         ended = (result.terminated | result.truncated).cpu().numpy()

@@ -8,7 +8,7 @@ from typing import Any
 
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Categorical, Composite, Unbounded
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from tb3rl.envs.config import EnvConfig
@@ -68,7 +68,11 @@ class NavEnv(EnvBase):
             shape=n,
             device=self.device,
         )
-        self.action_spec = Categorical(self.task.num_actions, shape=n, device=self.device)
+        if self.config.actions == "continuous":  # an angular velocity (rad/s) per robot
+            low, high = self.config.angular_range
+            self.action_spec = Bounded(low, high, shape=(*n, 1), dtype=torch.float32, device=self.device)
+        else:
+            self.action_spec = Categorical(self.task.num_actions, shape=n, device=self.device)
         self.reward_spec = real(1)
         self.done_spec = Composite(done=flag(), terminated=flag(), truncated=flag(), shape=n, device=self.device)
 

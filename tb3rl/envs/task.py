@@ -270,9 +270,13 @@ class NavTask:
         return low + (high - low) * self._per_block(ids, draw)
 
     def step(self, action: Tensor) -> StepResult:
+        """One control period; ``action``: an index per robot, or with env.actions=continuous an angular
+        velocity per robot ([N] or [N, 1]), clipped to env.angular_range."""
         cfg = self.config
-        action = self._checked(action) if self.check_actions else action.long()
-        angular = self.angular_table[action]
+        if cfg.actions == "continuous":
+            angular = self._angular_command(action)
+        else:
+            angular = self.angular_table[self._checked(action) if self.check_actions else action.long()]
         linear = torch.full_like(angular, cfg.linear_velocity)
         touched = self.sim.step(linear, angular)
         self.steps += 1
@@ -281,6 +285,16 @@ class NavTask:
             observed.observation = self.history.next(self.last.observation, observed.observation)
         self.last = observed
         return self.last
+
+    def _angular_command(self, action: Tensor) -> Tensor:
+        """Continuous actions as [N] float32 angular velocities within the range; NaN or a wrong shape is an error."""
+        action = torch.as_tensor(action, device=self.device, dtype=torch.float32)
+        if action.shape not in ((self.num_envs,), (self.num_envs, 1)):
+            raise ValueError(f"action: shape {list(action.shape)}, expected [{self.num_envs}] or [{self.num_envs}, 1]")
+        if self.check_actions and not bool(torch.isfinite(action).all()):
+            raise ValueError("action: a continuous action is not a finite number (expected rad/s)")
+        low, high = self.config.angular_range
+        return action.reshape(self.num_envs).clamp(low, high)
 
     def _checked(self, action: Tensor) -> Tensor:
         """Action indices 0..num_actions-1 as long; anything else (-1, 2.7, NaN) is an error naming it."""
