@@ -255,7 +255,7 @@ def check_run_config(cfg: Any) -> None:
         raise ConfigError(f"device: '{cfg.device}' is not supported (expected auto, cpu, cuda or cuda:N)")
     if cfg.train.episodes is None and cfg.train.frames is None:
         raise ConfigError("train: set train.episodes or train.frames (both are null)")
-    if env_config_from(cfg).actions != "discrete":  # its backend and joint checks, then the trainer's one limit
+    if env_config_from(cfg).continuous:  # its backend and joint checks, then the trainer's one limit
         raise ConfigError(
             f"env.actions: 'continuous' needs an actor-critic algorithm; algo '{cfg.algo.name}' takes discrete actions"
         )

@@ -40,10 +40,6 @@ class History:
     def kind(self) -> str:
         return "scan_difference" if self.scan_difference else "frames"
 
-    @property
-    def trivial(self) -> bool:
-        return self.frames == 1 and not self.scan_difference
-
     def first(self, frame: Any) -> Any:
         """The observation [..., size] at an episode's first step, from its frame [..., frame_size]."""
         if self.scan_difference:

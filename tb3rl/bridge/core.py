@@ -41,7 +41,6 @@ from tb3rl.history import History
 
 ZERO_GUARD_RAYS = 3  # rays on each side of a 0.0 that are looked at
 ZERO_GUARD_M = 0.25  # m: a reading this close beside a 0.0 makes the 0.0 "too close"
-ONE_FRAME = {"kind": "frames", "frames": 1}  # a policy.json without a history
 MAX_GOAL_M = 1000.0  # m from the odometry origin: a goal farther away is a mistake, not a goal
 
 
@@ -96,7 +95,9 @@ class Contract:
             collision_distance=float(thresholds["collision_distance_m"]),
             lidar_mount_offset=float(meta.get("frames", {}).get("lidar_mount_offset_m", robot.LIDAR_MOUNT_OFFSET)),
             # format_version 2 has no history: one frame
-            history=History.from_description(meta.get("history", ONE_FRAME), meta["inputs"]["observation"][1]),
+            history=History.from_description(
+                meta.get("history", History().describe()), meta["inputs"]["observation"][1]
+            ),
         )
 
 

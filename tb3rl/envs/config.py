@@ -75,6 +75,11 @@ class EnvConfig:
             raise ConfigError("env.scan_difference: expected frame_stack=1 with it (one history at a time)")
 
     @property
+    def continuous(self) -> bool:
+        """An action is an angular velocity, not an index (env.actions)."""
+        return self.actions == "continuous"
+
+    @property
     def angular_range(self) -> tuple[float, float]:
         """A continuous action's bounds: the discrete actions' extremes (the paper's [-1.5, 1.5] rad/s)."""
         return min(self.angular_velocities), max(self.angular_velocities)

@@ -37,7 +37,7 @@ def observation_space(config: EnvConfig, num_beams: int, world: World) -> gym.sp
 def action_space(config: EnvConfig, num_actions: int) -> gym.spaces.Space:
     """An index into the angular velocities, or (env.actions=continuous) an angular velocity in their range;
     Gymnasium's contract: a step outside the space is refused (the TorchRL env clips)."""
-    if config.actions == "continuous":
+    if config.continuous:
         low, high = config.angular_range
         return gym.spaces.Box(np.float32(low), np.float32(high), shape=(1,), dtype=np.float32)
     return gym.spaces.Discrete(num_actions)
@@ -117,8 +117,8 @@ class TurtleBot3NavEnv(gym.Env):
             raise ValueError(f"action {action!r} is not in the action space {self.action_space}")
         if self._ended:
             raise RuntimeError("step() after the episode ended (or before reset()): call reset() first")
-        continuous = self.config.actions == "continuous"
-        result = self.task.step(torch.as_tensor(action).reshape(1) if continuous else torch.as_tensor([int(action)]))
+        command = torch.as_tensor(action).reshape(1) if self.config.continuous else torch.as_tensor([int(action)])
+        result = self.task.step(command)
         self._ended = bool(result.terminated[0] | result.truncated[0])
         return (
             result.observation[0].numpy(),

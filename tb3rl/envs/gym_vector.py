@@ -61,7 +61,7 @@ class TurtleBot3NavVectorEnv(gym.vector.VectorEnv):
     def _checked(self, actions: np.ndarray) -> torch.Tensor:
         """The batch of actions as the task takes it; one outside the action space is an error (2.7 is no
         discrete action, not action 2)."""
-        if self.config.actions == "continuous":
+        if self.config.continuous:
             inside = actions.shape == (self.num_envs, 1) and self.action_space.contains(actions.astype(np.float32))
             dtype = torch.float32
         else:

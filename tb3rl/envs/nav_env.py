@@ -68,7 +68,7 @@ class NavEnv(EnvBase):
             shape=n,
             device=self.device,
         )
-        if self.config.actions == "continuous":  # an angular velocity (rad/s) per robot
+        if self.config.continuous:  # an angular velocity (rad/s) per robot
             low, high = self.config.angular_range
             self.action_spec = Bounded(low, high, shape=(*n, 1), dtype=torch.float32, device=self.device)
         else:

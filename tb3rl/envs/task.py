@@ -273,7 +273,7 @@ class NavTask:
         """One control period; ``action``: an index per robot, or with env.actions=continuous an angular
         velocity per robot ([N] or [N, 1]), clipped to env.angular_range."""
         cfg = self.config
-        if cfg.actions == "continuous":
+        if cfg.continuous:
             angular = self._angular_command(action)
         else:
             angular = self.angular_table[self._checked(action) if self.check_actions else action.long()]
@@ -281,8 +281,7 @@ class NavTask:
         touched = self.sim.step(linear, angular)
         self.steps += 1
         observed = self._observe(touched)
-        if not self.history.trivial:
-            observed.observation = self.history.next(self.last.observation, observed.observation)
+        observed.observation = self.history.next(self.last.observation, observed.observation)  # one frame: itself
         self.last = observed
         return self.last
 

@@ -14,8 +14,8 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig
 
+from tb3rl.envs.config import env_config_from
 from tb3rl.errors import ConfigError
-from tb3rl.history import History
 from tb3rl.training.lifecycle import scaled_budget
 
 GIB = 2**30
@@ -38,8 +38,7 @@ def replay_bytes_per_member(cfg: DictConfig) -> int:
     observation's float type); prioritised replay adds TorchRL's sum and min trees, two float32
     numbers a leaf of ``replay_buffer.capacity`` each."""
     itemsize = 8 if cfg.env.sim_dtype == "float64" else 4
-    observation = History(cfg.env.frame_stack, cfg.env.scan_difference).size
-    width = 2 * observation + 4 + (cfg.algo.n_step > 1)
+    width = 2 * env_config_from(cfg).history.size + 4 + (cfg.algo.n_step > 1)
     trees = 2 * 2 * 4 * cfg.replay_buffer.capacity if cfg.replay_buffer.prioritized else 0
     return replay_rows(cfg) * width * itemsize + trees
 
