@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle as CirclePatch
 from matplotlib.patches import Polygon as PolygonPatch
@@ -52,11 +53,12 @@ def draw_world(
     goals: Sequence[tuple[float, float]] | None = None,
     goal_radius: float | None = None,
     obstacle_time: float | None = None,
-) -> None:
+) -> list[CirclePatch]:
     """Obstacles to scale, the start pose and (by default) the world's test goals; with
     ``goal_radius``, the circle within which a goal counts as reached, to scale. Moving cylinders stand
-    where they are at ``obstacle_time`` (s of their clock); without it, their paths are drawn."""
-    _draw_moving(ax, world, obstacle_time)
+    where they are at ``obstacle_time`` (s of their clock); without it, their paths are drawn. Returns
+    the patches of the moving cylinders placed at ``obstacle_time`` (none without it)."""
+    moving = _draw_moving(ax, world, obstacle_time)
     for obstacle in world.static_obstacles:
         if isinstance(obstacle, Circle):
             ax.add_patch(CirclePatch(obstacle.center, obstacle.radius, color=OBSTACLE_COLOUR))
@@ -80,28 +82,97 @@ def draw_world(
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
+    return moving
 
 
-def _draw_moving(ax: Axes, world: World, obstacle_time: float | None) -> None:
-    """Moving cylinders at ``obstacle_time``, or (None) each one's path, dashed, and where it stands at time 0."""
+def _draw_moving(ax: Axes, world: World, obstacle_time: float | None) -> list[CirclePatch]:
+    """Moving cylinders at ``obstacle_time`` (their patches), or (None) each one's path, dashed, and
+    where it stands at time 0."""
     if not world.moving:
-        return
-    import torch
-
-    from tb3rl.sim.motion import ObstacleMotion  # torch: loaded only for worlds that need it
-
-    motion = ObstacleMotion.from_world(world)
+        return []
+    motion = _motion(world)
     if obstacle_time is not None:
-        for (cx, cy), circle in zip(
-            motion.centers(torch.tensor(float(obstacle_time))).tolist(), world.moving, strict=True
-        ):
-            ax.add_patch(CirclePatch((cx, cy), circle.radius, color=OBSTACLE_COLOUR))
-        return
+        return [
+            ax.add_patch(CirclePatch(center, circle.radius, color=OBSTACLE_COLOUR))
+            for center, circle in zip(_centers(motion, obstacle_time), world.moving, strict=True)
+        ]
     tracks = motion.tracks(2000).numpy()  # [T, M, 2]
     for m, circle in enumerate(world.moving):
         track = tracks[:, m]
         ax.plot(track[:, 0], track[:, 1], color=OBSTACLE_COLOUR, linestyle="--", linewidth=0.8)
         ax.add_patch(CirclePatch(circle.center, circle.radius, color=OBSTACLE_COLOUR, alpha=0.35))
+    return []
+
+
+def _motion(world: World) -> Any:
+    from tb3rl.sim.motion import ObstacleMotion  # torch: loaded only for worlds that need it
+
+    return ObstacleMotion.from_world(world)
+
+
+def _centers(motion: Any, obstacle_time: float) -> list[tuple[float, float]]:
+    import torch
+
+    return [tuple(center) for center in motion.centers(torch.tensor(float(obstacle_time))).tolist()]
+
+
+class FrameRenderer:
+    """RGB frames [H, W, 3] of one world and goal: the world is drawn and laid out once, and each
+    frame redraws only the robot, its lidar beams and the moving cylinders over that background
+    (matplotlib's blitting), because laying out and drawing a whole figure a frame made a trial's
+    GIF take most of a second a frame."""
+
+    def __init__(
+        self,
+        world: World,
+        goal: Sequence[float],
+        size_px: int = 400,
+        goal_radius: float | None = None,
+        moving_at_times: bool = False,
+    ) -> None:
+        """``moving_at_times``: moving cylinders where each frame's ``obstacle_time`` puts them (else
+        their paths, drawn once)."""
+        self.fig = Figure(figsize=(size_px / 100, size_px / 100), dpi=100)
+        self.canvas = FigureCanvasAgg(self.fig)
+        ax = self.ax = self.fig.add_subplot()
+        at = 0.0 if moving_at_times and world.moving else None
+        self.moving = draw_world(ax, world, goals=[tuple(goal)], goal_radius=goal_radius, obstacle_time=at)
+        self.motion = _motion(world) if self.moving else None
+        self.beams = LineCollection([], colors="tab:orange", linewidths=0.6)
+        ax.add_collection(self.beams, autolim=False)
+        self.body = ax.add_patch(CirclePatch((0.0, 0.0), robot.BODY_RADIUS, color="tab:green", zorder=6))
+        (self.heading,) = ax.plot([], [], color="black", zorder=7)
+        self.dynamic = [self.beams, *self.moving, self.body, self.heading]
+        for artist in self.dynamic:
+            artist.set_animated(True)  # left out of the background
+        self.fig.tight_layout(pad=0.4)  # the axis labels inside the frame
+        self.canvas.draw()
+        self.background = self.canvas.copy_from_bbox(self.fig.bbox)
+
+    def frame(
+        self, pose: Sequence[float], ranges: Sequence[float] | None = None, obstacle_time: float | None = None
+    ) -> np.ndarray:
+        """The robot at ``pose`` (x, y, yaw) with its beams of ``ranges``; the moving cylinders at
+        ``obstacle_time`` when the renderer places them."""
+        x, y, yaw = (float(v) for v in pose)
+        segments = []
+        if ranges is not None:
+            ox = x + robot.LIDAR_MOUNT_OFFSET * math.cos(yaw)
+            oy = y + robot.LIDAR_MOUNT_OFFSET * math.sin(yaw)
+            for angle, r in zip(robot.beam_angles(len(ranges)), ranges, strict=True):
+                a = yaw + angle
+                segments.append([(ox, oy), (ox + float(r) * math.cos(a), oy + float(r) * math.sin(a))])
+        self.beams.set_segments(segments)
+        if self.motion is not None:
+            centers = _centers(self.motion, 0.0 if obstacle_time is None else obstacle_time)
+            for patch, center in zip(self.moving, centers, strict=True):
+                patch.set_center(center)
+        self.body.set_center((x, y))
+        self.heading.set_data([x, x + 0.15 * math.cos(yaw)], [y, y + 0.15 * math.sin(yaw)])
+        self.canvas.restore_region(self.background)
+        for artist in self.dynamic:
+            self.ax.draw_artist(artist)
+        return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
 
 
 def render_frame(
@@ -115,22 +186,8 @@ def render_frame(
 ) -> np.ndarray:
     """An RGB array [H, W, 3] of the arena, obstacles (moving ones at ``obstacle_time``, else their
     paths), robot, lidar beams and goal (its radius to scale)."""
-    fig = Figure(figsize=(size_px / 100, size_px / 100), dpi=100)
-    canvas = FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
-    draw_world(ax, world, goals=[tuple(goal)], goal_radius=goal_radius, obstacle_time=obstacle_time)
-    x, y, yaw = (float(v) for v in pose)
-    if ranges is not None:
-        ox = x + robot.LIDAR_MOUNT_OFFSET * math.cos(yaw)
-        oy = y + robot.LIDAR_MOUNT_OFFSET * math.sin(yaw)
-        for angle, r in zip(robot.beam_angles(len(ranges)), ranges, strict=True):
-            a = yaw + angle
-            ax.plot([ox, ox + r * math.cos(a)], [oy, oy + r * math.sin(a)], color="tab:orange", linewidth=0.6)
-    ax.add_patch(CirclePatch((x, y), robot.BODY_RADIUS, color="tab:green", zorder=6))
-    ax.plot([x, x + 0.15 * math.cos(yaw)], [y, y + 0.15 * math.sin(yaw)], color="black", zorder=7)
-    fig.tight_layout(pad=0.4)  # the axis labels inside the frame
-    canvas.draw()
-    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+    renderer = FrameRenderer(world, goal, size_px, goal_radius, moving_at_times=obstacle_time is not None)
+    return renderer.frame(pose, ranges, obstacle_time)
 
 
 def plot_trajectories(
@@ -182,12 +239,9 @@ def save_trial_gif(
     from PIL import Image
 
     times = [None] * len(poses) if clocks is None or not world.moving else list(clocks)
+    renderer = FrameRenderer(world, goal, 400, goal_radius, moving_at_times=clocks is not None)
     frames = [
-        Image.fromarray(
-            render_frame(
-                world, list(map(float, pose)), goal, list(map(float, observation[:-2])), 400, goal_radius, time
-            )
-        )
+        Image.fromarray(renderer.frame(list(map(float, pose)), list(map(float, observation[:-2])), time))
         for pose, observation, time in zip(poses, observations, times, strict=True)
     ]
     path = Path(path)
