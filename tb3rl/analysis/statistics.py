@@ -19,13 +19,23 @@ CONFIDENCE = 0.95
 
 def iqm(scores: Sequence[float]) -> float:
     """Interquartile mean: the mean of the middle 50 % of the runs (scipy's 25 % trimmed mean)."""
-    return float(stats.trim_mean(np.asarray(scores, dtype=float), 0.25))
+    return float(_iqm(np.asarray(scores, dtype=float)))
+
+
+def _iqm(scores: np.ndarray, axis: int = -1) -> np.ndarray:
+    """IQM over ``axis`` (the bootstrap's resamples stacked in front)."""
+    return stats.trim_mean(scores, 0.25, axis=axis)
 
 
 def probability_of_improvement(x: Sequence[float], y: Sequence[float]) -> float:
     """P(X > Y) + P(X = Y) / 2 for a run of X against a run of Y (the Mann-Whitney U over n * m)."""
-    a, b = np.asarray(x, dtype=float)[:, None], np.asarray(y, dtype=float)[None, :]
-    return float(np.mean((a > b) + 0.5 * (a == b)))
+    return float(_improvement(np.asarray(x, dtype=float), np.asarray(y, dtype=float)))
+
+
+def _improvement(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """P(X > Y) + P(X = Y) / 2 over the last axis of each (the bootstrap's resamples stacked in front)."""
+    a, b = x[..., :, None], y[..., None, :]
+    return np.mean((a > b) + 0.5 * (a == b), axis=(-2, -1))
 
 
 Interval = tuple[float, float, float]  # point, 95 % low, 95 % high
@@ -45,7 +55,7 @@ def _interval(samples: Sequence[Sequence[float]], statistic, seed: int) -> Inter
         n_resamples=BOOTSTRAP_RESAMPLES,
         confidence_level=CONFIDENCE,
         method="percentile",
-        vectorized=False,
+        vectorized=True,  # the statistic takes every resample at once (``axis``): one call, not one a resample
         rng=np.random.default_rng(seed),
     )
     return point, float(result.confidence_interval.low), float(result.confidence_interval.high)
@@ -53,7 +63,7 @@ def _interval(samples: Sequence[Sequence[float]], statistic, seed: int) -> Inter
 
 def iqm_interval(strata: Sequence[Sequence[float]], seed: int = 0) -> Interval | None:
     """IQM of all runs pooled, with a 95 % interval resampling each stratum (world) separately."""
-    return _interval(strata, lambda *s: iqm(np.concatenate(s)), seed)
+    return _interval(strata, lambda *s, axis=-1: _iqm(np.concatenate(s, axis), axis), seed)
 
 
 def improvement_interval(
@@ -62,8 +72,9 @@ def improvement_interval(
     """P(X > Y) averaged over strata (worlds), with a 95 % stratified bootstrap interval."""
     count = len(xs)
 
-    def average(*samples: np.ndarray) -> float:
-        return float(np.mean([probability_of_improvement(samples[i], samples[count + i]) for i in range(count)]))
+    def average(*samples: np.ndarray, axis: int = -1) -> np.ndarray:
+        samples = tuple(np.moveaxis(sample, axis, -1) for sample in samples)
+        return np.mean([_improvement(samples[i], samples[count + i]) for i in range(count)], axis=0)
 
     return _interval([*xs, *ys], average, seed)
 
