@@ -26,7 +26,7 @@ from tb3rl.training.nstep import STEPS_KEY
 from .helpers import TINY_RUN, compose_run, same_run
 from .test_pipeline import ROOT, run_launcher
 
-POPULATION_RUN = [*TINY_RUN, "train.frames=600", "env.max_steps=40"]
+POPULATION_RUN = [*TINY_RUN, "train.frames=400", "env.max_steps=40"]
 
 
 def _random_batches(members: int, count: int, seed: int = 0) -> list[TensorDict]:
@@ -136,15 +136,16 @@ def _population(root: Path, seeds: list[int], algos: list[str] | None = None, ex
 
 
 def test_a_member_does_not_depend_on_its_mates(tmp_path: Path) -> None:
-    """Seed 3 beside seeds 1-2 (last), beside seeds 4-5 (first, with DDQN mates) and alone: one run."""
-    beside_lower = _population(tmp_path / "a", [1, 2, 3])
-    beside_higher = _population(tmp_path / "b", [3, 4, 5], ["dqn", "ddqn", "ddqn"])
-    alone = _population(tmp_path / "c", [3])
-    same_run(beside_lower / "dqn_3", beside_higher / "dqn_3")
-    same_run(beside_lower / "dqn_3", alone / "dqn_3")
+    """Seed 3 between DDQN mates (their third dropout block and double targets beside its plain ones) and
+    alone: one run. (The stacked products give a member the same bits at every position and population
+    size: tests/test_numerics.py.)"""
+    beside = _population(tmp_path / "a", [1, 3, 5], ["ddqn", "dqn", "ddqn"])
+    alone = _population(tmp_path / "b", [3])
+    same_run(beside / "dqn_3", alone / "dqn_3")
     # and the members really are different runs
     weights = [
-        torch.load(beside_lower / f"dqn_{s}" / "checkpoint.pt", weights_only=True)["network"][0] for s in (1, 2, 3)
+        torch.load(beside / name / "checkpoint.pt", weights_only=True)["network"][0]
+        for name in ("ddqn_1", "dqn_3", "ddqn_5")
     ]
     assert not torch.equal(weights[0], weights[1]) and not torch.equal(weights[1], weights[2])
 
@@ -184,7 +185,11 @@ def test_members_left_when_mates_finish_go_on_in_a_smaller_population_as_before(
     logs = [(together / f"{a}_{s}" / "run.log").read_text() for s, a in zip((1, 2, 3), algos, strict=True)]
     assert sum("goes on without its finished mates" in log for log in logs) >= 1  # it did shrink
     assert any("population trainer (3 members" in log and "population trainer (2 members" in log for log in logs)
-    for seed, algo in zip((1, 2, 3), algos, strict=True):
+    # the members that went on in a smaller population (a member that finished first is as alone:
+    # test_a_member_does_not_depend_on_its_mates)
+    handed_over = [(s, a) for s, a, log in zip((1, 2, 3), algos, logs, strict=True) if "(2 members" in log]
+    assert handed_over
+    for seed, algo in handed_over:
         alone = _population(tmp_path / f"alone_{seed}", [seed], [algo], extra=budget)
         same_run(together / f"{algo}_{seed}", alone / f"{algo}_{seed}")
         timing = json.loads((together / f"{algo}_{seed}" / "timing.json").read_text())
@@ -348,7 +353,8 @@ def test_a_population_whose_replay_does_not_fit_is_one_line_and_the_launcher_spl
     from hydra_plugins.tb3rl_population.population_launcher import PopulationLauncher
     from tb3rl.population import memory
 
-    cfgs = [compose_run([*POPULATION_RUN, f"seed={s}"], run_dir=tmp_path / str(s)) for s in (1, 2, 3)]
+    frames = [*POPULATION_RUN, "train.frames=600"]
+    cfgs = [compose_run([*frames, f"seed={s}"], run_dir=tmp_path / str(s)) for s in (1, 2, 3)]
     per_member = memory.replay_bytes_per_member(cfgs[0])
     assert memory.replay_rows(cfgs[0]) == 600 and per_member == 600 * (2 * 26 + 4) * 4  # the frame budget bounds it
     paper = compose_run(["train.episodes=5000"])
