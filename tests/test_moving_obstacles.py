@@ -136,7 +136,11 @@ def test_the_same_seed_gives_the_same_phases_and_another_seed_others() -> None:
     assert ((first >= 0) & (first < 80)).all() and not torch.equal(first[0], first[1])
 
 
-@pytest.mark.parametrize("name", MOVING_WORLDS)
+@pytest.mark.parametrize(
+    "name",
+    # slow: ROS 1's stage 3 turns as ROS 2's does, about another centre (the default suite has both motions)
+    ["robotis_stage3", "robotis_stage4", pytest.param("robotis_stage3_ros1", marks=pytest.mark.slow)],
+)
 def test_backends_agree_along_episodes_with_moving_cylinders(name: str) -> None:
     """Full episodes under shared random actions, noise off: the same terminations, collisions, goals,
     rewards and (before contact) poses and scans; some of the collisions are with a moving cylinder."""
