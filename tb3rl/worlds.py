@@ -75,20 +75,42 @@ Motion = Rotation | WaypointLoop
 
 
 @dataclass(frozen=True)
+class KeepOut:
+    """A square no training goal is drawn in: within ``half`` m of ``center`` on both axes."""
+
+    center: Point
+    half: float
+
+
+@dataclass(frozen=True)
 class GoalRule:
     """How training goals are drawn (the test protocol's are ``test_goals``): uniform in the goal region
     with ``env.goal_clearance`` from obstacles and, if set, at least ``min_separation`` m from the robot's
-    previous goal (ROBOTIS ROS 1 stages 1-3: 1 m); or, with ``points``, one of those, never the previous
-    one twice in a row unless ``repeat`` (ROBOTIS stage 4's lists)."""
+    previous goal; or, with ``points``, one of those, never the previous one twice in a row unless
+    ``repeat`` (ROBOTIS stage 4's lists).
+
+    ROBOTIS ROS 1 stages 1-3 draw on a ``grid`` (0.1 m: randrange(-12, 13) / 10), reject goals in
+    ``keep_out`` squares (0.4 m about the cylinders' and the start's places) and goals within
+    ``min_axis_separation`` (1 m) of the previous goal on both axes, and give every robot the same
+    ``first`` goal (0.6, 0)."""
 
     min_separation: float = 0.0
     points: tuple[Point, ...] = ()
     repeat: bool = False
+    grid: float = 0.0  # 0: anywhere in the region
+    keep_out: tuple[KeepOut, ...] = ()
+    min_axis_separation: float = 0.0
+    first: Point | None = None
 
     @property
     def uses_previous(self) -> bool:
-        """Whether a robot's next goal depends on its previous one."""
-        return bool(self.points) or self.min_separation > 0
+        """Whether a robot's next goal depends on its previous one (or on whether it had one)."""
+        return bool(self.points) or self.min_separation > 0 or self.min_axis_separation > 0 or self.first is not None
+
+    def named_points(self) -> list[tuple[str, Point]]:
+        """The rule's own goals, named as in the world file, for the world's checks."""
+        named = [(f"goals.points[{i}]", goal) for i, goal in enumerate(self.points)]
+        return named + ([("goals.first", self.first)] if self.first is not None else [])
 
 
 @dataclass(frozen=True)
@@ -401,17 +423,20 @@ def _motion_start(where: str, value: Any) -> Point:
 
 
 def _goal_rule(where: str, data: Any) -> GoalRule:
-    """``goals``: ``{min_separation: m}`` or ``{points: [[x, y], ...], repeat: bool}``."""
+    """``goals``: how training goals are drawn (GoalRule): in the region (``min_separation``, ``grid``,
+    ``keep_out``, ``min_axis_separation``, ``first``), or from a list (``points``, ``repeat``)."""
     if not isinstance(data, Mapping):
         raise WorldError(f"{where}: expected a mapping with min_separation, or points and repeat")
-    _check_keys(where, data, {"min_separation", "points", "repeat"}, set())
-    if "points" in data and "min_separation" in data:
-        raise WorldError(f"{where}: min_separation applies to goals drawn in the region, not to a list of points")
+    region_keys = {"min_separation", "grid", "keep_out", "min_axis_separation", "first"}
+    _check_keys(where, data, region_keys | {"points", "repeat"}, set())
+    if "points" in data and region_keys & set(data):
+        key = sorted(region_keys & set(data))[0]
+        raise WorldError(f"{where}: {key} applies to goals drawn in the region, not to a list of points")
     if "repeat" in data and not isinstance(data["repeat"], bool):
         raise WorldError(f"{where}.repeat: expected true or false, got {shown(data['repeat'])}")
-    separation = _number(f"{where}.min_separation", data.get("min_separation", 0.0))
-    if separation < 0:
-        raise WorldError(f"{where}.min_separation: expected a distance >= 0 m, got {separation:g}")
+    separation = _distance(f"{where}.min_separation", data.get("min_separation", 0.0))
+    axis_separation = _distance(f"{where}.min_axis_separation", data.get("min_axis_separation", 0.0))
+    grid = _positive(f"{where}.grid", data["grid"]) if "grid" in data else 0.0
     points: tuple[Point, ...] = ()
     if "points" in data:
         raw = data["points"]
@@ -420,7 +445,30 @@ def _goal_rule(where: str, data: Any) -> GoalRule:
         points = tuple(_point(f"{where}.points[{i}]", p) for i, p in enumerate(raw))
         if len(points) < 2 and not data.get("repeat", False):
             raise WorldError(f"{where}.points: one point cannot change from goal to goal; set repeat: true")
-    return GoalRule(separation, points, bool(data.get("repeat", False)))
+    first = _point(f"{where}.first", data["first"]) if "first" in data else None
+    keep_out = _keep_out(f"{where}.keep_out", data.get("keep_out", []))
+    return GoalRule(separation, points, bool(data.get("repeat", False)), grid, keep_out, axis_separation, first)
+
+
+def _distance(where: str, value: Any) -> float:
+    distance = _number(where, value)
+    if distance < 0:
+        raise WorldError(f"{where}: expected a distance >= 0 m, got {distance:g}")
+    return distance
+
+
+def _keep_out(where: str, data: Any) -> tuple[KeepOut, ...]:
+    """``keep_out``: a list of ``{center: [x, y], half: m}`` squares."""
+    if not isinstance(data, Sequence) or isinstance(data, str):
+        raise WorldError(f"{where}: expected a list of {{center: [x, y], half: m}} squares, got {shown(data)}")
+    squares = []
+    for i, square in enumerate(data):
+        if not isinstance(square, Mapping):
+            raise WorldError(f"{where}[{i}]: expected a mapping with center and half, got {shown(square)}")
+        _check_keys(f"{where}[{i}]", square, {"center", "half"}, {"center", "half"})
+        center = _point(f"{where}[{i}].center", square["center"])
+        squares.append(KeepOut(center, _positive(f"{where}[{i}].half", square["half"])))
+    return tuple(squares)
 
 
 def describe_obstacle(obstacle: Obstacle) -> str:
@@ -497,7 +545,7 @@ def _validate_geometry(world: World, where: str) -> None:
     geometry = WorldGeometry.from_world(world)
     named = [("start pose", (world.start.x, world.start.y))]
     named += [(f"test_goals[{i}]", goal) for i, goal in enumerate(world.test_goals)]
-    named += [(f"goals.points[{i}]", goal) for i, goal in enumerate(world.goals.points)]
+    named += world.goals.named_points()
     for label, point in named:
         if not world.arena.contains(point):
             raise WorldError(f"{where}: {label} {list(point)} is outside the arena {world.arena}")
@@ -570,7 +618,7 @@ def _check_reachable(world: World, geometry: Any, where: str) -> None:
 
     start = region_of((world.start.x, world.start.y))
     named = [(f"test_goals[{i}]", goal) for i, goal in enumerate(world.test_goals)]
-    for label, goal in named + [(f"goals.points[{i}]", goal) for i, goal in enumerate(world.goals.points)]:
+    for label, goal in named + world.goals.named_points():
         if region_of(goal) != start:
             raise WorldError(
                 f"{where}: {label} {list(goal)} cannot be reached from the start pose: obstacles wall it off"

@@ -320,6 +320,26 @@ def test_goals_drawn_in_the_region_keep_away_from_the_previous_one() -> None:
     assert (torch.linalg.vector_norm(free[1:] - free[:-1], dim=-1) < 1.5).any()
 
 
+def test_robotis_ros1_stage3_goals_follow_respawn_goal_py() -> None:
+    """ROBOTIS's ROS 1 rule: the first goal (0.6, 0), then the 0.1 m grid of [-1.2, 1.2]^2 without the
+    0.4 m squares about the cylinders' places and the start, never within 1 m of the last goal on both axes."""
+    world = load_world("robotis_stage3_ros1")
+    goals = goal_sequence(world, 80, robots=3, seeds=[5, 6])  # [episodes, robots, 2]
+    assert (goals[0] == torch.tensor([0.6, 0.0])).all()
+    drawn = goals[1:]
+    tenths = drawn * 10
+    assert torch.allclose(tenths, tenths.round(), atol=1e-4) and (drawn.abs() <= 1.2 + 1e-6).all()
+    for cx, cy in [(0.6, 0.6), (0.6, -0.6), (-0.6, 0.6), (-0.6, -0.6), (0.0, 0.0)]:
+        inside = ((drawn[..., 0] - cx).abs() <= 0.4 + 1e-6) & ((drawn[..., 1] - cy).abs() <= 0.4 + 1e-6)
+        assert not inside.any(), (cx, cy)
+    step = (goals[1:] - goals[:-1]).abs()
+    assert not (step < 1.0 - 1e-6).all(-1).any()  # the last goal's 1 m, on both axes at once
+    assert (step < 1.0).any(-1).any()  # one axis alone may be near (a Chebyshev rule, not a distance)
+    assert len({tuple(g) for g in (tenths.round().int().reshape(-1, 2)).tolist()}) > 40  # the grid, not a few points
+    again = goal_sequence(world, 80, robots=3, seeds=[5, 6])
+    assert torch.equal(goals, again)
+
+
 def test_a_block_s_goals_do_not_depend_on_its_mates() -> None:
     world = load_world("robotis_stage4_ros1")
     together = goal_sequence(world, 20, robots=2, seeds=[7, 8])
@@ -340,6 +360,12 @@ def test_a_block_s_goals_do_not_depend_on_its_mates() -> None:
         ({"min_separation": -1}, r"goals.min_separation: expected a distance >= 0 m, got -1"),
         ({"points": [[1.0, 1.0], [-1.0, 2.0]]}, r"goals.points\[1\] \[-1.0, 2.0\] is inside an obstacle"),
         ({"spacing": 1}, r"goals: unknown key 'spacing'"),
+        ({"points": [[1.0, 1.0], [1.5, 1.5]], "grid": 0.1}, r"goals: grid applies to goals drawn in the region"),
+        ({"grid": 0}, r"goals.grid: expected a positive size, got 0"),
+        ({"min_axis_separation": -0.5}, r"goals.min_axis_separation: expected a distance >= 0 m, got -0.5"),
+        ({"keep_out": [{"center": [0.0, 0.0]}]}, r"goals.keep_out\[0\]: missing key 'half'"),
+        ({"keep_out": {"center": [0, 0], "half": 1}}, r"goals.keep_out: expected a list of \{center"),
+        ({"first": [9.0, 0.0]}, r"goals.first \[9.0, 0.0\] is outside the arena"),
     ],
 )
 def test_bad_goal_rules_are_refused_in_one_line(goals: dict[str, Any], message: str) -> None:

@@ -4,10 +4,20 @@ name: robotis_stage3_ros1
 description: "ROBOTIS stage 3 (ROS 1): the second world's cylinders turning about the centre at 0.5 rad/s."
 arena: {x: [-2.0, 2.0], y: [-2.0, 2.0]}
 start: {x: 0.0, y: 0.0, yaw_deg: 0.0}
-# ROBOTIS's randrange(-12, 13) / 10 on both axes, at least 1 m from the previous goal (its rejection near
-# the cylinders' and the start's positions is env.goal_clearance's from the walls here: the cylinders move)
+# ROBOTIS's respawnGoal.py for stages 1-3: randrange(-12, 13) / 10 on both axes (a 0.1 m grid), rejected
+# within 0.4 m on both axes of the cylinders' starting places or of the start, and within 1 m on both axes
+# of the previous goal; the first goal is (0.6, 0)
 goal_region: {x: [-1.2, 1.2], y: [-1.2, 1.2]}
-goals: {min_separation: 1.0}
+goals:
+  grid: 0.1
+  keep_out:
+    - {center: [0.6, 0.6], half: 0.4}
+    - {center: [0.6, -0.6], half: 0.4}
+    - {center: [-0.6, 0.6], half: 0.4}
+    - {center: [-0.6, -0.6], half: 0.4}
+    - {center: [0.0, 0.0], half: 0.4}
+  min_axis_separation: 1.0
+  first: [0.6, 0.0]
 test_goals: [[-1.5, 1.5], [-1.5, -1.5], [1.5, -1.5], [1.5, 1.5]]  # the second world's
 motion_start_s: [0.0, 12.566370614359172]  # one turn (2 pi / 0.5 s): a uniform phase an episode
 obstacles:

@@ -23,6 +23,9 @@ from tb3rl.sim.geometry import LOOP_THRESHOLD, WorldGeometry
 from tb3rl.worlds import World
 
 MAX_GOAL_ROUNDS = 100  # rejection rounds before a goal region is declared too crowded
+# m: float32 grid points differ from ROBOTIS's float64 decimals in the last digits; a grid point on a
+# square's edge or exactly 1 m away counts as ROBOTIS counts it
+GRID_TOLERANCE = 1e-4
 
 
 def check_seed(seed: Any) -> None:
@@ -118,6 +121,10 @@ class NavTask:
         self._start_pose = torch.tensor([start.x, start.y, start.yaw], device=self.device)
         self._goal_low = torch.tensor([region.x[0], region.y[0]], device=self.device)
         self._goal_span = torch.tensor([region.x[1] - region.x[0], region.y[1] - region.y[0]], device=self.device)
+        rule = world.goals
+        # a grid's points on each axis: low + grid * k, k = 0..steps (ROBOTIS's randrange(-12, 13) / 10)
+        self._grid_steps = torch.floor(self._goal_span / rule.grid + 1e-6) if rule.grid else None
+        self._keep_out = torch.tensor([[*k.center, k.half] for k in rule.keep_out], device=self.device).reshape(-1, 3)
         self.last = self._blank_result()
         # compiled, the full-batch observation, lidar included, is one fixed-shape graph (its share of a
         # step: benchmarks/env_step_parts.py); the robots just reset and the goal
@@ -163,7 +170,7 @@ class NavTask:
         rule = self.world.goals
         if rule.points:
             return self._per_block(ids, self._goal_from_list, self.goal[ids])
-        if rule.min_separation > 0:
+        if rule.uses_previous:
             return self._per_block(ids, self.sample_goals, self.goal[ids])
         return self._per_block(ids, self.sample_goals)
 
@@ -189,25 +196,30 @@ class NavTask:
         generator's draws do not depend on how they are split): the same goals for one clearance
         call instead of one per round, about 3 at a time (benchmarks/env_step_parts.py).
         """
-        low, span = self._goal_low, self._goal_span
         generator = self.generator if generator is None else generator
         goals = torch.empty(count, 2, device=self.device)
         pending = torch.arange(count, device=self.device)  # rows still without a goal, in order
+        first = self.world.goals.first
+        if first is not None and previous is not None:  # a robot's first goal is the rule's, not drawn
+            fresh = previous[:, 0].isnan()
+            goals[fresh] = torch.tensor(first, device=self.device)
+            pending = pending[~fresh]
         rounds = 0
         while pending.numel() and rounds < MAX_GOAL_ROUNDS:
             state = generator.get_state()
             # blocks stay on the side of LOOP_THRESHOLD the rounds' own batches are on: the same arithmetic
             wanted = pending.numel()
             size = wanted if wanted >= LOOP_THRESHOLD else min(2 * wanted + 8, LOOP_THRESHOLD - 1)
-            block = low + span * torch.rand(size, 2, generator=generator, device=self.device)
+            block = self._goal_candidates(torch.rand(size, 2, generator=generator, device=self.device))
             free = self._goal_clearance(block) >= self.config.goal_clearance
+            if self.world.goals.keep_out:
+                free = free & ~self._kept_out(block)
             used = 0
             while pending.numel() and used + pending.numel() <= size and rounds < MAX_GOAL_ROUNDS:
                 drawn = pending.numel()
                 accepted = free[used : used + drawn]
                 if previous is not None:  # NaN, no previous goal, is never too close
-                    gap = torch.linalg.vector_norm(block[used : used + drawn] - previous[pending], dim=-1)
-                    accepted = accepted & ~(gap < self.world.goals.min_separation)
+                    accepted = accepted & ~self._near_previous(block[used : used + drawn], previous[pending])
                 goals[pending[accepted]] = block[used : used + drawn][accepted]
                 pending = pending[~accepted]
                 used += drawn
@@ -220,6 +232,27 @@ class NavTask:
                 "clearance in the goal region; lower env.goal_clearance or enlarge goal_region"
             )
         return goals
+
+    def _goal_candidates(self, uniform: Tensor) -> Tensor:
+        """[K, 2] candidate goals from [K, 2] uniform numbers: in the goal region, or on its grid."""
+        if self._grid_steps is None:
+            return self._goal_low + self._goal_span * uniform
+        k = torch.minimum(torch.floor(uniform * (self._grid_steps + 1)), self._grid_steps)
+        return self._goal_low + self.world.goals.grid * k
+
+    def _kept_out(self, goals: Tensor) -> Tensor:
+        """[K] whether each goal lies in one of the rule's keep-out squares (both axes within, inclusive)."""
+        squares = self._keep_out
+        offset = (goals[:, None, :] - squares[None, :, :2]).abs()
+        return (offset <= squares[None, :, 2:] + GRID_TOLERANCE).all(-1).any(-1)
+
+    def _near_previous(self, goals: Tensor, previous: Tensor) -> Tensor:
+        """[K] whether each goal is too near its robot's previous goal (NaN, none, is never near)."""
+        rule = self.world.goals
+        near = torch.linalg.vector_norm(goals - previous, dim=-1) < rule.min_separation
+        if rule.min_axis_separation > 0:
+            near = near | ((goals - previous).abs() < rule.min_axis_separation - GRID_TOLERANCE).all(-1)
+        return near
 
     # ------------------------------------------------------------------ reset / step
 
