@@ -85,6 +85,27 @@ def stacked_products_invariant(layer_sizes: Sequence[int], batch: int, members: 
     return failures
 
 
+def products_fingerprint(layer_sizes: Sequence[int], batch: int, members: int) -> str:
+    """A hash of the stacked products of an MLP with these layer sizes (forward, weight gradient and input
+    gradient of every layer, ``members`` matrices each) on fixed inputs: equal on two machines only where
+    their kernels give the same bits, which the portable mode claims for every x86-64 CPU with AVX2. The
+    inputs are uniform draws (a serial generator, unlike randn's vectorised one, so the same on every CPU)."""
+    import hashlib
+
+    import torch
+
+    generator, digest = torch.Generator().manual_seed(0), hashlib.sha256()
+
+    def draw(*shape: int) -> torch.Tensor:
+        return torch.rand(members, *shape, generator=generator) - 0.5
+
+    for inputs, outputs in itertools.pairwise(layer_sizes):
+        digest.update(torch.bmm(draw(batch, inputs + 1), draw(inputs + 1, outputs)).numpy().tobytes())
+        digest.update(torch.bmm(draw(batch, inputs + 1).transpose(1, 2), draw(batch, outputs)).numpy().tobytes())
+        digest.update(torch.bmm(draw(batch, outputs), draw(inputs + 1, outputs).transpose(1, 2)).numpy().tobytes())
+    return digest.hexdigest()
+
+
 @functools.cache
 def invariance_warning(layer_sizes: tuple[int, ...], batch: int, population: int) -> str | None:
     """The trainer's start-up self-test at a run's real shapes (once a process): one line where a member

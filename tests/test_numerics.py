@@ -29,9 +29,14 @@ def test_stacked_products_give_a_member_the_same_bits_in_any_population(layers: 
 
 
 _CHILD = (
-    "import json, torch; from tb3rl.numerics import stacked_products_invariant as s; "
-    "print(json.dumps([torch.backends.cpu.get_cpu_capability(), s((26, 256, 256, 5), 64, (2, 3, 10))]))"
+    "import json, torch; from tb3rl.numerics import stacked_products_invariant as s, products_fingerprint as f; "
+    "torch.set_num_threads(1); print(json.dumps([torch.backends.cpu.get_cpu_capability(), "
+    "s((26, 256, 256, 5), 64, (2, 3, 10)), f((26, 256, 256, 5), 64, 10)]))"
 )
+# the portable mode's products of the authors' network, as an AMD EPYC (AVX-512) gives them; runs of the
+# whole trainer gave the same bytes on an Intel Xeon (AVX-512) and this CPU, so every x86-64 CPU with AVX2
+# must give these bits too
+PORTABLE_PRODUCTS = "3f218b33ce9097c63fa4eb2a652585686d552a569559643bef26471de56b8cfc"
 
 
 @pytest.mark.parametrize(
@@ -43,13 +48,14 @@ _CHILD = (
     ],
 )
 def test_the_pinned_numerics_hold_on_emulated_instruction_sets(emulated: dict[str, str]) -> None:
-    """Each emulated CPU in a fresh process under the default pinning: products invariant, ATen's pinned
-    kernels in use (a capability the user set is kept)."""
+    """Each emulated CPU in a fresh process under the default pinning: products invariant and bit for bit
+    the recorded ones, ATen's pinned kernels in use (a capability the user set is kept)."""
     env = {k: v for k, v in os.environ.items() if k not in MODES["portable"]}
     env = {**env, **emulated, **{k: v for k, v in MODES["portable"].items() if k not in emulated}}
     out = subprocess.run([sys.executable, "-c", _CHILD], env=env, capture_output=True, text=True, check=True).stdout
-    capability, failures = json.loads(out)
+    capability, failures, fingerprint = json.loads(out)
     assert failures == []
+    assert fingerprint == PORTABLE_PRODUCTS  # the same bits as on the CPU that recorded them
     assert capability == ("DEFAULT" if emulated.get("ATEN_CPU_CAPABILITY") == "default" else "AVX2")
 
 
