@@ -148,16 +148,6 @@ def test_nav_env_refuses_bad_actions_by_value(action: float) -> None:
         env.step(td.set("action", actions))
 
 
-def test_a_refused_resume_leaves_the_saved_config_as_it_was(tmp_path: Path) -> None:
-    args = [*TINY_RUN, f"hydra.run.dir={tmp_path}"]
-    assert run_launcher(args, cwd=tmp_path).returncode == 0
-    (tmp_path / "results.json").unlink()  # as if killed after its last checkpoint
-    before = {p.name: p.read_text() for p in (tmp_path / ".hydra").glob("*.yaml")}
-    refused = run_launcher([*args, "network=mlp3x256", "resume=true"], cwd=tmp_path)
-    assert refused.returncode != 0 and "another configuration" in refused.stderr.splitlines()[-1]
-    assert {p.name: p.read_text() for p in (tmp_path / ".hydra").glob("*.yaml")} == before
-
-
 def test_an_alias_bomb_in_a_searched_world_file_is_refused_before_hydra_reads_it(tmp_path: Path) -> None:
     (tmp_path / "world").mkdir()
     lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x, x]"]

@@ -135,13 +135,16 @@ def _population(root: Path, seeds: list[int], algos: list[str] | None = None, ex
     return root
 
 
-def test_a_member_does_not_depend_on_its_mates(tmp_path: Path) -> None:
+def test_a_member_does_not_depend_on_its_mates_and_a_single_run_is_a_population_of_one(tmp_path: Path) -> None:
     """Seed 3 between DDQN mates (their third dropout block and double targets beside its plain ones) and
-    alone: one run. (The stacked products give a member the same bits at every position and population
-    size: tests/test_numerics.py.)"""
+    launch/run.py's single run of it: one run. (The stacked products give a member the same bits at every
+    position and population size: tests/test_numerics.py.)"""
     beside = _population(tmp_path / "a", [1, 3, 5], ["ddqn", "dqn", "ddqn"])
-    alone = _population(tmp_path / "b", [3])
-    same_run(beside / "dqn_3", alone / "dqn_3")
+    single = run_launcher([*POPULATION_RUN, "algo=dqn", "seed=3", f"hydra.run.dir={tmp_path}/single"], cwd=tmp_path)
+    assert single.returncode == 0, single.stderr[-2000:]
+    assert "no parameter/buffer could be found" not in single.stderr  # the collector trusts the population policy
+    same_run(tmp_path / "single", beside / "dqn_3")
+    assert torch.load(tmp_path / "single" / "checkpoint.pt", weights_only=True)["format"] == POPULATION_FORMAT
     # and the members really are different runs
     weights = [
         torch.load(beside / name / "checkpoint.pt", weights_only=True)["network"][0]
@@ -186,7 +189,7 @@ def test_members_left_when_mates_finish_go_on_in_a_smaller_population_as_before(
     assert sum("goes on without its finished mates" in log for log in logs) >= 1  # it did shrink
     assert any("population trainer (3 members" in log and "population trainer (2 members" in log for log in logs)
     # the members that went on in a smaller population (a member that finished first is as alone:
-    # test_a_member_does_not_depend_on_its_mates)
+    # test_a_member_does_not_depend_on_its_mates_and_a_single_run_is_a_population_of_one)
     handed_over = [(s, a) for s, a, log in zip((1, 2, 3), algos, logs, strict=True) if "(2 members" in log]
     assert handed_over
     for seed, algo in handed_over:
@@ -296,16 +299,6 @@ def test_a_bad_value_in_a_population_sweep_is_one_line(tmp_path: Path) -> None:
     swept = run_launcher([*args, f"hydra.sweep.dir={tmp_path}/b"], cwd=tmp_path)
     assert swept.returncode == 1 and swept.stderr.strip().splitlines()[-1] == message
     assert len(list((tmp_path / "b").glob("*/results.json"))) == 1
-
-
-def test_a_single_run_is_a_population_of_one(tmp_path: Path) -> None:
-    """launch/run.py alone gives the numbers the same seed gets inside a sweep's population."""
-    single = run_launcher([*POPULATION_RUN, "algo=dqn", "seed=3", f"hydra.run.dir={tmp_path}/single"], cwd=tmp_path)
-    assert single.returncode == 0, single.stderr[-2000:]
-    assert "no parameter/buffer could be found" not in single.stderr  # the collector trusts the population policy
-    beside = _population(tmp_path / "pop", [2, 3])
-    same_run(tmp_path / "single", beside / "dqn_3")
-    assert torch.load(tmp_path / "single" / "checkpoint.pt", weights_only=True)["format"] == POPULATION_FORMAT
 
 
 def test_a_single_trainer_checkpoint_evaluates_but_is_not_continued(tmp_path: Path) -> None:

@@ -72,6 +72,15 @@ def test_a_refused_finished_run_keeps_its_saved_config(finished_run: Path, tmp_p
     assert _snapshot(run) == before
 
 
+def test_a_refused_resume_leaves_the_saved_config_as_it_was(finished_run: Path, tmp_path: Path) -> None:
+    run = _copy(finished_run, tmp_path)
+    (run / "results.json").unlink()  # as if killed after its last checkpoint
+    before = {p.name: p.read_text() for p in (run / ".hydra").glob("*.yaml")}
+    refused = run_launcher([*TINY_RUN, "network=mlp3x256", "resume=true", f"hydra.run.dir={run}"], cwd=tmp_path)
+    assert refused.returncode != 0 and "another configuration" in refused.stderr.splitlines()[-1]
+    assert {p.name: p.read_text() for p in (run / ".hydra").glob("*.yaml")} == before
+
+
 def _planted(tmp_path: Path, entry: str) -> tuple[Path, Path, Path]:
     """A run folder holding ``entry`` as a link to a file (or, for a folder's name, a folder) elsewhere."""
     run = tmp_path / "sent"
