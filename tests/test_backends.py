@@ -46,7 +46,11 @@ def test_scans_agree_at_random_free_poses(name: str, dtype: str) -> None:
     assert (torch_scan[finite] - pymunk_scan[finite]).abs().max().item() < 1e-4
 
 
-@pytest.mark.parametrize("name", WORLDS)
+@pytest.mark.parametrize(
+    # slow: the first world's walls are the second's, without its cylinders
+    "name",
+    [pytest.param(w, marks=pytest.mark.slow) if w == "first" else w for w in WORLDS],
+)
 def test_same_actions_same_episodes(name: str) -> None:
     """Full episodes under shared random actions: poses, collision and goal steps, rewards."""
     world = load_world(name)
