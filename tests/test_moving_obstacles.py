@@ -15,6 +15,7 @@ import torch
 from tb3rl import robot
 from tb3rl.envs.config import EnvConfig
 from tb3rl.envs.task import NavTask, make_simulator
+from tb3rl.errors import ConfigError
 from tb3rl.sim.motion import ObstacleMotion
 from tb3rl.sim.torch_sim import TorchSimulator
 from tb3rl.training.job import train_job
@@ -338,6 +339,13 @@ def test_robotis_ros1_stage3_goals_follow_respawn_goal_py() -> None:
     assert len({tuple(g) for g in (tenths.round().int().reshape(-1, 2)).tolist()}) > 40  # the grid, not a few points
     again = goal_sequence(world, 80, robots=3, seeds=[5, 6])
     assert torch.equal(goals, again)
+
+
+def test_a_goal_rule_that_leaves_no_goal_is_one_line() -> None:
+    world = parse_world(world_with(goals={"keep_out": [{"center": [0.0, 0.0], "half": 5.0}]}))
+    with pytest.raises(ConfigError, match=r"could not sample goals .* or loosen the world's goals rule") as error:
+        goal_sequence(world, 1)
+    assert "\n" not in str(error.value)
 
 
 def test_a_block_s_goals_do_not_depend_on_its_mates() -> None:

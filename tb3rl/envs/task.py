@@ -227,9 +227,12 @@ class NavTask:
             generator.set_state(state)
             torch.rand(used, 2, generator=generator, device=self.device)  # consume what the rounds used
         if pending.numel():
+            rule = self.world.goals
+            ruled = rule.keep_out or rule.min_separation or rule.min_axis_separation
             raise ConfigError(
                 f"world '{self.world.name}': could not sample goals with {self.config.goal_clearance} m "
                 "clearance in the goal region; lower env.goal_clearance or enlarge goal_region"
+                + (" or loosen the world's goals rule (keep_out, min_separation, min_axis_separation)" if ruled else "")
             )
         return goals
 
