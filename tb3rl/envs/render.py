@@ -119,8 +119,8 @@ def _centers(motion: Any, obstacle_time: float) -> list[tuple[float, float]]:
 class FrameRenderer:
     """RGB frames [H, W, 3] of one world and goal: the world is drawn and laid out once, and each
     frame redraws only the robot, its lidar beams and the moving cylinders over that background
-    (matplotlib's blitting), because laying out and drawing a whole figure a frame made a trial's
-    GIF take most of a second a frame."""
+    (matplotlib's blitting), because laying out and drawing the whole figure was most of a GIF's
+    cost (benchmarks/README.md, "Evaluation videos")."""
 
     def __init__(
         self,
