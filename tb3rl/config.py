@@ -65,6 +65,21 @@ class TargetUpdateConfig:
 
 
 @dataclass
+class ActorCriticConfig:
+    """TorchRL's actor-critic losses over continuous commands (tb3rl.training.actor_critic); the values are
+    set by each algorithm's YAML (conf/algo/sac.yaml, td3.yaml, ddpg.yaml), from its paper."""
+
+    loss: str | None = None  # sac (SACLoss), td3 (TD3Loss), ddpg (DDPGLoss); None: a Q-learning algorithm
+    alpha_init: float = bounded(1.0, 0.0, 1e6, low_open=True)  # SAC's initial entropy temperature
+    num_qvalue_nets: int = bounded(2, 1, 16)  # SAC and TD3's critics, the minimum of which is the target
+    # TD3's target smoothing and TD3/DDPG's Gaussian acting noise, as fractions of the largest command
+    policy_noise: float = bounded(0.2, 0.0, 10.0)
+    noise_clip: float = bounded(0.5, 0.0, 10.0)
+    exploration_noise: float = bounded(0.1, 0.0, 10.0)
+    policy_delay: int = bounded(1, 1, 1000)  # TD3: the actor and the targets move every policy_delay updates
+
+
+@dataclass
 class AlgoConfig:
     name: str = MISSING
     gamma: float = bounded(0.99, 0.0, 1.0)
@@ -72,6 +87,7 @@ class AlgoConfig:
     loss: LossConfig = field(default_factory=LossConfig)
     support: SupportConfig = field(default_factory=SupportConfig)  # loss.distributional only
     target_update: TargetUpdateConfig = field(default_factory=TargetUpdateConfig)
+    actor_critic: ActorCriticConfig = field(default_factory=ActorCriticConfig)
 
 
 @dataclass
@@ -111,6 +127,9 @@ class TrainConfig:
     num_envs: int = bounded(1, 1)  # environments stepped together; each env step is one transition
     frames_per_batch: int | None = bounded(None, 1)  # per collector batch, whole steps of every env; default one
     learning_starts: int = bounded(64, 0)  # transitions in the buffer before the first update (authors)
+    # uniformly random actions in the collector batches that start before a member's random_frames frames
+    # (TorchRL's init_random_frames; the actor-critic YAMLs set it)
+    random_frames: int = bounded(0, 0)
     updates_per_frame: float = bounded(1.0, 0.0, 1024.0, low_open=True)  # gradient steps per transition (authors: 1)
     checkpoint_every_episodes: int = bounded(100, 0)  # 0: only at the end
     # false: checkpoints without the replay buffer (a few MB instead of hundreds, to share or evaluate);
@@ -237,6 +256,37 @@ def check_distributional(algo: Any, network: Any) -> None:
         )
 
 
+ACTOR_CRITIC_LOSSES = ("sac", "td3", "ddpg")
+
+
+def check_actor_critic(cfg: Any) -> None:
+    """Continuous commands with an actor-critic loss, and only what that learner trains: one line each."""
+    loss, continuous = cfg.algo.actor_critic.loss, env_config_from(cfg).continuous  # its own checks first
+    if loss is None:
+        if continuous:
+            raise ConfigError(
+                f"env.actions: 'continuous' needs an actor-critic algorithm (algo=sac, td3 or ddpg); "
+                f"algo '{cfg.algo.name}' takes discrete actions"
+            )
+        return
+    if loss not in ACTOR_CRITIC_LOSSES:
+        raise ConfigError(f"algo.actor_critic.loss: unknown '{loss}' (expected one of {list(ACTOR_CRITIC_LOSSES)})")
+    wrong = {
+        "env.actions": (cfg.env.actions, "continuous"),
+        "train.learner": (cfg.train.learner, "torchrl"),  # no stacked actor-critic update yet
+        "network.head": (cfg.network.head, "q"),
+        "network.noisy": (cfg.network.noisy, False),
+        "network.dropout": (cfg.network.dropout, 0.0),
+        "replay_buffer.prioritized": (cfg.replay_buffer.prioritized, False),
+        "algo.loss.distributional": (cfg.algo.loss.distributional, False),
+        "algo.target_update.kind": (cfg.algo.target_update.kind, "soft"),
+        "algo.target_update.copy_on_episode_end": (cfg.algo.target_update.copy_on_episode_end, False),
+    }
+    for key, (value, expected) in wrong.items():
+        if value != expected:
+            raise ConfigError(f"{key}: {value} with algo '{cfg.algo.name}' ({loss}); expected {expected}")
+
+
 def check_logger(cfg: Any) -> None:
     """A known backend whose package is installed: one line at start, not an ImportError mid-run."""
     if cfg.backend not in LOGGER_BACKENDS:
@@ -255,10 +305,7 @@ def check_run_config(cfg: Any) -> None:
         raise ConfigError(f"device: '{cfg.device}' is not supported (expected auto, cpu, cuda or cuda:N)")
     if cfg.train.episodes is None and cfg.train.frames is None:
         raise ConfigError("train: set train.episodes or train.frames (both are null)")
-    if env_config_from(cfg).continuous:  # its backend and joint checks, then the trainer's one limit
-        raise ConfigError(
-            f"env.actions: 'continuous' needs an actor-critic algorithm; algo '{cfg.algo.name}' takes discrete actions"
-        )
+    check_actor_critic(cfg)
     frames_per_batch = cfg.train.frames_per_batch
     if frames_per_batch is not None and frames_per_batch % cfg.train.num_envs:
         raise ConfigError(

@@ -12,7 +12,7 @@ from tb3rl.cli import composition_error, rewrite_argv
 from tb3rl.config import CONF_DIR
 from tb3rl.envs.config import env_config_from
 from tb3rl.envs.nav_env import NavEnv
-from tb3rl.training import factories
+from tb3rl.training import actor_critic, factories
 from tb3rl.worlds import world_from_config
 
 from .helpers import compose_run
@@ -24,18 +24,20 @@ GROUPS = {
 
 
 def build_everything(cfg) -> None:
+    """The config's environment and one member's TorchRL modules; a short rollout's loss terms are finite."""
     device = torch.device("cpu")
     env = factories.with_episode_stats(NavEnv(world_from_config(cfg.world), env_config_from(cfg), num_envs=2))
-    actor = factories.make_actor(cfg.network, env, device, cfg.algo)
-    loss = factories.make_loss(cfg.algo, actor)
-    factories.make_target_updater(cfg.algo, loss)
-    factories.make_optimizer(cfg.optim, loss)
-    transitions = env.rollout(3, actor).reshape(-1).select(*factories.TRANSITION_KEYS)
-    assert loss(transitions)["loss"].isfinite()
+    make = actor_critic.make_parts if cfg.algo.actor_critic.loss else factories.make_q_parts
+    parts = make(cfg.algo, cfg.network, cfg.optim, env, device)
+    transitions = env.rollout(3, parts.acting).reshape(-1).select(*factories.TRANSITION_KEYS)
+    terms = parts.loss(transitions)
+    assert all(value.isfinite() for key, value in terms.items() if key.startswith("loss"))
 
 
 def test_groups_hold_the_expected_options() -> None:
-    assert GROUPS["algo"] == ["c51", "ddqn", "ddqn_dueling_per", "ddqn_huber", "ddqn_soft", "dqn", "rainbow"]
+    assert GROUPS["algo"] == [
+        *("c51", "ddpg", "ddqn", "ddqn_dueling_per", "ddqn_huber", "ddqn_soft", "dqn", "rainbow", "sac", "td3")
+    ]
     stages = [
         "robotis_stage1",
         "robotis_stage1_ros1",

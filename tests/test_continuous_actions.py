@@ -87,7 +87,10 @@ def test_the_torchrl_and_gymnasium_envs_expose_the_range() -> None:
     ("overrides", "message"),
     [
         (["env.actions=sideways"], r"env.actions: unknown 'sideways' \(expected one of \['discrete', 'continuous'\]\)"),
-        (["env.actions=continuous"], r"env.actions: 'continuous' needs an actor-critic algorithm; algo 'ddqn' takes"),
+        (
+            ["env.actions=continuous"],
+            r"env.actions: 'continuous' needs an actor-critic algorithm \(algo=sac, td3 or ddpg\); algo 'ddqn' takes",
+        ),
     ],
 )
 def test_a_run_config_refuses_what_no_algorithm_here_trains(overrides: list[str], message: str) -> None:

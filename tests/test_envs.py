@@ -135,7 +135,7 @@ def test_torchrl_gymenv_wraps_the_id_alone_and_in_parallel_workers() -> None:
 
     env = GymEnv(tb3rl.GYM_ID, world="second")
     check_env_specs(env)
-    assert env.rollout(4)["next", "observation"].shape == (4, 26)
+    assert env.rollout(4, break_when_any_done=False)["next", "observation"].shape == (4, 26)  # an episode may end early
     # a worker imports the package first through Gymnasium's "module:id" form
     parallel = ParallelEnv(1, functools.partial(GymEnv, f"tb3rl:{tb3rl.GYM_ID}", world="second"))
     try:

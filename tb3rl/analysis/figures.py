@@ -30,10 +30,13 @@ ALGO_COLOURS = {
     "ddqn_dueling_per": "tab:purple",
     "c51": "tab:brown",
     "rainbow": "tab:cyan",
+    "sac": "tab:pink",
+    "td3": "tab:olive",
+    "ddpg": "tab:gray",
 }
 
 
-SPARE_COLOURS = ("tab:pink", "tab:gray", "tab:olive")
+SPARE_COLOURS = ("gold", "teal", "black")
 
 
 def algo_colour(algo: str) -> str:

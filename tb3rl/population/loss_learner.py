@@ -1,7 +1,8 @@
 """``train.learner=torchrl``: each member its own TorchRL actor, loss module, target updater and Adam.
 
-The loop's learner for algorithms with no stacked update yet, and the reference the stacked update
-is checked against (tests/test_population.py). Members are updated one after another, so it is P
+The loop's learner for algorithms with no stacked update yet (SAC, TD3 and DDPG:
+tb3rl.training.actor_critic), and the reference the stacked update is checked against
+(tests/test_population.py). Members are updated one after another, so it is P
 times one member's cost. TorchRL's dropout and noisy layers draw from torch's global generator: for
 member p's turn that generator holds member p's own stream (``_drawing_from``), so a member's numbers
 do not depend on its mates.
@@ -18,34 +19,29 @@ from tensordict import TensorDict, TensorDictBase
 from torch import Tensor
 from torchrl.modules import reset_noise
 
-from tb3rl.config import AlgoConfig, ExplorationConfig, NetworkConfig, OptimConfig
+from tb3rl.config import ExplorationConfig, NetworkConfig, OptimConfig
 from tb3rl.population.learner import Learner
 from tb3rl.training import factories
+from tb3rl.training.factories import LossParts
 
 
 class LossModuleLearner(Learner):
-    """P members as P TorchRL ``DQNLoss`` / ``DistributionalDQNLoss`` modules (factories.make_loss)."""
+    """P members as P TorchRL loss modules: DQN's and C51's (factories.make_q_parts), SAC's, TD3's and
+    DDPG's (tb3rl.training.actor_critic.make_parts)."""
 
     def __init__(
         self,
-        actors: Sequence[torch.nn.Module],
-        algos: Sequence[AlgoConfig],
+        parts: Sequence[LossParts],
         network: NetworkConfig,
         optim: OptimConfig,
         exploration: ExplorationConfig,
         streams: Sequence[torch.Generator],
     ) -> None:
-        """``actors``: each member's TorchRL actor (factories.make_actor), ``algos`` its algorithm
-        (members may differ in DQN/DDQN), ``streams`` its generator for dropout and noise."""
-        device = next(actors[0].parameters()).device
-        super().__init__(len(actors), exploration, device)
-        self.actors, self.streams, self.optim_cfg, self.noisy = list(actors), streams, optim, network.noisy
-        self.losses, self.updaters, self.optimizers = [], [], []
-        for algo, actor in zip(algos, actors, strict=True):
-            loss = factories.make_loss(algo, actor)
-            self.losses.append(loss)
-            self.updaters.append(factories.make_target_updater(algo, loss))
-            self.optimizers.append(factories.make_optimizer(optim, loss))
+        """``parts``: each member's modules (members may differ in DQN/DDQN), ``streams`` its generator for
+        dropout, noise and SAC's samples."""
+        device = next(parts[0].greedy.parameters()).device
+        super().__init__(len(parts), exploration, device)
+        self.parts, self.streams, self.optim_cfg, self.noisy = list(parts), streams, optim, network.noisy
 
     @contextmanager
     def _drawing_from(self, member: int) -> Iterator[None]:
@@ -58,73 +54,88 @@ class LossModuleLearner(Learner):
             yield
             stream.set_state(default.get_state())
 
-    def _actions(self, member: int, observation: Tensor) -> Tensor:
+    @staticmethod
+    def _actions(actor: torch.nn.Module, observation: Tensor) -> Tensor:
         td = TensorDict({"observation": observation}, batch_size=observation.shape[:-1])
-        return self.actors[member](td)["action"]
+        return actor(td)["action"]
 
     def acting_actions(self, observation: Tensor, draws: Tensor) -> Tensor:
         actions = []
-        for p in range(len(self.actors)):
+        for p, parts in enumerate(self.parts):
             with self._drawing_from(p):
-                actions.append(self._actions(p, observation[p]))
+                actions.append(self._actions(parts.acting, observation[p]))
         return torch.stack(actions)
 
     def greedy_actions(self, observation: Tensor, members: Tensor) -> Tensor:
         actions = []
         for row, p in enumerate(members.tolist()):
-            actor = self.actors[p]
+            actor = self.parts[p].greedy
             actor.eval()  # no dropout, noisy layers' means
             try:
-                actions.append(self._actions(p, observation[row]))
+                actions.append(self._actions(actor, observation[row]))
             finally:
                 actor.train()
         return torch.stack(actions)
 
     def update(self, batch: TensorDictBase, keep: Tensor | None, weights: Tensor | None = None) -> Tensor:
         losses, priorities = [], []
-        for p, (loss, updater, optimizer) in enumerate(zip(self.losses, self.updaters, self.optimizers, strict=True)):
+        for p, parts in enumerate(self.parts):
             sample = batch[p]  # a new TensorDict: the loss's td_error goes into it, not into the batch
             if weights is not None:
-                sample[loss.tensor_keys.priority_weight] = weights[p]
+                sample[parts.loss.tensor_keys.priority_weight] = weights[p]
             with self._drawing_from(p):
-                value = loss(sample)["loss"]
-                optimizer.zero_grad(set_to_none=True)
-                value.backward()
-                if self.optim_cfg.max_grad_norm is not None:
-                    torch.nn.utils.clip_grad_norm_(loss.parameters(), self.optim_cfg.max_grad_norm)
-                optimizer.step()
-                updater.step()
+                losses.append(self._step(parts, sample).detach())
                 if self.noisy:  # new noise after every update (Fortunato et al. 2018)
-                    self.actors[p].apply(reset_noise)
-            losses.append(value.detach())
-            priorities.append(sample[loss.tensor_keys.priority].detach().flatten())
+                    parts.acting.apply(reset_noise)
+            priority = sample.get(parts.loss.tensor_keys.priority, None)
+            priorities.append(None if priority is None else priority.detach().flatten())
         self.updates += 1
-        self.priorities = torch.stack(priorities)
+        self.priorities = None if None in priorities else torch.stack(priorities)
         return torch.stack(losses)
+
+    def _step(self, parts: LossParts, sample: TensorDictBase) -> Tensor:
+        """One member's gradient step: the sum of its loss terms (DQN's one; an actor-critic's actor, critic
+        and temperature), or TD3's critics alone between its actor's steps; then its targets follow."""
+        loss = parts.loss
+        moves_actor = self.updates % parts.actor_every == 0
+        if moves_actor:
+            terms = loss(sample)
+            value = sum(value for key, value in terms.items() if key.startswith("loss"))
+        else:
+            value = loss.value_loss(sample)[0]
+        parts.optimizer.zero_grad(set_to_none=True)  # an actor without a gradient is not stepped
+        value.backward()
+        if self.optim_cfg.max_grad_norm is not None:
+            torch.nn.utils.clip_grad_norm_(loss.parameters(), self.optim_cfg.max_grad_norm)
+        parts.optimizer.step()
+        if moves_actor:
+            parts.updater.step()
+        return value
 
     def copy_targets(self, members: Tensor) -> None:
         for p in members.tolist():
-            factories.copy_target(self.losses[p])
+            factories.copy_target(self.parts[p].loss)
 
     def actor_state(self, member: int) -> dict[str, Tensor]:
-        return self.actors[member].state_dict()
+        return self.parts[member].greedy.state_dict()
 
     def member_state(self, member: int) -> dict[str, Any]:
+        parts = self.parts[member]
         return {
-            "network": self.losses[member].state_dict(),  # online and target parameters, noise buffers
-            "target": {"counter": getattr(self.updaters[member], "counter", None)},  # HardUpdate's
-            "optimizer": self.optimizers[member].state_dict(),
+            "network": parts.loss.state_dict(),  # online and target parameters, noise buffers, SAC's alpha
+            "target": {"counter": getattr(parts.updater, "counter", None)},  # HardUpdate's
+            "optimizer": parts.optimizer.state_dict(),
             "epsilon": self.epsilon[member].clone(),
             "updates": self.updates,
         }
 
     def load_members(self, states: Sequence[dict[str, Any]]) -> None:
-        for p, state in enumerate(states):
-            self.losses[p].load_state_dict(state["network"])
-            self.optimizers[p].load_state_dict(state["optimizer"])
+        for parts, state in zip(self.parts, states, strict=True):
+            parts.loss.load_state_dict(state["network"])
+            parts.optimizer.load_state_dict(state["optimizer"])
             counter = state["target"]["counter"]
             if counter is not None:
-                self.updaters[p].counter = _checked_counter(counter, self.updaters[p])
+                parts.updater.counter = _checked_counter(counter, parts.updater)
         self.epsilon = torch.stack([s["epsilon"] for s in states]).to(self.epsilon.device)
         self.updates = states[0]["updates"]
 

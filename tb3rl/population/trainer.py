@@ -38,7 +38,7 @@ from tb3rl.population.memory import check_population_fits
 from tb3rl.population.replay import StackedPrioritizedReplay, StackedReplay, uniform
 from tb3rl.population.stacked import StackedLearner, StackedQNetwork
 from tb3rl.seeding import AGENT_STREAM, EVAL_STREAM, generators
-from tb3rl.training import factories
+from tb3rl.training import actor_critic, factories
 from tb3rl.training.checkpoint import (
     POPULATION_FORMAT,
     CheckpointError,
@@ -179,7 +179,8 @@ def open_member(cfg: DictConfig) -> Member:
 
 
 class PopulationPolicy(TensorDictModuleBase):
-    """Epsilon-greedy acting of every member on its own robots, with its own random draws."""
+    """Epsilon-greedy acting of every member on its own robots, with its own random draws (uniformly random
+    actions before ``train.random_frames``; an actor-critic's epsilon is 0, its actor explores)."""
 
     in_keys = ["observation"]  # noqa: RUF012 (TensorDictModuleBase reads these class attributes)
     out_keys = ["action"]  # noqa: RUF012
@@ -196,8 +197,9 @@ class PopulationPolicy(TensorDictModuleBase):
         with torch.no_grad():
             greedy = pop.learner.acting_actions(observation, draws[..., :hidden])
         explore = draws[..., hidden] < pop.learner.epsilon[:, None]
-        random = (draws[..., hidden + 1] * pop.num_actions).long().clamp_max(pop.num_actions - 1)
-        td.set("action", torch.where(explore, random, greedy).reshape(-1))
+        if pop.members[0].counters["frames"] < pop.train_cfg.random_frames:  # members at equal frames
+            explore = torch.ones_like(explore)
+        td.set("action", pop.mix_random(explore, draws[..., hidden + 1], greedy))
         return td
 
 
@@ -243,7 +245,6 @@ class Population:
             check_actions=False,
         )
         self.nav_env, self.env = nav, factories.with_episode_stats(nav)
-        self.num_actions = nav.action_spec_unbatched.n
         self.agent_streams = generators(seeds, AGENT_STREAM, self.device)
         self.learner = self._make_learner()
         self.batch_size = cfg.replay_buffer.batch_size
@@ -269,17 +270,28 @@ class Population:
         for member in members:
             self._start_logging(member)
 
+    def mix_random(self, explore: torch.Tensor, draws: torch.Tensor, greedy: torch.Tensor) -> torch.Tensor:
+        """[P, E] (or [M, T]) actions, flat as the environment takes them: a uniformly random action where
+        ``explore``, from ``draws`` uniform in [0, 1): an index, or a command in the continuous range."""
+        if self.env_config.continuous:
+            low, high = self.env_config.angular_range
+            random = (low + draws * (high - low))[..., None]
+            return torch.where(explore[..., None], random, greedy).reshape(-1, 1)
+        actions = len(self.env_config.angular_velocities)
+        random = (draws * actions).long().clamp_max(actions - 1)
+        return torch.where(explore, random, greedy).reshape(-1)
+
     def _make_learner(self) -> Learner:
         """``train.learner``'s learner (tb3rl.population.learner): the members' networks, targets,
         optimisers and epsilon, each member's initial weights drawn as a run alone draws them."""
         optim, exploration = OmegaConf.to_object(self.cfg.optim), OmegaConf.to_object(self.cfg.exploration)
         if self.train_cfg.learner == "torchrl":
-            actors = []
+            make = actor_critic.make_parts if self.algo.actor_critic.loss else factories.make_q_parts
+            parts = []
             for member in self.members:
                 torch.manual_seed(member.cfg.seed)
-                actors.append(factories.make_actor(self.cfg.network, self.env, self.device, member.cfg.algo))
-            algos = [m.cfg.algo for m in self.members]
-            return LossModuleLearner(actors, algos, self.cfg.network, optim, exploration, self.agent_streams)
+                parts.append(make(member.cfg.algo, self.cfg.network, optim, self.env, self.device))
+            return LossModuleLearner(parts, self.cfg.network, optim, exploration, self.agent_streams)
         template = factories.make_actor(self.cfg.network, self.env, self.device, self.cfg.algo)  # one member's layout
         network = self._stacked_network(self.nav_env.observation_spec["observation"].shape[-1])
         # C51's loss selects the next action with the online network too: three forwards, as DDQN's
@@ -306,9 +318,10 @@ class Population:
         """Each member's initial weights are drawn as a single run draws them (global seed, then the MLP)."""
         algo, networks = self.cfg.algo, []
         atoms = algo.support.atoms if algo.loss.distributional else 0
+        actions = len(self.env_config.angular_velocities)
         for member in self.members:
             torch.manual_seed(member.cfg.seed)
-            networks.append(factories.make_q_network(self.cfg.network, num_inputs, self.num_actions, atoms))
+            networks.append(factories.make_q_network(self.cfg.network, num_inputs, actions, atoms))
         activation = factories.activation_class(self.cfg.network.activation)
         network = self.cfg.network
         stacked = StackedQNetwork(networks, activation, network.dropout, network.head).to(self.device)
@@ -531,8 +544,7 @@ class Population:
             observation = td["observation"].view(len(members), trials, -1)
             greedy = self.learner.greedy_actions(observation, index)
             draws = uniform(streams, (trials, 2), self.device)
-            random = (draws[..., 1] * self.num_actions).long().clamp_max(self.num_actions - 1)
-            return td.set("action", torch.where(draws[..., 0] < ev.epsilon, random, greedy).reshape(-1))
+            return td.set("action", self.mix_random(draws[..., 0] < ev.epsilon, draws[..., 1], greedy))
 
         played = play_trials(env, policy, self.env_config.max_steps)
         return [

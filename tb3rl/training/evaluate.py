@@ -27,7 +27,7 @@ from tb3rl.envs.config import EnvConfig, env_config_from
 from tb3rl.envs.nav_env import NavEnv
 from tb3rl.envs.render import plot_trajectories, save_trial_gif
 from tb3rl.files import refuse_links, write_text_atomic
-from tb3rl.training import factories
+from tb3rl.training import actor_critic, factories
 from tb3rl.training.checkpoint import POPULATION_FORMAT, SINGLE_RUN_FORMAT, CheckpointError, load_checkpoint
 from tb3rl.training.results_schema import OUTCOMES
 from tb3rl.training.run_folder import RESULTS_NAME, RunFolderError, write_json_atomic
@@ -240,7 +240,10 @@ def load_actor(checkpoint: Path, device: torch.device) -> LoadedAgent:
     trained.network = OmegaConf.merge(OmegaConf.structured(NetworkConfig), trained.network)
     trained.algo = OmegaConf.merge(OmegaConf.structured(AlgoConfig), trained.algo)
     _refuse_oversized_network(trained, env, state["actor"], checkpoint)
-    actor = factories.make_actor(trained.network, env, device, trained.algo)
+    if trained.algo.actor_critic.loss:
+        actor = actor_critic.make_greedy_actor(trained.algo, trained.network, env, device)
+    else:
+        actor = factories.make_actor(trained.network, env, device, trained.algo)
     try:
         actor.load_state_dict(state["actor"])
     except (RuntimeError, KeyError, TypeError) as error:
@@ -252,7 +255,10 @@ def load_actor(checkpoint: Path, device: torch.device) -> LoadedAgent:
 def _refuse_oversized_network(trained: Any, env: NavEnv, weights: Any, checkpoint: Path) -> None:
     """A network config that needs more parameters than the checkpoint holds is refused before it is built:
     a crafted config could ask for gigabytes (``hidden_sizes: [65536, 65536]``) beside a few weights."""
-    outputs = env.action_spec_unbatched.n * (trained.algo.support.atoms if trained.algo.loss.distributional else 1)
+    if trained.algo.actor_critic.loss:
+        outputs = actor_critic.actor_outputs(trained.algo, env)
+    else:
+        outputs = env.action_spec_unbatched.n * (trained.algo.support.atoms if trained.algo.loss.distributional else 1)
     sizes = [env.observation_spec["observation"].shape[-1], *trained.network.hidden_sizes, outputs]
     needed = sum((a + 1) * b for a, b in itertools.pairwise(sizes))
     held = sum(t.numel() for t in weights.values() if isinstance(t, torch.Tensor)) if isinstance(weights, dict) else 0

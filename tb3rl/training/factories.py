@@ -6,14 +6,16 @@ Shapes always come from the environment's specs, never from hand-typed numbers.
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 
 import torch
+from tensordict.nn import TensorDictModule, TensorDictModuleBase
 from torch import nn
 from torchrl.collectors import Collector
 from torchrl.envs import Compose, EnvBase, InitTracker, RewardSum, StepCounter, TransformedEnv
 from torchrl.modules import MLP, DistributionalQValueActor, NoisyLinear, QValueActor
 from torchrl.modules.models import DuelingMlpDQNet
-from torchrl.objectives import DistributionalDQNLoss, DQNLoss, HardUpdate, SoftUpdate
+from torchrl.objectives import DistributionalDQNLoss, DQNLoss, HardUpdate, LossModule, SoftUpdate
 from torchrl.objectives.utils import TargetNetUpdater
 
 from tb3rl.config import AlgoConfig, NetworkConfig, OptimConfig
@@ -124,6 +126,28 @@ def make_loss(config: AlgoConfig, actor: QValueActor) -> DQNLoss | Distributiona
     return loss
 
 
+@dataclass
+class LossParts:
+    """One member's TorchRL modules for ``train.learner=torchrl``: ``acting`` explores (dropout, noise, SAC's
+    samples); ``greedy`` is the test protocol's actor and the one a checkpoint's ``actor`` holds."""
+
+    acting: TensorDictModuleBase
+    greedy: TensorDictModule
+    loss: LossModule
+    updater: TargetNetUpdater
+    optimizer: torch.optim.Optimizer
+    actor_every: int = 1  # TD3's policy delay: updates between the actor's (and the targets') steps
+
+
+def make_q_parts(
+    algo: AlgoConfig, network: NetworkConfig, optim: OptimConfig, env: EnvBase, device: torch.device
+) -> LossParts:
+    """A Q-learning member: one actor acts (epsilon-greedy around it) and is the greedy one."""
+    actor = make_actor(network, env, device, algo)
+    loss = make_loss(algo, actor)
+    return LossParts(actor, actor, loss, make_target_updater(algo, loss), make_optimizer(optim, loss))
+
+
 def make_target_updater(config: AlgoConfig, loss: DQNLoss) -> TargetNetUpdater:
     target = config.target_update
     if target.kind == "hard":
@@ -143,7 +167,9 @@ def copy_target(loss: DQNLoss) -> None:
     loss.target_value_network_params.data.update_(loss.value_network_params.data)
 
 
-def make_optimizer(config: OptimConfig, loss: DQNLoss) -> torch.optim.Optimizer:
+def make_optimizer(config: OptimConfig, loss: LossModule) -> torch.optim.Optimizer:
+    """One Adam over every parameter of the loss (SAC's actor, critics and temperature at one rate, as
+    TorchRL's sota SAC steps its three Adams); a parameter without a gradient in an update is left alone."""
     return torch.optim.Adam(loss.parameters(), lr=config.lr, fused=config.fused)
 
 

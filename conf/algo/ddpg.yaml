@@ -1,0 +1,13 @@
+# @package _global_
+# DDPG (Lillicrap et al. 2016) on continuous angular commands, with TorchRL's DDPGLoss (one critic,
+# target actor and critic) and the settings of TorchRL's sota-implementations/ddpg/config.yaml as
+# SAC's file sets them (conf/algo/sac.yaml). Acting noise is Gaussian, 0.1 of the largest command, as in
+# Fujimoto et al.'s DDPG: Ornstein-Uhlenbeck noise would carry a state per robot into every checkpoint.
+defaults:
+  - sac
+  - _self_
+
+algo:
+  name: ddpg
+  actor_critic:
+    loss: ddpg

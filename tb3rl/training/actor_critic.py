@@ -1,0 +1,107 @@
+"""TorchRL's actor-critic pieces for continuous commands: SAC, TD3 and DDPG (``algo.actor_critic.loss``).
+
+Each member gets what TorchRL's sota-implementations build: an MLP actor and MLP critics over
+``network.hidden_sizes``, the loss module, a soft target updater and Adam. The actor's command is
+squashed into the angular range by tanh; the test protocol's greedy command is the deterministic one
+(TD3 and DDPG's actor; SAC's tanh of its Gaussian's mean), the same module ``launch/evaluate.py`` loads.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict.nn import InteractionType, TensorDictModule, TensorDictSequential
+from tensordict.nn.distributions import NormalParamExtractor
+from torch import nn
+from torchrl.envs import EnvBase
+from torchrl.modules import MLP, AdditiveGaussianModule, ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.objectives import DDPGLoss, SACLoss, SoftUpdate, TD3Loss
+
+from tb3rl.config import AlgoConfig, NetworkConfig, OptimConfig
+from tb3rl.training import factories
+
+
+class SquashedCommand(nn.Module):
+    """The first ``width`` outputs (SAC's means; the whole output of TD3 and DDPG's actor) as commands in
+    [low, high]: ``tanh``, scaled and shifted, as TorchRL's TanhNormal maps its samples."""
+
+    def __init__(self, width: int, low: torch.Tensor, high: torch.Tensor) -> None:
+        super().__init__()
+        self.width = width
+        self.register_buffer("spread", (high - low) / 2)
+        self.register_buffer("middle", (high + low) / 2)
+
+    def forward(self, outputs: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(outputs[..., : self.width]) * self.spread + self.middle
+
+
+def actor_outputs(algo: AlgoConfig, env: EnvBase) -> int:
+    """The actor network's outputs: a mean and a scale per command for SAC, the commands otherwise."""
+    width = env.action_spec_unbatched.shape[-1]
+    return 2 * width if algo.actor_critic.loss == "sac" else width
+
+
+def _mlp(network: NetworkConfig, inputs: int, outputs: int, device: torch.device) -> MLP:
+    activation = factories.activation_class(network.activation)
+    return MLP(inputs, outputs, num_cells=list(network.hidden_sizes), activation_class=activation, device=device)
+
+
+def make_greedy_actor(algo: AlgoConfig, network: NetworkConfig, env: EnvBase, device: torch.device) -> TensorDictModule:
+    """The deterministic actor (observation -> action): what acting builds on and evaluate loads."""
+    spec = env.action_spec_unbatched.to(device)
+    inputs = env.observation_spec["observation"].shape[-1]
+    body = _mlp(network, inputs, actor_outputs(algo, env), device)
+    squash = SquashedCommand(spec.shape[-1], spec.space.low, spec.space.high).to(device)
+    return TensorDictModule(nn.Sequential(body, squash), in_keys=["observation"], out_keys=["action"])
+
+
+def make_parts(
+    algo: AlgoConfig, network: NetworkConfig, optim: OptimConfig, env: EnvBase, device: torch.device
+) -> factories.LossParts:
+    """A member's actor, critic, loss, target updater and Adam; its weights from torch's global stream, as a
+    single run draws them (the caller seeds it)."""
+    spec = env.action_spec_unbatched.to(device)
+    greedy = make_greedy_actor(algo, network, env, device)
+    inputs = env.observation_spec["observation"].shape[-1] + spec.shape[-1]
+    critic = ValueOperator(_mlp(network, inputs, 1, device), in_keys=["action", "observation"])
+    ac, largest = algo.actor_critic, float(spec.space.high.abs().max())
+    if ac.loss == "sac":
+        body = greedy.module[0]
+        parameters = TensorDictModule(
+            nn.Sequential(body, NormalParamExtractor()), in_keys=["observation"], out_keys=["loc", "scale"]
+        )
+        bounds = {"low": spec.space.low, "high": spec.space.high, "tanh_loc": False}
+        acting = ProbabilisticActor(
+            parameters,
+            in_keys=["loc", "scale"],
+            spec=spec,
+            distribution_class=TanhNormal,
+            distribution_kwargs=bounds,
+            default_interaction_type=InteractionType.RANDOM,
+        )
+        loss = SACLoss(
+            acting,
+            critic,
+            num_qvalue_nets=ac.num_qvalue_nets,
+            loss_function=algo.loss.loss_function,
+            alpha_init=ac.alpha_init,
+            action_spec=spec,
+        )
+    else:
+        noise = AdditiveGaussianModule(spec, sigma_init=1.0, sigma_end=1.0, std=ac.exploration_noise * largest)
+        acting = TensorDictSequential(greedy, noise)
+        if ac.loss == "td3":
+            loss = TD3Loss(
+                greedy,
+                critic,
+                action_spec=spec,
+                num_qvalue_nets=ac.num_qvalue_nets,
+                policy_noise=ac.policy_noise * largest,
+                noise_clip=ac.noise_clip * largest,
+                loss_function=algo.loss.loss_function,
+            )
+        else:
+            loss = DDPGLoss(greedy, critic, loss_function=algo.loss.loss_function, delay_actor=True)
+    loss.make_value_estimator(gamma=algo.gamma)
+    updater = SoftUpdate(loss, tau=algo.target_update.tau)
+    actor_every = ac.policy_delay if ac.loss == "td3" else 1
+    return factories.LossParts(acting, greedy, loss, updater, factories.make_optimizer(optim, loss), actor_every)

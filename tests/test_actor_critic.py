@@ -1,0 +1,179 @@
+"""SAC, TD3 and DDPG on continuous commands through the one trainer: member independence, exact resume,
+the greedy actor a checkpoint holds, TD3's delayed actor, and the configs the learner refuses."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.modules import TanhNormal
+
+from tb3rl.config import check_run_config
+from tb3rl.envs.nav_env import make_env
+from tb3rl.errors import ConfigError
+from tb3rl.population import train_population
+from tb3rl.population.loss_learner import LossModuleLearner
+from tb3rl.population.trainer import Population
+from tb3rl.training import actor_critic
+from tb3rl.training.evaluate import evaluate_checkpoint, load_actor
+
+from .helpers import TINY_RUN, compose_run, same_run
+
+ACTOR_CRITIC_RUN = [
+    *TINY_RUN,
+    "train.frames=240",
+    "env.max_steps=40",
+    "train.random_frames=100",
+    "replay_buffer.batch_size=32",
+]
+
+
+def _population(root: Path, algo: str, seeds: list[int], extra: list[str] | None = None) -> Path:
+    protocol = ["eval.epsilon=0"] if algo == "sac" else []
+    cfgs = [
+        compose_run(
+            [*ACTOR_CRITIC_RUN, f"algo={algo}", f"seed={s}", *protocol, *(extra or [])], run_dir=root / f"{algo}_{s}"
+        )
+        for s in seeds
+    ]
+    train_population(cfgs)
+    return root
+
+
+def _killed_after_a_checkpoint_and_resumed(root: Path, algo: str, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """A population [1, 2] killed right after its second checkpoint round, then resumed."""
+    save, saves = Population.save, []
+
+    def save_then_die(self: Population, members: list) -> None:
+        save(self, members)
+        saves.append(len(members))
+        if len(saves) >= 2:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(Population, "save", save_then_die)
+    with pytest.raises(KeyboardInterrupt):
+        _population(root, algo, [1, 2])
+    monkeypatch.setattr(Population, "save", save)
+    assert not list(root.glob("*/results.json"))
+    return _population(root, algo, [1, 2], ["resume=true"])
+
+
+def _beside_is_alone(root: Path, algo: str) -> Path:
+    """Seed 2 beside seed 1 and alone: one run, which learned; the mates are different runs."""
+    beside, alone = _population(root / "beside", algo, [1, 2]), _population(root / "alone", algo, [2])
+    same_run(beside / f"{algo}_2", alone / f"{algo}_2")
+    losses = (alone / f"{algo}_2" / "csv" / "scalars" / "loss" / "td.csv").read_text().split()
+    assert losses and "nan" not in losses[-1]
+    one, two = (torch.load(beside / f"{algo}_{s}" / "checkpoint.pt", weights_only=True)["actor"] for s in (1, 2))
+    assert not torch.equal(next(iter(one.values())), next(iter(two.values())))
+    return beside
+
+
+def test_sac_members_are_independent_resume_exactly_and_evaluate_with_their_deterministic_command(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """SAC in a population: seed 2 beside a mate is the run alone; killed after a checkpoint and resumed it is
+    the uninterrupted run; its checkpoint's actor gives the squashed Gaussian's deterministic command, and
+    ``launch/evaluate.py``'s protocol without random commands replays the trainer's own final one."""
+    beside = _beside_is_alone(tmp_path, "sac")
+    resumed = _killed_after_a_checkpoint_and_resumed(tmp_path / "killed", "sac", monkeypatch)
+    for seed in (1, 2):
+        same_run(beside / f"sac_{seed}", resumed / f"sac_{seed}")
+    rows = torch.load(beside / "sac_2" / "checkpoint.pt", weights_only=True)["buffer"]["rows"]
+    assert rows["action"].dtype == torch.float32 and 0 < rows["action"].abs().max() <= 1.5  # commands
+
+    agent = load_actor(beside / "sac_1" / "checkpoint.pt", torch.device("cpu"))
+    observation = torch.randn(7, 26, generator=torch.Generator().manual_seed(0))
+    outputs = agent.actor.module[0](observation)
+    expected = TanhNormal(outputs[:, :1], outputs[:, 1:].exp(), low=-1.5, high=1.5).deterministic_sample
+    command = agent.actor(TensorDict({"observation": observation}, [7]))["action"]
+    assert torch.allclose(command, expected) and command.shape == (7, 1)
+    protocol = ["seed=2", "eval.epsilon=0", "eval.trials_per_goal=2"]
+    cfg = compose_run([f"checkpoint={beside}/sac_1/checkpoint.pt", *protocol], config_name="evaluate")
+    results = evaluate_checkpoint(cfg, tmp_path / "eval")
+    assert results["eval"] == json.loads((beside / "sac_1" / "results.json").read_text())["eval"]
+    paths = [json.loads((folder / "trajectories.json").read_text()) for folder in (beside / "sac_1", tmp_path / "eval")]
+    assert paths[0] == paths[1]
+
+
+@pytest.mark.parametrize(
+    "algo",
+    [
+        "td3",  # with the test protocol's random commands (SAC's runs evaluate without)
+        pytest.param("ddpg", marks=pytest.mark.slow),  # the same learner as TD3's, with DDPGLoss
+    ],
+)
+def test_td3_and_ddpg_members_are_independent(algo: str, tmp_path: Path) -> None:
+    _beside_is_alone(tmp_path, algo)
+
+
+@pytest.mark.slow  # SAC's resume is in the default suite: the same learner and checkpoint keys
+@pytest.mark.parametrize("algo", ["td3", "ddpg"])
+def test_td3_and_ddpg_resume_exactly(algo: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    whole = _population(tmp_path / "whole", algo, [1, 2])
+    resumed = _killed_after_a_checkpoint_and_resumed(tmp_path / "killed", algo, monkeypatch)
+    for seed in (1, 2):
+        same_run(whole / f"{algo}_{seed}", resumed / f"{algo}_{seed}")
+
+
+def test_td3_moves_its_actor_and_targets_every_second_update_and_its_critics_every_update() -> None:
+    env = make_env("first", num_envs=1, actions="continuous")
+    cfg = compose_run(["algo=td3"])
+    torch.manual_seed(0)
+    parts = actor_critic.make_parts(cfg.algo, cfg.network, cfg.optim, env, torch.device("cpu"))
+    learner = LossModuleLearner([parts], cfg.network, cfg.optim, cfg.exploration, [torch.Generator()])
+    g = torch.Generator().manual_seed(1)
+    batch = TensorDict(
+        {
+            "observation": torch.randn(1, 16, 26, generator=g),
+            "action": torch.rand(1, 16, 1, generator=g) * 3 - 1.5,
+            ("next", "observation"): torch.randn(1, 16, 26, generator=g),
+            ("next", "reward"): torch.randn(1, 16, 1, generator=g),
+            ("next", "done"): torch.zeros(1, 16, 1, dtype=torch.bool),
+            ("next", "terminated"): torch.zeros(1, 16, 1, dtype=torch.bool),
+        },
+        [1, 16],
+    )
+    loss = parts.loss
+
+    def snapshot() -> tuple[torch.Tensor, ...]:
+        return tuple(
+            next(iter(p.flatten_keys().values())).data.flatten().clone()
+            for p in (
+                loss.actor_network_params,
+                loss.qvalue_network_params,
+                loss.target_actor_network_params,
+            )
+        )
+
+    changes = []
+    for _ in range(4):
+        before = snapshot()
+        learner.update(batch, None)
+        changes.append([not torch.equal(a, b) for a, b in zip(before, snapshot(), strict=True)])
+    assert changes == [[True, True, True], [False, True, False], [True, True, True], [False, True, False]]
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (["algo=sac", "train.learner=stacked"], r"^train\.learner: stacked with algo 'sac' \(sac\); expected torchrl$"),
+        (
+            ["algo=td3", "env.actions=discrete"],
+            r"^env\.actions: discrete with algo 'td3' \(td3\); expected continuous$",
+        ),
+        (["algo=sac", "network.dropout=0.2"], r"^network\.dropout: 0\.2 with algo 'sac' \(sac\); expected 0\.0$"),
+        (["algo=ddpg", "replay_buffer=prioritized"], r"^replay_buffer\.prioritized: True with algo 'ddpg'"),
+        (["algo=sac", "algo.target_update.kind=hard"], r"^algo\.target_update\.kind: hard with algo 'sac'"),
+        (["algo=sac", "algo.actor_critic.loss=ppo"], r"^algo\.actor_critic\.loss: unknown 'ppo' \(expected one of"),
+    ],
+)
+def test_what_the_actor_critic_learner_does_not_train_is_refused_in_one_line(
+    overrides: list[str], message: str
+) -> None:
+    with pytest.raises(ConfigError, match=message) as error:
+        check_run_config(compose_run(overrides))
+    assert "\n" not in str(error.value)
