@@ -2,12 +2,14 @@
 
 The file maps a batch of observations [B, inputs] (a frame of 24 lidar ranges, heading to the goal and
 distance to it, with the history the task was trained with: tb3rl.history) to Q-values [B, 5], the greedy
-action [B] and a validity flag [B]; ``policy.json`` beside it says how to build the observation and what
-each action does (it is the task's contract, so a robot driver
-need not read this code). Dropout is off: the policy a test protocol runs with epsilon 0.
+action [B] and a validity flag [B]; an actor-critic's (env.actions=continuous) to its deterministic angular
+command [B, 1] and the flag. ``policy.json`` beside it says how to build the observation and what each
+output does (it is the task's contract, so a robot driver need not read this code). Dropout is off: the
+policy a test protocol runs with epsilon 0.
 
-A row with a non-finite observation or Q-value is invalid: its flag is false and its action is
-``STOP_ACTION`` (-1), which means "stand still" (a robot must not turn on garbage, and ONNX cannot raise).
+A row with a non-finite observation or output is invalid: its flag is false and its action is
+``STOP_ACTION`` (-1), or its command 0, which mean "stand still" (a robot must not turn on garbage, and
+ONNX cannot raise).
 """
 
 from __future__ import annotations
@@ -25,8 +27,9 @@ from tb3rl.errors import ConfigError
 from tb3rl.files import refuse_links, write_text_atomic
 
 FORMATS = {"torchscript": "policy.pt", "onnx": "policy.onnx"}
-POLICY_FORMAT_VERSION = 3  # policy.json's layout; 2: the outputs include the validity flag; 3: history
-READABLE_FORMAT_VERSIONS = (2, 3)  # a version 2 file's observation is one frame
+# policy.json's layout; 2: the outputs include the validity flag; 3: history; 4: actions.kind (continuous commands)
+POLICY_FORMAT_VERSION = 4
+READABLE_FORMAT_VERSIONS = (2, 3, 4)  # a version 2 file's observation is one frame; before 4, discrete actions
 STOP_ACTION = -1  # an invalid row's action: zero linear and angular velocity
 
 
@@ -48,12 +51,40 @@ class GreedyPolicy(nn.Module):
         return q_values, action, valid
 
 
+class CommandPolicy(nn.Module):
+    """An actor-critic's deterministic actor -> (angular command [B, 1], validity flag [B])."""
+
+    def __init__(self, actor: nn.Module) -> None:
+        super().__init__()
+        self.actor = actor
+
+    def forward(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        command = self.actor(observation)
+        valid = torch.isfinite(observation).all(-1) & torch.isfinite(command).all(-1)
+        return torch.where(valid[:, None], command, torch.zeros_like(command)), valid
+
+
+def _outputs(env_config: Any) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """policy.json's ``outputs``, ``invalid_rows`` and ``actions`` for discrete actions or continuous commands."""
+    if env_config.continuous:
+        outputs = {"command": [None, 1], "valid": [None]}
+        invalid = {"when": "an observation or command that is not finite", "valid": False, "command": 0.0}
+        actions = {"kind": "continuous", "angular_range_rad_s": list(env_config.angular_range)}
+    else:
+        outputs = {"q_values": [None, len(env_config.angular_velocities)], "action": [None], "valid": [None]}
+        invalid = {"when": "an observation or Q-value that is not finite", "valid": False, "action": STOP_ACTION}
+        actions = {"kind": "discrete", "angular_velocities_rad_s": list(env_config.angular_velocities)}
+    invalid["meaning"] = "stop: zero linear and angular velocity; the row's other outputs mean nothing"
+    return outputs, invalid, actions
+
+
 def metadata(agent: Any, checkpoint: Path, num_inputs: int) -> dict[str, Any]:
     """What a runtime needs besides the weights: the observation layout, thresholds and actions
     (``agent``: :class:`tb3rl.training.evaluate.LoadedAgent`)."""
     trained, env_config = agent.trained, agent.env_config
     history = env_config.history
     beams = history.num_beams
+    outputs, invalid, actions = _outputs(env_config)
     return {
         "format_version": POLICY_FORMAT_VERSION,
         "source_checkpoint": str(checkpoint),
@@ -62,13 +93,8 @@ def metadata(agent: Any, checkpoint: Path, num_inputs: int) -> dict[str, Any]:
         "seed": trained.seed,
         "trained_in": agent.world.name,
         "inputs": {"observation": [None, num_inputs]},
-        "outputs": {"q_values": [None, len(env_config.angular_velocities)], "action": [None], "valid": [None]},
-        "invalid_rows": {
-            "when": "an observation or Q-value that is not finite",
-            "valid": False,
-            "action": STOP_ACTION,
-            "meaning": "stop: zero linear and angular velocity; the Q-values of the row mean nothing",
-        },
+        "outputs": outputs,
+        "invalid_rows": invalid,
         "history": history.describe(),  # how frames make the observation; the indices below are a frame's
         "observation": {
             "ranges": {"index": [0, beams], "beam_angles_rad": robot.beam_angles(beams), "unit": "m"},
@@ -79,8 +105,8 @@ def metadata(agent: Any, checkpoint: Path, num_inputs: int) -> dict[str, Any]:
             "below_range_value": env_config.lidar_below_range_value,
         },
         "actions": {
+            **actions,
             "linear_velocity_m_s": env_config.linear_velocity,
-            "angular_velocities_rad_s": list(env_config.angular_velocities),
             "control_dt_s": env_config.control_dt,
         },
         "thresholds": {"goal_radius_m": env_config.goal_radius, "collision_distance_m": env_config.collision_distance},
@@ -93,8 +119,12 @@ def metadata(agent: Any, checkpoint: Path, num_inputs: int) -> dict[str, Any]:
     }
 
 
-def greedy_policy(agent: Any) -> tuple[GreedyPolicy, int]:
+def greedy_policy(agent: Any) -> tuple[GreedyPolicy | CommandPolicy, int]:
     """A loaded agent's (tb3rl.training.evaluate.LoadedAgent) greedy policy, inference only, and its input size."""
+    if agent.env_config.continuous:
+        actor = agent.actor.module  # tb3rl.training.actor_critic.make_greedy_actor: MLP, then the squash
+        policy = CommandPolicy(actor).eval().requires_grad_(False)
+        return policy, next(m for m in actor.modules() if isinstance(m, nn.Linear)).in_features
     q_network = agent.actor.module[0].module
     algo = agent.trained.algo
     support = None
@@ -121,14 +151,14 @@ def export_policy(checkpoint: Path, out_dir: Path, format: str) -> dict[str, Pat
         if format == "torchscript":
             torch.jit.trace(policy, example).save(str(tmp))
         else:
-            _export_onnx(policy, example, tmp)
+            _export_onnx(policy, example, tmp, continuous=agent.env_config.continuous)
     tmp.replace(path)  # a whole file or none
     info = out_dir / "policy.json"
     write_text_atomic(info, json.dumps(metadata(agent, checkpoint, num_inputs), indent=1))
     return {"policy": path, "metadata": info}
 
 
-def _export_onnx(policy: nn.Module, example: torch.Tensor, path: Path) -> None:
+def _export_onnx(policy: nn.Module, example: torch.Tensor, path: Path, continuous: bool) -> None:
     try:
         import onnxscript  # noqa: F401  (torch's ONNX exporter needs it)
     except ImportError:
@@ -138,7 +168,7 @@ def _export_onnx(policy: nn.Module, example: torch.Tensor, path: Path) -> None:
         (example,),
         str(path),
         input_names=["observation"],
-        output_names=["q_values", "action", "valid"],
+        output_names=["command", "valid"] if continuous else ["q_values", "action", "valid"],
         dynamic_shapes={"observation": {0: torch.export.Dim("batch")}},
         dynamo=True,
         external_data=False,

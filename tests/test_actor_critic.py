@@ -4,16 +4,21 @@ the greedy actor a checkpoint holds, TD3's delayed actor, and the configs the le
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.modules import TanhNormal
 
+from tb3rl.bridge.core import Driver, Odom
+from tb3rl.bridge.policy import policy_from_export
 from tb3rl.config import check_run_config
 from tb3rl.envs.nav_env import make_env
 from tb3rl.errors import ConfigError
+from tb3rl.export import export_policy
 from tb3rl.population import train_population
 from tb3rl.population.loss_learner import LossModuleLearner
 from tb3rl.population.trainer import Population
@@ -21,6 +26,7 @@ from tb3rl.training import actor_critic
 from tb3rl.training.evaluate import evaluate_checkpoint, load_actor
 
 from .helpers import TINY_RUN, compose_run, same_run
+from .test_bridge_core import lds01
 
 ACTOR_CRITIC_RUN = [
     *TINY_RUN,
@@ -87,9 +93,10 @@ def test_sac_members_are_independent_resume_exactly_and_evaluate_with_their_dete
 
     agent = load_actor(beside / "sac_1" / "checkpoint.pt", torch.device("cpu"))
     observation = torch.randn(7, 26, generator=torch.Generator().manual_seed(0))
-    outputs = agent.actor.module[0](observation)
+    outputs = agent.actor.module[0](observation).detach()
     expected = TanhNormal(outputs[:, :1], outputs[:, 1:].exp(), low=-1.5, high=1.5).deterministic_sample
-    command = agent.actor(TensorDict({"observation": observation}, [7]))["action"]
+    with torch.no_grad():
+        command = agent.actor(TensorDict({"observation": observation}, [7]))["action"]
     assert torch.allclose(command, expected) and command.shape == (7, 1)
     protocol = ["seed=2", "eval.epsilon=0", "eval.trials_per_goal=2"]
     cfg = compose_run([f"checkpoint={beside}/sac_1/checkpoint.pt", *protocol], config_name="evaluate")
@@ -97,6 +104,34 @@ def test_sac_members_are_independent_resume_exactly_and_evaluate_with_their_dete
     assert results["eval"] == json.loads((beside / "sac_1" / "results.json").read_text())["eval"]
     paths = [json.loads((folder / "trajectories.json").read_text()) for folder in (beside / "sac_1", tmp_path / "eval")]
     assert paths[0] == paths[1]
+    _exports_its_command(beside / "sac_1" / "checkpoint.pt", tmp_path / "export", command, observation)
+
+
+def _exports_its_command(checkpoint: Path, folder: Path, command: torch.Tensor, observation: torch.Tensor) -> None:
+    """The ONNX export gives the checkpoint's command and stops on garbage; policy.json says it is a command;
+    the bridge drives the export's command, clipped to the range, and stops where it is invalid."""
+    import onnxruntime
+
+    written = export_policy(checkpoint, folder, "onnx")
+    meta = json.loads(written["metadata"].read_text())
+    assert meta["actions"]["kind"] == "continuous" and meta["actions"]["angular_range_rad_s"] == [-1.5, 1.5]
+    assert meta["outputs"] == {"command": [None, 1], "valid": [None]} and meta["invalid_rows"]["command"] == 0.0
+    garbage = torch.cat([observation, torch.full((1, 26), float("nan"))])
+    exported, valid = onnxruntime.InferenceSession(str(written["policy"])).run(None, {"observation": garbage.numpy()})
+    assert np.allclose(exported[:7], command.numpy(), atol=1e-6) and valid.tolist() == [True] * 7 + [False]
+    assert exported[7, 0] == 0.0
+    policy, contract = policy_from_export(folder)
+    assert contract.angular_range == (-1.5, 1.5) and contract.angular_velocities == ()
+    outputs, angular = policy(observation[0].numpy())
+    assert angular == pytest.approx(float(command[0, 0]), abs=1e-6) and outputs.shape == (1,)
+    assert math.isnan(policy(garbage[7].numpy())[1])
+    for angular, expected in ((9.0, 1.5), (-0.25, -0.25), (math.nan, 0.0)):
+        driver = Driver(lambda _, a=angular: (np.float32([a]), a), contract)
+        driver.set_goal([2.0, 0.0])
+        driver.on_odom(Odom(0.0, 0.0, 0.0), 0.0)
+        driver.on_scan(lds01([2.0] * 360), 0.0)
+        step = driver.step(0.0)
+        assert step.angular == expected and (step.reason == "policy") == math.isfinite(angular)
 
 
 @pytest.mark.parametrize(

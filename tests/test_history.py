@@ -153,7 +153,7 @@ def test_a_run_with_history_trains_evaluates_exports_and_resumes_exactly(
     checkpoint = tmp_path / "whole" / "checkpoint.pt"
     paths = export_policy(checkpoint, tmp_path / "export", "torchscript")
     meta = json.loads(paths["metadata"].read_text())
-    assert meta["format_version"] == 3 and meta["inputs"]["observation"] == [None, 78]
+    assert meta["format_version"] == 4 and meta["inputs"]["observation"] == [None, 78]
     assert meta["history"]["kind"] == "frames" and meta["history"]["frames"] == 3
     assert Contract.from_metadata(meta).history == History(3)
     _, contract = policy_from_checkpoint(checkpoint)

@@ -65,6 +65,9 @@ class Contract:
     collision_distance: float
     lidar_mount_offset: float = robot.LIDAR_MOUNT_OFFSET
     history: History = field(default_factory=History)  # how the policy's input is built from frames (tb3rl.history)
+    # an actor-critic's policy (env.actions=continuous) gives the angular command itself, within these bounds
+    # (rad/s); None: it gives an index into angular_velocities
+    angular_range: tuple[float, float] | None = None
 
     @classmethod
     def from_env(cls, config: Any) -> Contract:
@@ -74,6 +77,7 @@ class Contract:
             config.lidar_beyond_range_value, config.lidar_below_range_value, config.distance_decimals,
             config.linear_velocity, tuple(config.angular_velocities), config.control_dt, config.goal_radius,
             config.collision_distance, history=config.history,
+            angular_range=config.angular_range if config.continuous else None,
         )  # fmt: skip
 
     @classmethod
@@ -81,6 +85,7 @@ class Contract:
         """From an export's ``policy.json`` (tb3rl.export.metadata)."""
         obs, actions, thresholds = meta["observation"], meta["actions"], meta["thresholds"]
         low, high = obs["lidar_range"]
+        continuous = actions.get("kind", "discrete") == "continuous"  # before format_version 4: discrete
         return cls(
             beam_angles=tuple(float(a) for a in obs["ranges"]["beam_angles_rad"]),
             range_min=float(low),
@@ -89,7 +94,8 @@ class Contract:
             below_range_value=float(low if obs["below_range_value"] is None else obs["below_range_value"]),
             distance_decimals=obs["distance"]["decimals"],
             linear_velocity=float(actions["linear_velocity_m_s"]),
-            angular_velocities=tuple(float(v) for v in actions["angular_velocities_rad_s"]),
+            angular_velocities=() if continuous else tuple(float(v) for v in actions["angular_velocities_rad_s"]),
+            angular_range=_angular_range(actions["angular_range_rad_s"]) if continuous else None,
             control_dt=float(actions["control_dt_s"]),
             goal_radius=float(thresholds["goal_radius_m"]),
             collision_distance=float(thresholds["collision_distance_m"]),
@@ -99,6 +105,14 @@ class Contract:
                 meta.get("history", History().describe()), meta["inputs"]["observation"][1]
             ),
         )
+
+
+def _angular_range(bounds: Sequence[float]) -> tuple[float, float]:
+    """policy.json's continuous command bounds: two finite numbers, low below high."""
+    low, high = (float(b) for b in bounds)
+    if not (math.isfinite(low) and math.isfinite(high) and low < high):
+        raise ValueError("angular_range_rad_s: expected two finite numbers, low below high")
+    return low, high
 
 
 @dataclass(frozen=True)
@@ -246,8 +260,9 @@ class Command:
         return self.linear == 0.0 and self.angular == 0.0
 
 
-# observation [inputs] -> (Q-values, greedy action, or tb3rl.export.STOP_ACTION where the input is invalid)
-Policy = Callable[[np.ndarray], tuple[np.ndarray, int]]
+# observation [inputs] -> (Q-values, greedy action, or tb3rl.export.STOP_ACTION where the input is invalid);
+# with Contract.angular_range, (the command array, the command in rad/s, or NaN where the input is invalid)
+Policy = Callable[[np.ndarray], tuple[np.ndarray, float]]
 
 
 @dataclass
@@ -344,8 +359,18 @@ class Driver:
         if distance < self.contract.goal_radius:
             self.status = "goal reached"
             return Command(0.0, 0.0, self.status, observation)
-        q_values, action = self.policy(observation)
+        outputs, action = self.policy(observation)
+        if self.contract.angular_range is not None:
+            return self._command(outputs, action, observation)
+        q_values = outputs
         if not 0 <= action < len(self.contract.angular_velocities):  # the policy's STOP_ACTION: an invalid row
             return Command(0.0, 0.0, "policy found its input invalid", observation, q_values, action)
         angular = self.contract.angular_velocities[action]
         return Command(self.contract.linear_velocity, angular, "policy", observation, q_values, action)
+
+    def _command(self, outputs: np.ndarray, angular: float, observation: np.ndarray) -> Command:
+        """A continuous policy's command, kept within the contract's bounds (as the task clips it); NaN: a stop."""
+        if not math.isfinite(angular):
+            return Command(0.0, 0.0, "policy found its input invalid", observation)
+        low, high = self.contract.angular_range
+        return Command(self.contract.linear_velocity, min(max(angular, low), high), "policy", observation)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -22,12 +23,21 @@ def policy_from_checkpoint(checkpoint: Path) -> tuple[Policy, Contract]:
     network, num_inputs = greedy_policy(agent)
     contract = Contract.from_metadata(metadata(agent, checkpoint, num_inputs))
 
-    def act(observation: np.ndarray) -> tuple[np.ndarray, int]:
+    def act(observation: np.ndarray) -> tuple[np.ndarray, float]:
         with torch.no_grad():
-            q_values, action, _ = network(torch.as_tensor(observation, dtype=torch.float32)[None])
-        return q_values[0].numpy(), int(action[0])  # STOP_ACTION where the row is invalid
+            *outputs, valid = network(torch.as_tensor(observation, dtype=torch.float32)[None])
+        return _row(contract, [o.numpy() for o in outputs], bool(valid[0]))
 
     return act, contract
+
+
+def _row(contract: Contract, outputs: list[np.ndarray], valid: bool) -> tuple[np.ndarray, float]:
+    """The policy's outputs for one observation as the driver takes them (tb3rl.bridge.core.Policy)."""
+    if contract.angular_range is not None:  # (command [1, 1], valid)
+        command = outputs[0][0]
+        return command, float(command[0]) if valid else math.nan
+    q_values, action = outputs  # STOP_ACTION where the row is invalid
+    return q_values[0], int(action[0])
 
 
 def policy_from_export(folder: Path) -> tuple[Policy, Contract]:
@@ -59,8 +69,8 @@ def policy_from_export(folder: Path) -> tuple[Policy, Contract]:
     session = onnxruntime.InferenceSession(str(folder / "policy.onnx"), providers=["CPUExecutionProvider"])
     name = session.get_inputs()[0].name
 
-    def act(observation: np.ndarray) -> tuple[np.ndarray, int]:
-        q_values, action, _ = session.run(None, {name: observation[None].astype(np.float32)})
-        return q_values[0], int(action[0])  # STOP_ACTION where the row is invalid
+    def act(observation: np.ndarray) -> tuple[np.ndarray, float]:
+        *outputs, valid = session.run(None, {name: observation[None].astype(np.float32)})
+        return _row(contract, outputs, bool(valid[0]))
 
     return act, contract
