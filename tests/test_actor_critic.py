@@ -14,7 +14,7 @@ from tensordict import TensorDict
 from torchrl.modules import TanhNormal
 
 from tb3rl.bridge.core import Driver, Odom
-from tb3rl.bridge.policy import policy_from_export
+from tb3rl.bridge.policy import policy_from_checkpoint, policy_from_export
 from tb3rl.config import check_run_config
 from tb3rl.envs.nav_env import make_env
 from tb3rl.errors import ConfigError
@@ -30,7 +30,7 @@ from .test_bridge_core import lds01
 
 ACTOR_CRITIC_RUN = [
     *TINY_RUN,
-    "train.frames=240",
+    "train.frames=160",
     "env.max_steps=40",
     "train.random_frames=100",
     "replay_buffer.batch_size=32",
@@ -50,20 +50,19 @@ def _population(root: Path, algo: str, seeds: list[int], extra: list[str] | None
 
 
 def _killed_after_a_checkpoint_and_resumed(root: Path, algo: str, monkeypatch: pytest.MonkeyPatch) -> Path:
-    """A population [1, 2] killed right after its second checkpoint round, then resumed."""
-    save, saves = Population.save, []
+    """A population [1, 2] killed right after its first checkpoint round (mid-run), then resumed."""
+    save = Population.save
 
     def save_then_die(self: Population, members: list) -> None:
         save(self, members)
-        saves.append(len(members))
-        if len(saves) >= 2:
-            raise KeyboardInterrupt
+        raise KeyboardInterrupt
 
     monkeypatch.setattr(Population, "save", save_then_die)
     with pytest.raises(KeyboardInterrupt):
         _population(root, algo, [1, 2])
     monkeypatch.setattr(Population, "save", save)
     assert not list(root.glob("*/results.json"))
+    assert torch.load(root / f"{algo}_1" / "checkpoint.pt", weights_only=True)["counters"]["frames"] < 160
     return _population(root, algo, [1, 2], ["resume=true"])
 
 
@@ -107,20 +106,27 @@ def test_sac_members_are_independent_resume_exactly_and_evaluate_with_their_dete
     _exports_its_command(beside / "sac_1" / "checkpoint.pt", tmp_path / "export", command, observation)
 
 
-def _exports_its_command(checkpoint: Path, folder: Path, command: torch.Tensor, observation: torch.Tensor) -> None:
-    """The ONNX export gives the checkpoint's command and stops on garbage; policy.json says it is a command;
-    the bridge drives the export's command, clipped to the range, and stops where it is invalid."""
-    import onnxruntime
-
-    written = export_policy(checkpoint, folder, "onnx")
+def _exports_its_command(
+    checkpoint: Path, folder: Path, command: torch.Tensor, observation: torch.Tensor, format: str = "torchscript"
+) -> None:
+    """The export gives the checkpoint's command and stops on garbage; policy.json says it is a command;
+    the bridge's policy gives that command, and its driver clips it to the range and stops on a NaN."""
+    written = export_policy(checkpoint, folder, format)
     meta = json.loads(written["metadata"].read_text())
     assert meta["actions"]["kind"] == "continuous" and meta["actions"]["angular_range_rad_s"] == [-1.5, 1.5]
     assert meta["outputs"] == {"command": [None, 1], "valid": [None]} and meta["invalid_rows"]["command"] == 0.0
     garbage = torch.cat([observation, torch.full((1, 26), float("nan"))])
-    exported, valid = onnxruntime.InferenceSession(str(written["policy"])).run(None, {"observation": garbage.numpy()})
+    if format == "onnx":
+        import onnxruntime
+
+        session = onnxruntime.InferenceSession(str(written["policy"]))
+        exported, valid = session.run(None, {"observation": garbage.numpy()})
+        policy, contract = policy_from_export(folder)
+    else:
+        exported, valid = (out.numpy() for out in torch.jit.load(str(written["policy"]))(garbage))
+        policy, contract = policy_from_checkpoint(checkpoint)
     assert np.allclose(exported[:7], command.numpy(), atol=1e-6) and valid.tolist() == [True] * 7 + [False]
     assert exported[7, 0] == 0.0
-    policy, contract = policy_from_export(folder)
     assert contract.angular_range == (-1.5, 1.5) and contract.angular_velocities == ()
     outputs, angular = policy(observation[0].numpy())
     assert angular == pytest.approx(float(command[0, 0]), abs=1e-6) and outputs.shape == (1,)
@@ -132,6 +138,16 @@ def _exports_its_command(checkpoint: Path, folder: Path, command: torch.Tensor, 
         driver.on_scan(lds01([2.0] * 360), 0.0)
         step = driver.step(0.0)
         assert step.angular == expected and (step.reason == "policy") == math.isfinite(angular)
+
+
+@pytest.mark.slow  # the default suite exports TorchScript and drives from the checkpoint (the same outputs)
+def test_an_actor_critic_exports_to_onnx_and_drives_from_the_export(tmp_path: Path) -> None:
+    run = _population(tmp_path / "run", "td3", [1])
+    agent = load_actor(run / "td3_1" / "checkpoint.pt", torch.device("cpu"))
+    observation = torch.rand(7, 26, generator=torch.Generator().manual_seed(0)) * 2.5
+    with torch.no_grad():
+        command = agent.actor(TensorDict({"observation": observation}, [7]))["action"]
+    _exports_its_command(run / "td3_1" / "checkpoint.pt", tmp_path / "export", command, observation, "onnx")
 
 
 @pytest.mark.parametrize(

@@ -387,8 +387,10 @@ def test_a_population_whose_replay_does_not_fit_is_one_line_and_the_launcher_spl
         pytest.param("network=noisy", ("dqn", "ddqn"), marks=pytest.mark.slow),
         pytest.param("", ("c51", "c51"), marks=pytest.mark.slow),
         pytest.param("", ("rainbow", "rainbow"), marks=pytest.mark.slow),
-        # the TorchRL-loss learner, dropout drawn from each member's own stream: in the default suite
-        ("train.learner=torchrl", ("dqn", "ddqn")),
+        # the TorchRL-loss learner, dropout drawn from each member's own stream: slow, as the default suite
+        # has that learner's independence and resume with SAC (tests/test_actor_critic.py) and its DQN
+        # updates against the stacked ones (test_stacked_update_equals_separate_torchrl_updates)
+        pytest.param("train.learner=torchrl", ("dqn", "ddqn"), marks=pytest.mark.slow),
         pytest.param("train.learner=torchrl", ("rainbow", "rainbow"), marks=pytest.mark.slow),
     ],
 )
