@@ -224,6 +224,7 @@ def test_checkpoint_from_an_older_schema_still_resumes(tmp_path: Path) -> None:
         check_compatible(saved, {"env": {"goal_radius": 0.35, "sim_compile": False}, "seed": 1}, tmp_path)
 
 
+@pytest.mark.slow  # Rainbow's prioritised replay repeats and resumes in tests/test_variants.py, the same steps
 def test_prioritised_replay_is_repeatable_and_resumes_exactly(tmp_path: Path) -> None:
     """Its sampler draws from a generator seeded by the run and checkpointed with the priorities: stopped
     at 300 frames and continued to 600, a run is the one that never stopped (so it also repeats)."""

@@ -304,6 +304,10 @@ def test_a_variant_runs_repeats_and_resumes_exactly(variant: str, tmp_path: Path
     csv = Path("csv/scalars/train/episode_reward.csv")
     # stopped at 300 frames and continued to 600: the run that never stopped (so it also repeats)
     train_job(compose_run([*base, "train.frames=300"], run_dir=tmp_path / "c"))
+    cfg = compose_run(base)
+    if cfg.replay_buffer.prioritized:  # the sampler's priorities, which the updates rewrote
+        priorities = torch.load(tmp_path / "c" / "checkpoint.pt", weights_only=True)["buffer"]["priorities"]["sum"]
+        assert priorities.shape[-1] == 300 - (cfg.algo.n_step - 1) and priorities.std() > 0  # n-step windows
     (tmp_path / "c" / "results.json").unlink()
     train_job(compose_run([*base, "train.frames=600", "resume=true"], run_dir=tmp_path / "c"))
     assert (tmp_path / "c" / csv).read_text() == (tmp_path / "a" / csv).read_text()
