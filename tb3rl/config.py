@@ -66,11 +66,15 @@ class TargetUpdateConfig:
 
 @dataclass
 class ActorCriticConfig:
-    """TorchRL's actor-critic losses over continuous commands (tb3rl.training.actor_critic); the values are
-    set by each algorithm's YAML (conf/algo/sac.yaml, td3.yaml, ddpg.yaml), from its paper."""
+    """TorchRL's actor-critic losses (tb3rl.training.actor_critic); the values are set by each algorithm's YAML
+    (conf/algo/sac.yaml, td3.yaml, ddpg.yaml, sac_discrete.yaml), from its paper."""
 
-    loss: str | None = None  # sac (SACLoss), td3 (TD3Loss), ddpg (DDPGLoss); None: a Q-learning algorithm
+    # sac (SACLoss), td3 (TD3Loss), ddpg (DDPGLoss) on continuous commands, sac_discrete (DiscreteSACLoss) on the
+    # discrete actions; None: a Q-learning algorithm
+    loss: str | None = None
     alpha_init: float = bounded(1.0, 0.0, 1e6, low_open=True)  # SAC's initial entropy temperature
+    # discrete SAC's target entropy as a fraction of the uniform policy's (TorchRL's DiscreteSACLoss)
+    target_entropy_weight: float = bounded(0.98, 0.0, 1.0)
     num_qvalue_nets: int = bounded(2, 1, 16)  # SAC and TD3's critics, the minimum of which is the target
     # TD3's target smoothing and TD3/DDPG's Gaussian acting noise, as fractions of the largest command
     policy_noise: float = bounded(0.2, 0.0, 10.0)
@@ -256,11 +260,12 @@ def check_distributional(algo: Any, network: Any) -> None:
         )
 
 
-ACTOR_CRITIC_LOSSES = ("sac", "td3", "ddpg")
+ACTOR_CRITIC_LOSSES = ("sac", "td3", "ddpg", "sac_discrete")
 
 
 def check_actor_critic(cfg: Any) -> None:
-    """Continuous commands with an actor-critic loss, and only what that learner trains: one line each."""
+    """An actor-critic loss with the actions it takes (continuous commands; discrete ones for sac_discrete),
+    and only what that learner trains: one line each."""
     loss, continuous = cfg.algo.actor_critic.loss, env_config_from(cfg).continuous  # its own checks first
     if loss is None:
         if continuous:
@@ -272,7 +277,7 @@ def check_actor_critic(cfg: Any) -> None:
     if loss not in ACTOR_CRITIC_LOSSES:
         raise ConfigError(f"algo.actor_critic.loss: unknown '{loss}' (expected one of {list(ACTOR_CRITIC_LOSSES)})")
     wrong = {
-        "env.actions": (cfg.env.actions, "continuous"),
+        "env.actions": (cfg.env.actions, "discrete" if loss == "sac_discrete" else "continuous"),
         "train.learner": (cfg.train.learner, "torchrl"),  # no stacked actor-critic update yet
         "network.head": (cfg.network.head, "q"),
         "network.noisy": (cfg.network.noisy, False),

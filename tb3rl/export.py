@@ -64,7 +64,7 @@ class CommandPolicy(nn.Module):
         return torch.where(valid[:, None], command, torch.zeros_like(command)), valid
 
 
-def _outputs(env_config: Any) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+def _outputs(env_config: Any, algo: Any) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
     """policy.json's ``outputs``, ``invalid_rows`` and ``actions`` for discrete actions or continuous commands."""
     if env_config.continuous:
         outputs = {"command": [None, 1], "valid": [None]}
@@ -74,6 +74,8 @@ def _outputs(env_config: Any) -> tuple[dict[str, Any], dict[str, Any], dict[str,
         outputs = {"q_values": [None, len(env_config.angular_velocities)], "action": [None], "valid": [None]}
         invalid = {"when": "an observation or Q-value that is not finite", "valid": False, "action": STOP_ACTION}
         actions = {"kind": "discrete", "angular_velocities_rad_s": list(env_config.angular_velocities)}
+        if algo.actor_critic.loss == "sac_discrete":  # its greedy action is the most probable: the largest logit
+            actions["q_values_are"] = "the policy's logits (discrete SAC)"
     invalid["meaning"] = "stop: zero linear and angular velocity; the row's other outputs mean nothing"
     return outputs, invalid, actions
 
@@ -84,7 +86,7 @@ def metadata(agent: Any, checkpoint: Path, num_inputs: int) -> dict[str, Any]:
     trained, env_config = agent.trained, agent.env_config
     history = env_config.history
     beams = history.num_beams
-    outputs, invalid, actions = _outputs(env_config)
+    outputs, invalid, actions = _outputs(env_config, trained.algo)
     return {
         "format_version": POLICY_FORMAT_VERSION,
         "source_checkpoint": str(checkpoint),

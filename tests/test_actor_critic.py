@@ -1,5 +1,6 @@
-"""SAC, TD3 and DDPG on continuous commands through the one trainer: member independence, exact resume,
-the greedy actor a checkpoint holds, TD3's delayed actor, and the configs the learner refuses."""
+"""SAC, TD3 and DDPG on continuous commands and discrete SAC through the one trainer: member independence,
+exact resume, the greedy actor a checkpoint holds, its export and drive, TD3's delayed actor, and the configs
+the learner refuses."""
 
 from __future__ import annotations
 
@@ -155,10 +156,23 @@ def test_an_actor_critic_exports_to_onnx_and_drives_from_the_export(tmp_path: Pa
     [
         "td3",  # with the test protocol's random commands (SAC's runs evaluate without)
         pytest.param("ddpg", marks=pytest.mark.slow),  # the same learner as TD3's, with DDPGLoss
+        "sac_discrete",  # a categorical policy over the paper's actions
     ],
 )
-def test_td3_and_ddpg_members_are_independent(algo: str, tmp_path: Path) -> None:
-    _beside_is_alone(tmp_path, algo)
+def test_td3_ddpg_and_discrete_sac_members_are_independent(algo: str, tmp_path: Path) -> None:
+    beside = _beside_is_alone(tmp_path, algo)
+    agent = load_actor(beside / f"{algo}_1" / "checkpoint.pt", torch.device("cpu"))
+    observation = torch.rand(7, 26, generator=torch.Generator().manual_seed(0)) * 2.5
+    with torch.no_grad():
+        greedy = agent.actor(TensorDict({"observation": observation}, [7]))
+    if algo == "sac_discrete":  # the most probable action, an index as the paper's
+        assert torch.equal(greedy["action"], greedy["action_value"].argmax(-1)) and greedy["action"].dtype == torch.long
+        meta = json.loads(
+            export_policy(beside / f"{algo}_1" / "checkpoint.pt", tmp_path / "x", "torchscript")["metadata"].read_text()
+        )
+        assert meta["actions"]["kind"] == "discrete" and "logits" in meta["actions"]["q_values_are"]
+    else:
+        assert greedy["action"].shape == (7, 1) and greedy["action"].abs().max() <= 1.5
 
 
 @pytest.mark.slow  # SAC's resume is in the default suite: the same learner and checkpoint keys
@@ -215,6 +229,10 @@ def test_td3_moves_its_actor_and_targets_every_second_update_and_its_critics_eve
         (
             ["algo=td3", "env.actions=discrete"],
             r"^env\.actions: discrete with algo 'td3' \(td3\); expected continuous$",
+        ),
+        (
+            ["algo=sac_discrete", "env.actions=continuous"],
+            r"^env\.actions: continuous with algo 'sac_discrete' \(sac_discrete\); expected discrete$",
         ),
         (["algo=sac", "network.dropout=0.2"], r"^network\.dropout: 0\.2 with algo 'sac' \(sac\); expected 0\.0$"),
         (["algo=ddpg", "replay_buffer=prioritized"], r"^replay_buffer\.prioritized: True with algo 'ddpg'"),

@@ -33,10 +33,11 @@ ALGO_COLOURS = {
     "sac": "tab:pink",
     "td3": "tab:olive",
     "ddpg": "tab:gray",
+    "sac_discrete": "gold",
 }
 
 
-SPARE_COLOURS = ("gold", "teal", "black")
+SPARE_COLOURS = ("teal", "black", "navy")
 
 
 def algo_colour(algo: str) -> str:

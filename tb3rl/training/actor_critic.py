@@ -1,9 +1,11 @@
-"""TorchRL's actor-critic pieces for continuous commands: SAC, TD3 and DDPG (``algo.actor_critic.loss``).
+"""TorchRL's actor-critic pieces: SAC, TD3 and DDPG on continuous commands, discrete SAC on the paper's
+actions (``algo.actor_critic.loss``).
 
 Each member gets what TorchRL's sota-implementations build: an MLP actor and MLP critics over
 ``network.hidden_sizes``, the loss module, a soft target updater and Adam. The actor's command is
 squashed into the angular range by tanh; the test protocol's greedy command is the deterministic one
-(TD3 and DDPG's actor; SAC's tanh of its Gaussian's mean), the same module ``launch/evaluate.py`` loads.
+(TD3 and DDPG's actor; SAC's tanh of its Gaussian's mean), and discrete SAC's the most probable action,
+the same module ``launch/evaluate.py`` loads.
 """
 
 from __future__ import annotations
@@ -12,9 +14,10 @@ import torch
 from tensordict.nn import InteractionType, TensorDictModule, TensorDictSequential
 from tensordict.nn.distributions import NormalParamExtractor
 from torch import nn
+from torch.distributions import Categorical
 from torchrl.envs import EnvBase
-from torchrl.modules import MLP, AdditiveGaussianModule, ProbabilisticActor, TanhNormal, ValueOperator
-from torchrl.objectives import DDPGLoss, SACLoss, SoftUpdate, TD3Loss
+from torchrl.modules import MLP, AdditiveGaussianModule, ProbabilisticActor, QValueActor, TanhNormal, ValueOperator
+from torchrl.objectives import DDPGLoss, DiscreteSACLoss, SACLoss, SoftUpdate, TD3Loss
 
 from tb3rl.config import AlgoConfig, NetworkConfig, OptimConfig
 from tb3rl.training import factories
@@ -35,9 +38,12 @@ class SquashedCommand(nn.Module):
 
 
 def actor_outputs(algo: AlgoConfig, env: EnvBase) -> int:
-    """The actor network's outputs: a mean and a scale per command for SAC, the commands otherwise."""
-    width = env.action_spec_unbatched.shape[-1]
-    return 2 * width if algo.actor_critic.loss == "sac" else width
+    """The actor network's outputs: a mean and a scale per command for SAC, the commands for TD3 and DDPG,
+    a logit per action for discrete SAC."""
+    spec = env.action_spec_unbatched
+    if algo.actor_critic.loss == "sac_discrete":
+        return spec.n
+    return 2 * spec.shape[-1] if algo.actor_critic.loss == "sac" else spec.shape[-1]
 
 
 def _mlp(network: NetworkConfig, inputs: int, outputs: int, device: torch.device) -> MLP:
@@ -45,11 +51,16 @@ def _mlp(network: NetworkConfig, inputs: int, outputs: int, device: torch.device
     return MLP(inputs, outputs, num_cells=list(network.hidden_sizes), activation_class=activation, device=device)
 
 
-def make_greedy_actor(algo: AlgoConfig, network: NetworkConfig, env: EnvBase, device: torch.device) -> TensorDictModule:
-    """The deterministic actor (observation -> action): what acting builds on and evaluate loads."""
+def make_greedy_actor(
+    algo: AlgoConfig, network: NetworkConfig, env: EnvBase, device: torch.device
+) -> TensorDictModule | QValueActor:
+    """The deterministic actor (observation -> action): what acting builds on and evaluate loads; discrete
+    SAC's takes the largest logit, as a Q-network's greedy action (so it exports as one)."""
     spec = env.action_spec_unbatched.to(device)
     inputs = env.observation_spec["observation"].shape[-1]
     body = _mlp(network, inputs, actor_outputs(algo, env), device)
+    if algo.actor_critic.loss == "sac_discrete":
+        return QValueActor(body, in_keys=["observation"], spec=spec)
     squash = SquashedCommand(spec.shape[-1], spec.space.low, spec.space.high).to(device)
     return TensorDictModule(nn.Sequential(body, squash), in_keys=["observation"], out_keys=["action"])
 
@@ -59,8 +70,10 @@ def make_parts(
 ) -> factories.LossParts:
     """A member's actor, critic, loss, target updater and Adam; its weights from torch's global stream, as a
     single run draws them (the caller seeds it)."""
-    spec = env.action_spec_unbatched.to(device)
     greedy = make_greedy_actor(algo, network, env, device)
+    if algo.actor_critic.loss == "sac_discrete":
+        return _discrete_sac_parts(algo, network, optim, env, greedy)
+    spec = env.action_spec_unbatched.to(device)
     inputs = env.observation_spec["observation"].shape[-1] + spec.shape[-1]
     critic = ValueOperator(_mlp(network, inputs, 1, device), in_keys=["action", "observation"])
     ac, largest = algo.actor_critic, float(spec.space.high.abs().max())
@@ -105,3 +118,36 @@ def make_parts(
     updater = SoftUpdate(loss, tau=algo.target_update.tau)
     actor_every = ac.policy_delay if ac.loss == "td3" else 1
     return factories.LossParts(acting, greedy, loss, updater, factories.make_optimizer(optim, loss), actor_every)
+
+
+def _discrete_sac_parts(
+    algo: AlgoConfig, network: NetworkConfig, optim: OptimConfig, env: EnvBase, greedy: QValueActor
+) -> factories.LossParts:
+    """Discrete SAC (Christodoulou 2019): a categorical policy over the greedy actor's logits, Q-critics of
+    every action."""
+    spec, ac = env.action_spec_unbatched.to(greedy.spec.device), algo.actor_critic
+    logits = TensorDictModule(greedy.module[0].module, in_keys=["observation"], out_keys=["logits"])
+    acting = ProbabilisticActor(
+        logits,
+        in_keys=["logits"],
+        spec=spec,
+        distribution_class=Categorical,
+        default_interaction_type=InteractionType.RANDOM,
+    )
+    inputs = env.observation_spec["observation"].shape[-1]
+    critic = TensorDictModule(
+        _mlp(network, inputs, spec.n, spec.device), in_keys=["observation"], out_keys=["action_value"]
+    )
+    loss = DiscreteSACLoss(
+        acting,
+        critic,
+        action_space=spec,
+        num_actions=spec.n,
+        num_qvalue_nets=ac.num_qvalue_nets,
+        loss_function=algo.loss.loss_function,
+        alpha_init=ac.alpha_init,
+        target_entropy_weight=ac.target_entropy_weight,
+    )
+    loss.make_value_estimator(gamma=algo.gamma)
+    updater = SoftUpdate(loss, tau=algo.target_update.tau)
+    return factories.LossParts(acting, greedy, loss, updater, factories.make_optimizer(optim, loss))
