@@ -1,0 +1,64 @@
+"""Training agent-steps/s of each algorithm of the actor-critic study beside DDQN, and the study's core-hours.
+
+Each algorithm trains ``--frames`` frames in the first world as a population of ``--members`` (its YAML's
+settings, one thread), one after another in this process; the rate counts the training loop only
+(timing.json). The study's estimate: ``--runs`` runs an algorithm of ``--steps-per-run`` agent-steps each
+(default: the mean of the paper protocol's 30 DQN/DDQN runs, docs/results/paper_more_seeds/), at each
+algorithm's rate.
+
+    python benchmarks/actor_critic.py [--algos ddqn sac td3 ddpg sac_discrete] [--frames 3000] [--members 1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from pathlib import Path
+
+PAPER_AGENT_STEPS = 8_400_000  # the 30 runs of docs/results/paper_more_seeds/
+PAPER_RUNS = 30
+
+
+def agent_steps_per_second(algo: str, frames: int, members: int, folder: Path) -> float:
+    from tb3rl.config import compose_config
+    from tb3rl.population import train_population
+
+    overrides = ["world=first", "train.episodes=null", f"train.frames={frames}", "train.progress=false"]
+    overrides += ["eval.trials_per_goal=1", "train.checkpoint_every_episodes=0"]
+    cfgs = [
+        compose_config([f"algo={algo}", f"seed={seed}", *overrides, f"run_dir={folder / f'{algo}_{seed}'}"])
+        for seed in range(1, members + 1)
+    ]
+    train_population(cfgs)
+    timing = json.loads((folder / f"{algo}_1" / "timing.json").read_text())
+    return members * frames / timing["train_seconds_this_session"]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--algos", nargs="+", default=["ddqn", "sac", "td3", "ddpg", "sac_discrete"])
+    parser.add_argument("--frames", type=int, default=3000)
+    parser.add_argument("--members", type=int, default=1)
+    parser.add_argument("--runs", type=int, default=15, help="runs an algorithm in the study (3 worlds x 5 seeds)")
+    parser.add_argument("--steps-per-run", type=float, default=PAPER_AGENT_STEPS / PAPER_RUNS)
+    args = parser.parse_args()
+    if args.frames < 1 or args.members < 1 or args.runs < 1 or args.steps_per_run <= 0:
+        parser.error("--frames, --members, --runs and --steps-per-run must be positive")
+    rates = {}
+    with tempfile.TemporaryDirectory() as folder:
+        for algo in args.algos:
+            rates[algo] = agent_steps_per_second(algo, args.frames, args.members, Path(folder))
+    baseline = rates.get("ddqn")
+    study = f"{args.runs} runs of {args.steps_per_run:,.0f} agent-steps"
+    print(f"\n{args.frames} frames, P={args.members}, first world; the study: {study} an algorithm")
+    print("| algo | agent-steps/s | x DDQN | study core-hours |")
+    print("|---|---|---|---|")
+    for algo, rate in rates.items():
+        ratio = f"{rate / baseline:.2f}" if baseline else "-"
+        hours = args.runs * args.steps_per_run / rate / 3600
+        print(f"| {algo} | {rate:.1f} | {ratio} | {hours:.0f} |")
+
+
+if __name__ == "__main__":
+    main()
