@@ -24,6 +24,7 @@ from tb3rl.population import train_population
 from tb3rl.population.loss_learner import LossModuleLearner
 from tb3rl.population.trainer import Population
 from tb3rl.training import actor_critic
+from tb3rl.training.checkpoint import CheckpointError
 from tb3rl.training.evaluate import evaluate_checkpoint, load_actor
 
 from .helpers import TINY_RUN, compose_run, same_run
@@ -173,6 +174,19 @@ def test_td3_ddpg_and_discrete_sac_members_are_independent(algo: str, tmp_path: 
         assert meta["actions"]["kind"] == "discrete" and "logits" in meta["actions"]["q_values_are"]
     else:
         assert greedy["action"].shape == (7, 1) and greedy["action"].abs().max() <= 1.5
+        _a_crafted_actor_critic_config_is_refused_unquoted(beside / f"{algo}_1" / "checkpoint.pt", tmp_path)
+
+
+def _a_crafted_actor_critic_config_is_refused_unquoted(checkpoint: Path, tmp_path: Path) -> None:
+    """A checkpoint whose config names an unknown loss, or discrete actions for a command actor, is one line
+    that does not quote it."""
+    state = torch.load(checkpoint, weights_only=True)
+    for part, key, value in (("algo", "actor_critic", {"loss": "evil_loss"}), ("env", "actions", "discrete")):
+        crafted = {**state, "config": {**state["config"], part: {**state["config"][part], key: value}}}
+        torch.save(crafted, tmp_path / "crafted.pt")
+        with pytest.raises(CheckpointError, match="does not fit its own network config") as error:
+            load_actor(tmp_path / "crafted.pt", torch.device("cpu"))
+        assert "\n" not in str(error.value) and "evil" not in str(error.value)
 
 
 @pytest.mark.slow  # SAC's resume is in the default suite: the same learner and checkpoint keys

@@ -91,18 +91,7 @@ def test_stacked_update_equals_separate_torchrl_updates(
     double_dqn = torch.tensor([double] * members)
     learner = StackedLearner(stacked, double_dqn, cfg.algo, cfg.optim, cfg.exploration, streams, support)
     reference_streams = [torch.Generator().manual_seed(20 + p) for p in range(members)]
-    parts = []
-    for actor in actors:
-        loss = factories.make_loss(cfg.algo, actor)
-        parts.append(
-            factories.LossParts(
-                actor,
-                actor,
-                loss,
-                factories.make_target_updater(cfg.algo, loss),
-                factories.make_optimizer(cfg.optim, loss),
-            )
-        )
+    parts = [factories.q_parts(cfg.algo, cfg.optim, actor) for actor in actors]
     reference = LossModuleLearner(parts, cfg.network, cfg.optim, cfg.exploration, reference_streams)
     lengths = torch.Generator().manual_seed(1)
     for step, batch in enumerate(_random_batches(members, steps)):

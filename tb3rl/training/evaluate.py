@@ -22,10 +22,11 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 from torchrl.modules import EGreedyModule
 
 from tb3rl.analysis.runs import EVALUATIONS, find_runs
-from tb3rl.config import AlgoConfig, NetworkConfig
+from tb3rl.config import AlgoConfig, NetworkConfig, check_actor_critic
 from tb3rl.envs.config import EnvConfig, env_config_from
 from tb3rl.envs.nav_env import NavEnv
 from tb3rl.envs.render import plot_trajectories, save_trial_gif
+from tb3rl.errors import ConfigError
 from tb3rl.files import refuse_links, write_text_atomic
 from tb3rl.training import actor_critic, factories
 from tb3rl.training.checkpoint import POPULATION_FORMAT, SINGLE_RUN_FORMAT, CheckpointError, load_checkpoint
@@ -239,6 +240,7 @@ def load_actor(checkpoint: Path, device: torch.device) -> LoadedAgent:
     # a checkpoint written before a network or algorithm setting existed has that setting's schema default
     trained.network = OmegaConf.merge(OmegaConf.structured(NetworkConfig), trained.network)
     trained.algo = OmegaConf.merge(OmegaConf.structured(AlgoConfig), trained.algo)
+    _refuse_unbuildable_actor_critic(trained, checkpoint)
     _refuse_oversized_network(trained, env, state["actor"], checkpoint)
     if trained.algo.actor_critic.loss:
         actor = actor_critic.make_greedy_actor(trained.algo, trained.network, env, device)
@@ -250,6 +252,20 @@ def load_actor(checkpoint: Path, device: torch.device) -> LoadedAgent:
         reason = str(error).splitlines()[0] if str(error) else type(error).__name__
         raise CheckpointError(f"checkpoint '{checkpoint}' does not fit its own network config ({reason})") from None
     return LoadedAgent(actor, trained, env_config, state["counters"], world)
+
+
+def _refuse_unbuildable_actor_critic(trained: Any, checkpoint: Path) -> None:
+    """An actor-critic config the trainer would refuse (an unknown loss, the wrong kind of actions) is refused
+    here too, without quoting it: building its actor would fail on the spec instead."""
+    if trained.algo.actor_critic.loss is None:
+        return
+    try:
+        check_actor_critic(trained)
+    except (ConfigError, KeyError, AttributeError, TypeError):
+        raise CheckpointError(
+            f"checkpoint '{checkpoint}' does not fit its own network config (its actor-critic settings are not "
+            "ones this version trains)"
+        ) from None
 
 
 def _refuse_oversized_network(trained: Any, env: NavEnv, weights: Any, checkpoint: Path) -> None:

@@ -143,7 +143,11 @@ def make_q_parts(
     algo: AlgoConfig, network: NetworkConfig, optim: OptimConfig, env: EnvBase, device: torch.device
 ) -> LossParts:
     """A Q-learning member: one actor acts (epsilon-greedy around it) and is the greedy one."""
-    actor = make_actor(network, env, device, algo)
+    return q_parts(algo, optim, make_actor(network, env, device, algo))
+
+
+def q_parts(algo: AlgoConfig, optim: OptimConfig, actor: QValueActor | DistributionalQValueActor) -> LossParts:
+    """The loss, target updater and Adam of a Q-learning member around its actor."""
     loss = make_loss(algo, actor)
     return LossParts(actor, actor, loss, make_target_updater(algo, loss), make_optimizer(optim, loss))
 
