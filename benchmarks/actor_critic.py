@@ -1,12 +1,14 @@
 """Training agent-steps/s of each algorithm of the actor-critic study beside DDQN, and the study's core-hours.
 
-Each algorithm trains ``--frames`` frames in the first world as a population of ``--members`` (its YAML's
-settings, one thread), one after another in this process; the rate counts the training loop only
+An entry of ``--algos`` is an algo name, or ``name:learner`` for another ``train.learner`` than its YAML's
+(``td3:torchrl``: TD3 through TorchRL's loss module per member, beside its stacked default). Each algorithm
+trains ``--frames`` frames in the first world as a population of ``--members`` (its YAML's settings, one
+thread), one after another in this process; the rate counts the training loop only
 (timing.json). The study's estimate: ``--runs`` runs an algorithm of ``--steps-per-run`` agent-steps each
 (default: the mean of the paper protocol's 30 DQN/DDQN runs, docs/results/paper_more_seeds/), at each
 algorithm's rate.
 
-    python benchmarks/actor_critic.py [--algos ddqn sac td3 ddpg sac_discrete] [--frames 3000] [--members 1]
+    python benchmarks/actor_critic.py [--algos ddqn sac td3 td3:torchrl ...] [--frames 3000] [--members 1]
 """
 
 from __future__ import annotations
@@ -20,24 +22,28 @@ PAPER_AGENT_STEPS = 8_400_000  # the 30 runs of docs/results/paper_more_seeds/
 PAPER_RUNS = 30
 
 
-def agent_steps_per_second(algo: str, frames: int, members: int, folder: Path) -> float:
+def agent_steps_per_second(entry: str, frames: int, members: int, folder: Path) -> float:
     from tb3rl.config import compose_config
     from tb3rl.population import train_population
 
-    overrides = ["world=first", "train.episodes=null", f"train.frames={frames}", "train.progress=false"]
+    algo, _, learner = entry.partition(":")
+    overrides = [f"train.learner={learner}"] if learner else []
+    overrides += ["world=first", "train.episodes=null", f"train.frames={frames}", "train.progress=false"]
     overrides += ["eval.trials_per_goal=1", "train.checkpoint_every_episodes=0"]
     cfgs = [
-        compose_config([f"algo={algo}", f"seed={seed}", *overrides, f"run_dir={folder / f'{algo}_{seed}'}"])
+        compose_config([f"algo={algo}", f"seed={seed}", *overrides, f"run_dir={folder / f'{entry}_{seed}'}"])
         for seed in range(1, members + 1)
     ]
     train_population(cfgs)
-    timing = json.loads((folder / f"{algo}_1" / "timing.json").read_text())
+    timing = json.loads((folder / f"{entry}_1" / "timing.json").read_text())
     return members * frames / timing["train_seconds_this_session"]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--algos", nargs="+", default=["ddqn", "sac", "td3", "ddpg", "sac_discrete"])
+    parser.add_argument(
+        "--algos", nargs="+", default=["ddqn", "sac", "td3", "td3:torchrl", "ddpg", "ddpg:torchrl", "sac_discrete"]
+    )
     parser.add_argument("--frames", type=int, default=3000)
     parser.add_argument("--members", type=int, default=1)
     parser.add_argument("--runs", type=int, default=15, help="runs an algorithm in the study (3 worlds x 5 seeds)")

@@ -33,7 +33,7 @@ def make_update(variant: str) -> tuple[Callable[[TensorDictBase], None], list[Te
     env = NavEnv(world_from_config(cfg.world), env_config_from(cfg), num_envs=1, seed=0)
     actor = factories.make_actor(cfg.network, env, torch.device("cpu"))
     loss = factories.make_loss(cfg.algo, actor)
-    optimizer = factories.make_optimizer(cfg.optim, loss)
+    optimizer = factories.make_optimizer(cfg.optim, loss.parameters())
     rollout = env.rollout(512, break_when_any_done=False).reshape(-1)
     batches = [rollout[i * 64 : (i + 1) * 64].clone() for i in range(8)]
 

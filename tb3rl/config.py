@@ -117,6 +117,8 @@ class ReplayBufferConfig:
 @dataclass
 class OptimConfig:
     lr: float = bounded(2.5e-4, 0.0, 1.0, low_open=True)  # Adam, authors' learning rate
+    eps: float = bounded(1e-8, 0.0, 1.0, low_open=True)  # Adam's denominator term (torch's default)
+    weight_decay: float = bounded(0.0, 0.0, 1.0)  # Adam's L2 term added to the gradient (not AdamW's)
     fused: bool = True  # torch's fused Adam kernel (CPU and CUDA): faster per step (benchmarks/update_step.py)
     max_grad_norm: float | None = bounded(None, 0.0, low_open=True)  # the authors do not clip
 
@@ -261,6 +263,7 @@ def check_distributional(algo: Any, network: Any) -> None:
 
 
 ACTOR_CRITIC_LOSSES = ("sac", "td3", "ddpg", "sac_discrete")
+STACKED_ACTOR_CRITICS = ("td3", "ddpg")  # train.learner=stacked: tb3rl.population.stacked_actor_critic
 
 
 def check_actor_critic(cfg: Any) -> None:
@@ -278,7 +281,6 @@ def check_actor_critic(cfg: Any) -> None:
         raise ConfigError(f"algo.actor_critic.loss: unknown '{loss}' (expected one of {list(ACTOR_CRITIC_LOSSES)})")
     wrong = {
         "env.actions": (cfg.env.actions, "discrete" if loss == "sac_discrete" else "continuous"),
-        "train.learner": (cfg.train.learner, "torchrl"),  # no stacked actor-critic update yet
         "network.head": (cfg.network.head, "q"),
         "network.noisy": (cfg.network.noisy, False),
         "network.dropout": (cfg.network.dropout, 0.0),
@@ -287,6 +289,8 @@ def check_actor_critic(cfg: Any) -> None:
         "algo.target_update.kind": (cfg.algo.target_update.kind, "soft"),
         "algo.target_update.copy_on_episode_end": (cfg.algo.target_update.copy_on_episode_end, False),
     }
+    if loss not in STACKED_ACTOR_CRITICS:  # no stacked update of theirs yet
+        wrong["train.learner"] = (cfg.train.learner, "torchrl")
     for key, (value, expected) in wrong.items():
         if value != expected:
             raise ConfigError(f"{key}: {value} with algo '{cfg.algo.name}' ({loss}); expected {expected}")

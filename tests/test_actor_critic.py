@@ -51,7 +51,9 @@ def _population(root: Path, algo: str, seeds: list[int], extra: list[str] | None
     return root
 
 
-def _killed_after_a_checkpoint_and_resumed(root: Path, algo: str, monkeypatch: pytest.MonkeyPatch) -> Path:
+def _killed_after_a_checkpoint_and_resumed(
+    root: Path, algo: str, monkeypatch: pytest.MonkeyPatch, extra: list[str] | None = None
+) -> Path:
     """A population [1, 2] killed right after its first checkpoint round (mid-run), then resumed."""
     save = Population.save
 
@@ -61,11 +63,11 @@ def _killed_after_a_checkpoint_and_resumed(root: Path, algo: str, monkeypatch: p
 
     monkeypatch.setattr(Population, "save", save_then_die)
     with pytest.raises(KeyboardInterrupt):
-        _population(root, algo, [1, 2])
+        _population(root, algo, [1, 2], extra)
     monkeypatch.setattr(Population, "save", save)
     assert not list(root.glob("*/results.json"))
     assert torch.load(root / f"{algo}_1" / "checkpoint.pt", weights_only=True)["counters"]["frames"] < 160
-    return _population(root, algo, [1, 2], ["resume=true"])
+    return _population(root, algo, [1, 2], [*(extra or []), "resume=true"])
 
 
 def _beside_is_alone(root: Path, algo: str) -> Path:
@@ -189,11 +191,18 @@ def _a_crafted_actor_critic_config_is_refused_unquoted(checkpoint: Path, tmp_pat
         assert "\n" not in str(error.value) and "evil" not in str(error.value)
 
 
-@pytest.mark.slow  # SAC's resume is in the default suite: the same learner and checkpoint keys
-@pytest.mark.parametrize("algo", ["td3", "ddpg"])
-def test_td3_and_ddpg_resume_exactly(algo: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    whole = _population(tmp_path / "whole", algo, [1, 2])
-    resumed = _killed_after_a_checkpoint_and_resumed(tmp_path / "killed", algo, monkeypatch)
+@pytest.mark.parametrize(
+    ("algo", "learner"),
+    [
+        ("td3", "stacked"),
+        pytest.param("ddpg", "stacked", marks=pytest.mark.slow),  # the same learner as TD3's, with DDPG's loss
+        pytest.param("td3", "torchrl", marks=pytest.mark.slow),  # SAC's resume tests this learner's keys
+    ],
+)
+def test_td3_and_ddpg_resume_exactly(algo: str, learner: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    extra = [f"train.learner={learner}"]
+    whole = _population(tmp_path / "whole", algo, [1, 2], extra)
+    resumed = _killed_after_a_checkpoint_and_resumed(tmp_path / "killed", algo, monkeypatch, extra)
     for seed in (1, 2):
         same_run(whole / f"{algo}_{seed}", resumed / f"{algo}_{seed}")
 

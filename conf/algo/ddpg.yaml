@@ -11,3 +11,7 @@ algo:
   name: ddpg
   actor_critic:
     loss: ddpg
+optim:
+  weight_decay: 1.0e-4  # sota ddpg/config.yaml's, on actor and critic
+train:
+  learner: stacked  # every member in one update (tb3rl/population/stacked_actor_critic.py)

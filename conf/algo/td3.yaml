@@ -12,3 +12,7 @@ algo:
   actor_critic:
     loss: td3
     policy_delay: 2
+optim:
+  eps: 1.0e-4  # sota td3/config.yaml's adam_eps
+train:
+  learner: stacked  # every member in one update (tb3rl/population/stacked_actor_critic.py)

@@ -24,6 +24,7 @@ from torchrl.objectives.value.functional import td0_return_estimate
 
 from tb3rl.config import AlgoConfig, ExplorationConfig, OptimConfig
 from tb3rl.population.learner import Learner
+from tb3rl.training.factories import make_optimizer
 from tb3rl.training.nstep import STEPS_KEY
 
 
@@ -209,6 +210,41 @@ def _squared_norms(stacked: Tensor) -> Tensor:
     return torch.bmm(rows[:, None], rows[:, :, None]).view(-1)[: stacked.shape[0]]
 
 
+def clip_per_member(grads: Sequence[Tensor], max_norm: float) -> None:
+    """torch.nn.utils.clip_grad_norm_ per member of stacked gradients: each member's own total norm and
+    coefficient."""
+    norms = torch.stack([_squared_norms(g) for g in grads]).sum(0).sqrt()
+    coefficient = (max_norm / (norms + 1e-6)).clamp(max=1.0)
+    for g in grads:
+        g.mul_(_per_member(g, coefficient))
+
+
+def adam_member_state(optimizer: torch.optim.Adam, params: Sequence[Tensor], member: int) -> dict[str, list]:
+    """Member ``member``'s rows of a stacked Adam's moments, and each parameter's step count (shared by all
+    members); None where a parameter has had no step yet."""
+    adam = [optimizer.state.get(param, {}) for param in params]
+    return {
+        "step": [float(s["step"]) if s else 0.0 for s in adam],
+        "exp_avg": [s["exp_avg"][member].clone() if s else None for s in adam],
+        "exp_avg_sq": [s["exp_avg_sq"][member].clone() if s else None for s in adam],
+    }
+
+
+def load_adam_members(optimizer: torch.optim.Adam, states: Sequence[dict[str, list]]) -> None:
+    """Every member's ``adam_member_state`` back into the stacked Adam, in member order."""
+    saved, first = optimizer.state_dict(), states[0]
+    saved["state"] = {
+        i: {
+            "step": torch.tensor(first["step"][i]),
+            "exp_avg": torch.stack([s["exp_avg"][i] for s in states]),
+            "exp_avg_sq": torch.stack([s["exp_avg_sq"][i] for s in states]),
+        }
+        for i in range(len(first["exp_avg"]))
+        if first["exp_avg"][i] is not None
+    }
+    optimizer.load_state_dict(saved)
+
+
 def _per_member(tensor: Tensor, values: Tensor) -> Tensor:
     """``values`` [P] shaped to broadcast over a stacked tensor [P, ...]."""
     return values.view(-1, *([1] * (tensor.dim() - 1)))
@@ -251,7 +287,7 @@ class StackedLearner(Learner):
         self.target = [p.detach().clone() for p in self.params]
         self.target_noise = [n.clone() for n in network.noise]
         self._target_weights: Sequence[Tensor] | None = None  # built once per target change (noisy layers)
-        self.optimizer = torch.optim.Adam(self.params, lr=optim.lr, fused=optim.fused)
+        self.optimizer = make_optimizer(optim, self.params)
 
     # ------------------------------------------------------------------ acting
 
@@ -373,7 +409,7 @@ class StackedLearner(Learner):
         self.optimizer.zero_grad(set_to_none=True)
         loss.sum().backward()
         if self.optim_cfg.max_grad_norm is not None:
-            self._clip_per_member(self.optim_cfg.max_grad_norm)
+            clip_per_member([p.grad for p in self.params if p.grad is not None], self.optim_cfg.max_grad_norm)
         self.optimizer.step()
         self.network.weights_changed()
         self.updates += 1
@@ -381,14 +417,6 @@ class StackedLearner(Learner):
         if self.network.noisy:
             self.network.resample_noise(self.noise_streams)
         return loss.detach()
-
-    def _clip_per_member(self, max_norm: float) -> None:
-        """torch.nn.utils.clip_grad_norm_ per member: each member's own total norm and coefficient."""
-        grads = [p.grad for p in self.params if p.grad is not None]
-        norms = torch.stack([_squared_norms(g) for g in grads]).sum(0).sqrt()
-        coefficient = (max_norm / (norms + 1e-6)).clamp(max=1.0)
-        for g in grads:
-            g.mul_(_per_member(g, coefficient))
 
     def _follow_target(self) -> None:
         target = self.algo.target_update
@@ -417,17 +445,12 @@ class StackedLearner(Learner):
         return self.network.member_state(member, self.template)
 
     def member_state(self, member: int) -> dict[str, Any]:
-        adam = [self.optimizer.state.get(param, {}) for param in self.params]
         return {
             "network": [param.detach()[member].clone() for param in self.params],
             "target": [target[member].clone() for target in self.target],
             "noise": [noise[member].clone() for noise in self.network.noise],  # noisy layers' draws
             "target_noise": [noise[member].clone() for noise in self.target_noise],
-            "optimizer": {
-                "step": [float(s["step"]) if s else 0.0 for s in adam],
-                "exp_avg": [s["exp_avg"][member].clone() if s else None for s in adam],
-                "exp_avg_sq": [s["exp_avg_sq"][member].clone() if s else None for s in adam],
-            },
+            "optimizer": adam_member_state(self.optimizer, self.params, member),
             "epsilon": self.epsilon[member].clone(),
             "updates": self.updates,
         }
@@ -441,16 +464,6 @@ class StackedLearner(Learner):
                 for i, buffer in enumerate(buffers):
                     buffer.copy_(torch.stack([s[key][i] for s in states]))
         self.weights_changed()
-        if states[0]["optimizer"]["exp_avg"][0] is not None:
-            saved = self.optimizer.state_dict()
-            saved["state"] = {
-                i: {
-                    "step": torch.tensor(states[0]["optimizer"]["step"][i]),
-                    "exp_avg": torch.stack([s["optimizer"]["exp_avg"][i] for s in states]),
-                    "exp_avg_sq": torch.stack([s["optimizer"]["exp_avg_sq"][i] for s in states]),
-                }
-                for i in range(len(self.params))
-            }
-            self.optimizer.load_state_dict(saved)
+        load_adam_members(self.optimizer, [s["optimizer"] for s in states])
         self.epsilon = torch.stack([s["epsilon"] for s in states]).to(self.epsilon.device)
         self.updates = states[0]["updates"]

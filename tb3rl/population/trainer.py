@@ -37,6 +37,7 @@ from tb3rl.population.loss_learner import LossModuleLearner
 from tb3rl.population.memory import check_population_fits
 from tb3rl.population.replay import StackedPrioritizedReplay, StackedReplay, uniform
 from tb3rl.population.stacked import StackedLearner, StackedQNetwork
+from tb3rl.population.stacked_actor_critic import StackedActorCriticLearner
 from tb3rl.seeding import AGENT_STREAM, EVAL_STREAM, generators
 from tb3rl.training import actor_critic, factories
 from tb3rl.training.checkpoint import (
@@ -285,13 +286,23 @@ class Population:
         """``train.learner``'s learner (tb3rl.population.learner): the members' networks, targets,
         optimisers and epsilon, each member's initial weights drawn as a run alone draws them."""
         optim, exploration = OmegaConf.to_object(self.cfg.optim), OmegaConf.to_object(self.cfg.exploration)
-        if self.train_cfg.learner == "torchrl":
+        if self.train_cfg.learner == "torchrl" or self.algo.actor_critic.loss:
             make = actor_critic.make_parts if self.algo.actor_critic.loss else factories.make_q_parts
             parts = []
             for member in self.members:
                 torch.manual_seed(member.cfg.seed)
                 parts.append(make(member.cfg.algo, self.cfg.network, optim, self.env, self.device))
-            return LossModuleLearner(parts, self.cfg.network, optim, exploration, self.agent_streams)
+            if self.train_cfg.learner == "torchrl":
+                return LossModuleLearner(parts, self.cfg.network, optim, exploration, self.agent_streams)
+            space = self.env.action_spec_unbatched.to(self.device).space
+            activation = factories.activation_class(self.cfg.network.activation)
+            streams = self.agent_streams
+            learner = StackedActorCriticLearner(
+                parts, self.algo, optim, exploration, streams, activation, (space.low, space.high)
+            )
+            for network in (learner.actor, learner.critics[0]):  # the critics share one shape
+                self._warn_unless_invariant(network)
+            return learner
         template = factories.make_actor(self.cfg.network, self.env, self.device, self.cfg.algo)  # one member's layout
         network = self._stacked_network(self.nav_env.observation_spec["observation"].shape[-1])
         # C51's loss selects the next action with the online network too: three forwards, as DDQN's
@@ -325,12 +336,18 @@ class Population:
         activation = factories.activation_class(self.cfg.network.activation)
         network = self.cfg.network
         stacked = StackedQNetwork(networks, activation, network.dropout, network.head).to(self.device)
-        if self.device.type == "cpu":  # the BLAS paths tb3rl.numerics pins
-            sizes = (num_inputs, *(w.shape[-1] for w in stacked.layer_weights()))
-            warning = invariance_warning(sizes, self.cfg.replay_buffer.batch_size, self.size)
-            if warning:
-                print(warning, file=sys.stderr)
+        self._warn_unless_invariant(stacked)
         return stacked
+
+    def _warn_unless_invariant(self, network: StackedQNetwork) -> None:
+        """One line on stderr where the BLAS paths tb3rl.numerics pins would make a member's numbers depend on
+        its mates at this network's shapes on this CPU."""
+        if self.device.type != "cpu":
+            return
+        sizes = (network.in_rows[0] - 1, *(w.shape[-1] for w in network.layer_weights()))
+        warning = invariance_warning(sizes, self.cfg.replay_buffer.batch_size, self.size)
+        if warning:
+            print(warning, file=sys.stderr)
 
     def _start_logging(self, member: Member) -> None:
         member.logger = RunLogger(member.run_dir, self.cfg.logger)

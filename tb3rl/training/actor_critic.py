@@ -117,7 +117,8 @@ def make_parts(
     loss.make_value_estimator(gamma=algo.gamma)
     updater = SoftUpdate(loss, tau=algo.target_update.tau)
     actor_every = ac.policy_delay if ac.loss == "td3" else 1
-    return factories.LossParts(acting, greedy, loss, updater, factories.make_optimizer(optim, loss), actor_every)
+    optimizer = factories.make_optimizer(optim, loss.parameters())
+    return factories.LossParts(acting, greedy, loss, updater, optimizer, actor_every)
 
 
 def _discrete_sac_parts(
@@ -150,4 +151,4 @@ def _discrete_sac_parts(
     )
     loss.make_value_estimator(gamma=algo.gamma)
     updater = SoftUpdate(loss, tau=algo.target_update.tau)
-    return factories.LossParts(acting, greedy, loss, updater, factories.make_optimizer(optim, loss))
+    return factories.LossParts(acting, greedy, loss, updater, factories.make_optimizer(optim, loss.parameters()))

@@ -6,6 +6,7 @@ Shapes always come from the environment's specs, never from hand-typed numbers.
 from __future__ import annotations
 
 import functools
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import torch
@@ -149,7 +150,7 @@ def make_q_parts(
 def q_parts(algo: AlgoConfig, optim: OptimConfig, actor: QValueActor | DistributionalQValueActor) -> LossParts:
     """The loss, target updater and Adam of a Q-learning member around its actor."""
     loss = make_loss(algo, actor)
-    return LossParts(actor, actor, loss, make_target_updater(algo, loss), make_optimizer(optim, loss))
+    return LossParts(actor, actor, loss, make_target_updater(algo, loss), make_optimizer(optim, loss.parameters()))
 
 
 def make_target_updater(config: AlgoConfig, loss: DQNLoss) -> TargetNetUpdater:
@@ -171,10 +172,13 @@ def copy_target(loss: DQNLoss) -> None:
     loss.target_value_network_params.data.update_(loss.value_network_params.data)
 
 
-def make_optimizer(config: OptimConfig, loss: LossModule) -> torch.optim.Optimizer:
-    """One Adam over every parameter of the loss (SAC's actor, critics and temperature at one rate, as
-    TorchRL's sota SAC steps its three Adams); a parameter without a gradient in an update is left alone."""
-    return torch.optim.Adam(loss.parameters(), lr=config.lr, fused=config.fused)
+def make_optimizer(config: OptimConfig, parameters: Iterable[torch.Tensor]) -> torch.optim.Adam:
+    """One Adam over ``parameters`` (a loss's: SAC's actor, critics and temperature at one rate, as TorchRL's
+    sota SAC steps its three Adams; or a stacked learner's); a parameter without a gradient in an update is
+    left alone."""
+    return torch.optim.Adam(
+        parameters, lr=config.lr, eps=config.eps, weight_decay=config.weight_decay, fused=config.fused
+    )
 
 
 def make_collector(

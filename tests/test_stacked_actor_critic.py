@@ -1,0 +1,86 @@
+"""The stacked TD3 and DDPG update against the same members updated one by one with TorchRL's loss modules."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from tb3rl.envs.nav_env import make_env
+from tb3rl.population.loss_learner import LossModuleLearner
+from tb3rl.population.stacked_actor_critic import StackedActorCriticLearner, _linears
+from tb3rl.training import actor_critic
+from tb3rl.training.nstep import STEPS_KEY
+
+from .helpers import compose_run
+
+MEMBERS, BATCH = 3, 32
+
+
+def _batch(g: torch.Generator, n_step: int) -> TensorDict:
+    shape = (MEMBERS, BATCH)
+    batch = TensorDict(
+        {
+            "observation": torch.randn(*shape, 26, generator=g),
+            "action": torch.rand(*shape, 1, generator=g) * 3 - 1.5,
+            ("next", "observation"): torch.randn(*shape, 26, generator=g),
+            ("next", "reward"): torch.randn(*shape, 1, generator=g),
+            ("next", "terminated"): torch.rand(*shape, 1, generator=g) < 0.2,
+        },
+        batch_size=shape,
+    )
+    batch["next", "done"] = batch["next", "terminated"]
+    if n_step > 1:
+        batch[STEPS_KEY] = torch.randint(1, n_step + 1, (*shape, 1), generator=g).float()
+    return batch
+
+
+def _streams() -> list[torch.Generator]:
+    return [torch.Generator().manual_seed(10 + p) for p in range(MEMBERS)]
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        ["algo=td3"],
+        ["algo=td3", "optim.max_grad_norm=0.5", "algo.n_step=3"],
+        ["algo=ddpg", "optim.max_grad_norm=0.5"],  # with its weight decay (and TD3 its Adam eps)
+    ],
+)
+def test_stacked_update_equals_each_members_torchrl_loss(overrides: list[str]) -> None:
+    """Acting, greedy commands, losses, online and target weights after six updates (TD3: three actor and
+    target steps, six critic steps; clipped gradients, n-step targets) agree to rounding."""
+    cfg = compose_run(overrides)
+    env = make_env("first", num_envs=1, actions="continuous")
+    parts = []
+    for seed in range(MEMBERS):
+        torch.manual_seed(seed)
+        parts.append(actor_critic.make_parts(cfg.algo, cfg.network, cfg.optim, env, torch.device("cpu")))
+    space = env.action_spec_unbatched.space
+    stacked = StackedActorCriticLearner(
+        parts, cfg.algo, cfg.optim, cfg.exploration, _streams(), torch.nn.ReLU, (space.low, space.high)
+    )  # copies the members' weights
+    reference = LossModuleLearner(parts, cfg.network, cfg.optim, cfg.exploration, _streams())
+    g = torch.Generator().manual_seed(1)
+    for _ in range(6):
+        batch = _batch(g, cfg.algo.n_step)
+        acting = stacked.acting_actions(batch["observation"], torch.empty(MEMBERS, BATCH, 0))
+        assert torch.allclose(acting, reference.acting_actions(batch["observation"], None), atol=1e-5)
+        assert acting.abs().max() <= 1.5
+        losses = stacked.update(batch, None)
+        assert torch.allclose(losses, reference.update(batch, None), rtol=1e-4, atol=1e-5)
+    members = torch.tensor([2, 0])
+    greedy = stacked.greedy_actions(batch["observation"][:2], members)
+    assert torch.allclose(greedy, reference.greedy_actions(batch["observation"][:2], members), atol=1e-5)
+    for p, part in enumerate(parts):
+        for key, value in part.greedy.state_dict().items():
+            assert torch.allclose(stacked.actor_state(p)[key], value, atol=1e-5), (p, key)
+        loss = part.loss
+        critics = [loss.qvalue_network_params[c] for c in range(2)] if stacked.td3 else [loss.value_network_params]
+        for c, params in enumerate(critics):
+            template = _linears(params)
+            for key, value in stacked.critics[c].member_state(p, template).items():
+                assert torch.allclose(value, _linears(params).state_dict()[key], atol=1e-5), (p, c, key)
+        target_first_layer = loss.target_actor_network_params["module", "0", "0", "weight"].T
+        assert torch.allclose(stacked.target[0][p, :26], target_first_layer, atol=1e-5)
+        assert not torch.equal(target_first_layer, part.greedy.state_dict()["module.0.0.weight"].T)
