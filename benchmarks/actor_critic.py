@@ -41,9 +41,8 @@ def agent_steps_per_second(entry: str, frames: int, members: int, folder: Path) 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument(
-        "--algos", nargs="+", default=["ddqn", "sac", "td3", "td3:torchrl", "ddpg", "ddpg:torchrl", "sac_discrete"]
-    )
+    algos = ["ddqn", "sac", "sac:torchrl", "td3", "td3:torchrl", "ddpg", "ddpg:torchrl", "sac_discrete"]
+    parser.add_argument("--algos", nargs="+", default=algos)
     parser.add_argument("--frames", type=int, default=3000)
     parser.add_argument("--members", type=int, default=1)
     parser.add_argument("--runs", type=int, default=15, help="runs an algorithm in the study (3 worlds x 5 seeds)")
@@ -51,6 +50,9 @@ def main() -> None:
     args = parser.parse_args()
     if args.frames < 1 or args.members < 1 or args.runs < 1 or args.steps_per_run <= 0:
         parser.error("--frames, --members, --runs and --steps-per-run must be positive")
+    from tb3rl.numerics import pin_numerics
+
+    pin_numerics()  # the trainer's default BLAS and ATen paths, before torch loads
     rates = {}
     with tempfile.TemporaryDirectory() as folder:
         for algo in args.algos:

@@ -76,7 +76,7 @@ class ActorCriticConfig:
     # discrete SAC's target entropy as a fraction of the uniform policy's (TorchRL's DiscreteSACLoss)
     target_entropy_weight: float = bounded(0.98, 0.0, 1.0)
     num_qvalue_nets: int = bounded(2, 1, 16)  # SAC and TD3's critics, the minimum of which is the target
-    # TD3's target smoothing and TD3/DDPG's Gaussian acting noise, as fractions of the largest command
+    # TD3's target smoothing and TD3/DDPG's Gaussian acting noise, as fractions of each command's half-range
     policy_noise: float = bounded(0.2, 0.0, 10.0)
     noise_clip: float = bounded(0.5, 0.0, 10.0)
     exploration_noise: float = bounded(0.1, 0.0, 10.0)
@@ -263,7 +263,7 @@ def check_distributional(algo: Any, network: Any) -> None:
 
 
 ACTOR_CRITIC_LOSSES = ("sac", "td3", "ddpg", "sac_discrete")
-STACKED_ACTOR_CRITICS = ("td3", "ddpg")  # train.learner=stacked: tb3rl.population.stacked_actor_critic
+STACKED_ACTOR_CRITICS = ("sac", "td3", "ddpg")  # train.learner=stacked: tb3rl.population.stacked_actor_critic
 
 
 def check_actor_critic(cfg: Any) -> None:
@@ -273,14 +273,14 @@ def check_actor_critic(cfg: Any) -> None:
     if loss is None:
         if continuous:
             raise ConfigError(
-                f"env.actions: 'continuous' needs an actor-critic algorithm (algo=sac, td3 or ddpg); "
+                f"env.actions: '{cfg.env.actions}' needs an actor-critic algorithm (algo=sac, td3 or ddpg); "
                 f"algo '{cfg.algo.name}' takes discrete actions"
             )
         return
     if loss not in ACTOR_CRITIC_LOSSES:
         raise ConfigError(f"algo.actor_critic.loss: unknown '{loss}' (expected one of {list(ACTOR_CRITIC_LOSSES)})")
+    commands = ("discrete",) if loss == "sac_discrete" else ("continuous", "twist")
     wrong = {
-        "env.actions": (cfg.env.actions, "discrete" if loss == "sac_discrete" else "continuous"),
         "network.head": (cfg.network.head, "q"),
         "network.noisy": (cfg.network.noisy, False),
         "network.dropout": (cfg.network.dropout, 0.0),
@@ -291,6 +291,9 @@ def check_actor_critic(cfg: Any) -> None:
     }
     if loss not in STACKED_ACTOR_CRITICS:  # no stacked update of theirs yet
         wrong["train.learner"] = (cfg.train.learner, "torchrl")
+    if cfg.env.actions not in commands:
+        expected = " or ".join(commands)
+        raise ConfigError(f"env.actions: {cfg.env.actions} with algo '{cfg.algo.name}' ({loss}); expected {expected}")
     for key, (value, expected) in wrong.items():
         if value != expected:
             raise ConfigError(f"{key}: {value} with algo '{cfg.algo.name}' ({loss}); expected {expected}")

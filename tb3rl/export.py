@@ -28,8 +28,9 @@ from tb3rl.files import refuse_links, write_text_atomic
 
 FORMATS = {"torchscript": "policy.pt", "onnx": "policy.onnx"}
 # policy.json's layout; 2: the outputs include the validity flag; 3: history; 4: actions.kind (continuous commands)
-POLICY_FORMAT_VERSION = 4
-READABLE_FORMAT_VERSIONS = (2, 3, 4)  # a version 2 file's observation is one frame; before 4, discrete actions
+POLICY_FORMAT_VERSION = 5
+# a version 2 file's observation is one frame; before 4, discrete actions; before 5, no twist commands
+READABLE_FORMAT_VERSIONS = (2, 3, 4, 5)
 STOP_ACTION = -1  # an invalid row's action: zero linear and angular velocity
 
 
@@ -52,7 +53,8 @@ class GreedyPolicy(nn.Module):
 
 
 class CommandPolicy(nn.Module):
-    """An actor-critic's deterministic actor -> (angular command [B, 1], validity flag [B])."""
+    """An actor-critic's deterministic actor -> (command [B, 1] in rad/s, or a twist's [B, 2] in m/s and rad/s;
+    validity flag [B])."""
 
     def __init__(self, actor: nn.Module) -> None:
         super().__init__()
@@ -67,9 +69,11 @@ class CommandPolicy(nn.Module):
 def _outputs(env_config: Any, algo: Any) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
     """policy.json's ``outputs``, ``invalid_rows`` and ``actions`` for discrete actions or continuous commands."""
     if env_config.continuous:
-        outputs = {"command": [None, 1], "valid": [None]}
+        outputs = {"command": [None, len(env_config.command_bounds[0])], "valid": [None]}
         invalid = {"when": "an observation or command that is not finite", "valid": False, "command": 0.0}
-        actions = {"kind": "continuous", "angular_range_rad_s": list(env_config.angular_range)}
+        actions = {"kind": env_config.actions, "angular_range_rad_s": list(env_config.angular_range)}
+        if env_config.twist:  # the command's columns: [linear, angular]
+            actions["linear_range_m_s"] = list(env_config.linear_range)
     else:
         outputs = {"q_values": [None, len(env_config.angular_velocities)], "action": [None], "valid": [None]}
         invalid = {"when": "an observation or Q-value that is not finite", "valid": False, "action": STOP_ACTION}

@@ -25,6 +25,7 @@ def beam_angles(num_beams: int = NUM_BEAMS) -> list[float]:
 
 
 LINEAR_VELOCITY = 0.15  # m/s, fixed forward speed (paper)
+MAX_LINEAR_VELOCITY = 0.22  # m/s, the Burger's limit (ROBOTIS specification)
 ANGULAR_VELOCITIES = (-1.5, -0.75, 0.0, 0.75, 1.5)  # rad/s for actions 0..4 (paper Table "actions")
 CONTROL_DT = 0.2  # s, one step waits for the next 5 Hz LDS scan
 PHYSICS_SUBSTEPS = 10  # physics steps per control step (20 ms each)

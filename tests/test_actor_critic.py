@@ -248,10 +248,13 @@ def test_td3_moves_its_actor_and_targets_every_second_update_and_its_critics_eve
 @pytest.mark.parametrize(
     ("overrides", "message"),
     [
-        (["algo=sac", "train.learner=stacked"], r"^train\.learner: stacked with algo 'sac' \(sac\); expected torchrl$"),
+        (
+            ["algo=sac_discrete", "train.learner=stacked"],
+            r"^train\.learner: stacked with algo 'sac_discrete' \(sac_discrete\); expected torchrl$",
+        ),
         (
             ["algo=td3", "env.actions=discrete"],
-            r"^env\.actions: discrete with algo 'td3' \(td3\); expected continuous$",
+            r"^env\.actions: discrete with algo 'td3' \(td3\); expected continuous or twist$",
         ),
         (
             ["algo=sac_discrete", "env.actions=continuous"],
@@ -269,3 +272,34 @@ def test_what_the_actor_critic_learner_does_not_train_is_refused_in_one_line(
     with pytest.raises(ConfigError, match=message) as error:
         check_run_config(compose_run(overrides))
     assert "\n" not in str(error.value)
+
+
+def test_a_twist_policy_trains_evaluates_exports_and_drives_both_velocities(tmp_path: Path) -> None:
+    """env.actions=twist with TD3: the replay holds [linear, angular] commands within their ranges (random
+    ones first), the checkpoint's actor gives both, the export says so and the bridge drives both, clipped."""
+    run = _population(tmp_path / "run", "td3", [1], ["env.actions=twist"])
+    rows = torch.load(run / "td3_1" / "checkpoint.pt", weights_only=True)["buffer"]["rows"]["action"]
+    linear, angular = rows[..., 0], rows[..., 1]
+    assert 0 <= linear.min() < 0.05 and 0.17 < linear.max() <= 0.22 and angular.abs().max() <= 1.5
+    agent = load_actor(run / "td3_1" / "checkpoint.pt", torch.device("cpu"))
+    observation = torch.rand(7, 26, generator=torch.Generator().manual_seed(0)) * 2.5
+    with torch.no_grad():
+        command = agent.actor(TensorDict({"observation": observation}, [7]))["action"]
+    assert command.shape == (7, 2) and command[:, 0].min() >= 0 and command[:, 0].max() <= 0.22
+    written = export_policy(run / "td3_1" / "checkpoint.pt", tmp_path / "export", "torchscript")
+    meta = json.loads(written["metadata"].read_text())
+    assert meta["actions"]["kind"] == "twist" and meta["actions"]["linear_range_m_s"] == [0.0, 0.22]
+    assert meta["outputs"]["command"] == [None, 2]
+    policy, contract = policy_from_checkpoint(run / "td3_1" / "checkpoint.pt")
+    assert contract.linear_range == (0.0, 0.22)
+    outputs, angular_command = policy(observation[0].numpy())
+    assert np.allclose(outputs, command[0].numpy(), atol=1e-6) and angular_command == pytest.approx(
+        float(command[0, 1])
+    )
+    for twist, expected in (([0.1, 0.5], (0.1, 0.5)), ([0.9, -9.0], (0.22, -1.5)), ([-0.3, 0.0], (0.0, 0.0))):
+        driver = Driver(lambda _, t=twist: (np.float32(t), t[1]), contract)
+        driver.set_goal([2.0, 0.0])
+        driver.on_odom(Odom(0.0, 0.0, 0.0), 0.0)
+        driver.on_scan(lds01([2.0] * 360), 0.0)
+        step = driver.step(0.0)
+        assert (step.linear, step.angular) == pytest.approx(expected) and step.reason == "policy"

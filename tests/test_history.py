@@ -18,6 +18,7 @@ from tb3rl.bridge.core import Contract, Driver, Odom, Scan
 from tb3rl.envs.config import EnvConfig, env_config_from
 from tb3rl.envs.nav_env import make_env
 from tb3rl.errors import ConfigError
+from tb3rl.export import POLICY_FORMAT_VERSION
 from tb3rl.history import History
 from tb3rl.training.job import train_job
 
@@ -153,7 +154,7 @@ def test_a_run_with_history_trains_evaluates_exports_and_resumes_exactly(
     checkpoint = tmp_path / "whole" / "checkpoint.pt"
     paths = export_policy(checkpoint, tmp_path / "export", "torchscript")
     meta = json.loads(paths["metadata"].read_text())
-    assert meta["format_version"] == 4 and meta["inputs"]["observation"] == [None, 78]
+    assert meta["format_version"] == POLICY_FORMAT_VERSION and meta["inputs"]["observation"] == [None, 78]
     assert meta["history"]["kind"] == "frames" and meta["history"]["frames"] == 3
     assert Contract.from_metadata(meta).history == History(3)
     _, contract = policy_from_checkpoint(checkpoint)

@@ -402,8 +402,6 @@ def test_a_rainbow_part_in_a_population_is_independent_and_resumes_exactly(
     assert state["n_step"] is None if cfg.algo.n_step == 1 else len(state["n_step"]) == cfg.algo.n_step
     if cfg.replay_buffer.prioritized:
         assert state["buffer"]["priorities"]["sum"].std() > 0  # the updates rewrote them
-    if cfg.network.noisy and cfg.train.learner == "stacked":  # online noise redrawn since the target's last copy
-        assert len(state["noise"]) == 3 and not torch.equal(state["noise"][0], state["target_noise"][0])
     save, saves = Population.save, []
     # the tiny run's noisy greedy robots all time out together: no checkpoint falls inside an episode
     mid_episode = not cfg.network.noisy
@@ -420,8 +418,14 @@ def test_a_rainbow_part_in_a_population_is_independent_and_resumes_exactly(
         _population(tmp_path / "killed", [1, 2], list(algos), extra=extra)
     monkeypatch.setattr(Population, "save", save)
     assert not list((tmp_path / "killed").glob("*/results.json"))
-    cut = torch.load(tmp_path / "killed" / second / "checkpoint.pt", weights_only=True)["episodes_in_flight"]
-    assert cut["step_count"].item() > 0 or not mid_episode  # at its mate's episode end, in the middle of its own
+    cut = torch.load(tmp_path / "killed" / second / "checkpoint.pt", weights_only=True)
+    # at its mate's episode end, in the middle of its own
+    assert cut["episodes_in_flight"]["step_count"].item() > 0 or not mid_episode
+    if cfg.network.noisy and cfg.train.learner == "stacked":
+        # the checkpoints hold the noise as the updates redraw it (this one and the final one differ), and
+        # the target's as the episode-end copies left it; the resume below must restore both
+        assert len(cut["noise"]) == len(cut["target_noise"]) == 3
+        assert not torch.equal(cut["noise"][0], state["noise"][0])
     resumed = _population(tmp_path / "killed", [1, 2], list(algos), extra=[*extra, "resume=true"])
     for name in (first, second):
         same_run(whole / name, resumed / name)

@@ -1,4 +1,4 @@
-"""The stacked TD3 and DDPG update against the same members updated one by one with TorchRL's loss modules."""
+"""The stacked SAC, TD3 and DDPG update against the same members updated one by one with TorchRL's loss modules."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from tensordict import TensorDict
 
 from tb3rl.envs.nav_env import make_env
 from tb3rl.population.loss_learner import LossModuleLearner
-from tb3rl.population.stacked_actor_critic import StackedActorCriticLearner, _linears
+from tb3rl.population.stacked_actor_critic import StackedActorCriticLearner, StackedSACLearner, _linears
 from tb3rl.training import actor_critic
 from tb3rl.training.nstep import STEPS_KEY
 
@@ -17,12 +17,12 @@ from .helpers import compose_run
 MEMBERS, BATCH = 3, 32
 
 
-def _batch(g: torch.Generator, n_step: int) -> TensorDict:
+def _batch(g: torch.Generator, n_step: int, low: torch.Tensor, high: torch.Tensor) -> TensorDict:
     shape = (MEMBERS, BATCH)
     batch = TensorDict(
         {
             "observation": torch.randn(*shape, 26, generator=g),
-            "action": torch.rand(*shape, 1, generator=g) * 3 - 1.5,
+            "action": low + torch.rand(*shape, low.numel(), generator=g) * (high - low),
             ("next", "observation"): torch.randn(*shape, 26, generator=g),
             ("next", "reward"): torch.randn(*shape, 1, generator=g),
             ("next", "terminated"): torch.rand(*shape, 1, generator=g) < 0.2,
@@ -45,42 +45,58 @@ def _streams() -> list[torch.Generator]:
         ["algo=td3"],
         ["algo=td3", "optim.max_grad_norm=0.5", "algo.n_step=3"],
         ["algo=ddpg", "optim.max_grad_norm=0.5"],  # with its weight decay (and TD3 its Adam eps)
+        ["algo=sac", "optim.max_grad_norm=0.5"],
+        ["algo=sac", "algo.n_step=3", "algo.actor_critic.alpha_init=0.2"],
+        ["algo=sac", "env.actions=twist"],  # [linear, angular] commands, each its own range
+        ["algo=td3", "env.actions=twist"],
     ],
 )
 def test_stacked_update_equals_each_members_torchrl_loss(overrides: list[str]) -> None:
     """Acting, greedy commands, losses, online and target weights after six updates (TD3: three actor and
-    target steps, six critic steps; clipped gradients, n-step targets) agree to rounding."""
+    target steps, six critic steps; SAC: its temperature too; clipped gradients, n-step targets) agree to
+    rounding."""
     cfg = compose_run(overrides)
-    env = make_env("first", num_envs=1, actions="continuous")
+    env = make_env("first", num_envs=1, actions=cfg.env.actions)
     parts = []
     for seed in range(MEMBERS):
         torch.manual_seed(seed)
         parts.append(actor_critic.make_parts(cfg.algo, cfg.network, cfg.optim, env, torch.device("cpu")))
     space = env.action_spec_unbatched.space
-    stacked = StackedActorCriticLearner(
-        parts, cfg.algo, cfg.optim, cfg.exploration, _streams(), torch.nn.ReLU, (space.low, space.high)
-    )  # copies the members' weights
+    learner = StackedSACLearner if cfg.algo.actor_critic.loss == "sac" else StackedActorCriticLearner
+    stacked = learner(parts, cfg.algo, cfg.optim, cfg.exploration, _streams(), torch.nn.ReLU, (space.low, space.high))
     reference = LossModuleLearner(parts, cfg.network, cfg.optim, cfg.exploration, _streams())
     g = torch.Generator().manual_seed(1)
     for _ in range(6):
-        batch = _batch(g, cfg.algo.n_step)
+        batch = _batch(g, cfg.algo.n_step, space.low, space.high)
         acting = stacked.acting_actions(batch["observation"], torch.empty(MEMBERS, BATCH, 0))
         assert torch.allclose(acting, reference.acting_actions(batch["observation"], None), atol=1e-5)
-        assert acting.abs().max() <= 1.5
+        assert (space.low <= acting).all() and (acting <= space.high).all()
         losses = stacked.update(batch, None)
         assert torch.allclose(losses, reference.update(batch, None), rtol=1e-4, atol=1e-5)
     members = torch.tensor([2, 0])
     greedy = stacked.greedy_actions(batch["observation"][:2], members)
     assert torch.allclose(greedy, reference.greedy_actions(batch["observation"][:2], members), atol=1e-5)
     for p, part in enumerate(parts):
+        _same_member(stacked, part.loss, p)
         for key, value in part.greedy.state_dict().items():
             assert torch.allclose(stacked.actor_state(p)[key], value, atol=1e-5), (p, key)
-        loss = part.loss
-        critics = [loss.qvalue_network_params[c] for c in range(2)] if stacked.td3 else [loss.value_network_params]
-        for c, params in enumerate(critics):
-            template = _linears(params)
-            for key, value in stacked.critics[c].member_state(p, template).items():
-                assert torch.allclose(value, _linears(params).state_dict()[key], atol=1e-5), (p, c, key)
-        target_first_layer = loss.target_actor_network_params["module", "0", "0", "weight"].T
-        assert torch.allclose(stacked.target[0][p, :26], target_first_layer, atol=1e-5)
-        assert not torch.equal(target_first_layer, part.greedy.state_dict()["module.0.0.weight"].T)
+
+
+def _same_member(stacked: StackedActorCriticLearner, loss: torch.nn.Module, p: int) -> None:
+    """Member p's critics, their targets (and TD3/DDPG's target actor, SAC's temperature) as TorchRL's
+    loss module holds them; the targets have moved, but not onto the online weights."""
+    several = stacked.loss_kind != "ddpg"
+    name = "qvalue_network_params" if several else "value_network_params"
+    for c, critic in enumerate(stacked.critics):
+        params = getattr(loss, name)[c] if several else getattr(loss, name)
+        for key, value in critic.member_state(p, _linears(params)).items():
+            assert torch.allclose(value, _linears(params).state_dict()[key], atol=1e-5), (p, c, key)
+        target = getattr(loss, "target_" + name)
+        first_layer = (target[c] if several else target)["module", "0", "weight"].T
+        assert torch.allclose(stacked.target_critics[c][0][p, : len(first_layer)], first_layer, atol=1e-5)
+        assert not torch.allclose(first_layer, params["module", "0", "weight"].T, atol=1e-4)
+    if stacked.target_actor:
+        first_layer = loss.target_actor_network_params["module", "0", "0", "weight"].T
+        assert torch.allclose(stacked.target_command[0][p, :26], first_layer, atol=1e-5)
+    else:
+        assert torch.allclose(stacked.log_alpha[p], loss.log_alpha, atol=1e-6) and loss.log_alpha != 0

@@ -4,8 +4,9 @@
 # TorchRL's sota-implementations/sac/config.yaml: two critics, MSE, gamma 0.99, one Adam at 3e-4 for
 # actor, critics and temperature, batch 256, Polyak 0.005, 256x256 ReLU MLPs, alpha from 1 towards the
 # target entropy -1 (one command), 25,000 uniformly random frames first. Kept from the paper: the
-# replay capacity and one update per transition. No epsilon-greedy: the policy samples. Each member
-# trains with its own TorchRL modules (train.learner=torchrl).
+# replay capacity and one update per transition. No epsilon-greedy: the policy samples. All members
+# update together as stacked weights (tb3rl/population/stacked_actor_critic.py; train.learner=torchrl
+# runs TorchRL's SACLoss for each member instead).
 defaults:
   - /exploration/none@exploration
   - _self_
@@ -28,5 +29,5 @@ optim:
 replay_buffer:
   batch_size: 256
 train:
-  learner: torchrl
+  learner: stacked
   random_frames: 25000

@@ -2,7 +2,7 @@
 # TD3 (Fujimoto et al. 2018) on continuous angular commands, with TorchRL's TD3Loss and the settings
 # of TorchRL's sota-implementations/td3/config.yaml: everything SAC's file sets (conf/algo/sac.yaml)
 # but the loss, plus target smoothing noise 0.2 clipped at 0.5 and Gaussian acting noise 0.1 (fractions
-# of the largest command), the actor and targets moving every second update.
+# of each command's half-range), the actor and targets moving every second update.
 defaults:
   - sac
   - _self_
@@ -14,5 +14,3 @@ algo:
     policy_delay: 2
 optim:
   eps: 1.0e-4  # sota td3/config.yaml's adam_eps
-train:
-  learner: stacked  # every member in one update (tb3rl/population/stacked_actor_critic.py)

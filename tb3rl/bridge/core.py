@@ -68,6 +68,8 @@ class Contract:
     # an actor-critic's policy (env.actions=continuous) gives the angular command itself, within these bounds
     # (rad/s); None: it gives an index into angular_velocities
     angular_range: tuple[float, float] | None = None
+    # env.actions=twist: the command is [linear, angular], its linear velocity within these bounds (m/s)
+    linear_range: tuple[float, float] | None = None
 
     @classmethod
     def from_env(cls, config: Any) -> Contract:
@@ -78,6 +80,7 @@ class Contract:
             config.linear_velocity, tuple(config.angular_velocities), config.control_dt, config.goal_radius,
             config.collision_distance, history=config.history,
             angular_range=config.angular_range if config.continuous else None,
+            linear_range=config.linear_range if config.twist else None,
         )  # fmt: skip
 
     @classmethod
@@ -85,7 +88,8 @@ class Contract:
         """From an export's ``policy.json`` (tb3rl.export.metadata)."""
         obs, actions, thresholds = meta["observation"], meta["actions"], meta["thresholds"]
         low, high = obs["lidar_range"]
-        continuous = actions.get("kind", "discrete") == "continuous"  # before format_version 4: discrete
+        kind = actions.get("kind", "discrete")  # before format_version 4: discrete
+        continuous = kind in ("continuous", "twist")
         return cls(
             beam_angles=tuple(float(a) for a in obs["ranges"]["beam_angles_rad"]),
             range_min=float(low),
@@ -95,7 +99,8 @@ class Contract:
             distance_decimals=obs["distance"]["decimals"],
             linear_velocity=float(actions["linear_velocity_m_s"]),
             angular_velocities=() if continuous else tuple(float(v) for v in actions["angular_velocities_rad_s"]),
-            angular_range=_angular_range(actions["angular_range_rad_s"]) if continuous else None,
+            angular_range=_bounds(actions, "angular_range_rad_s") if continuous else None,
+            linear_range=_bounds(actions, "linear_range_m_s") if kind == "twist" else None,
             control_dt=float(actions["control_dt_s"]),
             goal_radius=float(thresholds["goal_radius_m"]),
             collision_distance=float(thresholds["collision_distance_m"]),
@@ -107,11 +112,11 @@ class Contract:
         )
 
 
-def _angular_range(bounds: Sequence[float]) -> tuple[float, float]:
+def _bounds(actions: Mapping[str, Any], key: str) -> tuple[float, float]:
     """policy.json's continuous command bounds: two finite numbers, low below high."""
-    low, high = (float(b) for b in bounds)
+    low, high = (float(b) for b in actions[key])
     if not (math.isfinite(low) and math.isfinite(high) and low < high):
-        raise ValueError("angular_range_rad_s: expected two finite numbers, low below high")
+        raise ValueError(f"{key}: expected two finite numbers, low below high")
     return low, high
 
 
@@ -261,7 +266,8 @@ class Command:
 
 
 # observation [inputs] -> (Q-values, greedy action, or tb3rl.export.STOP_ACTION where the input is invalid);
-# with Contract.angular_range, (the command array, the command in rad/s, or NaN where the input is invalid)
+# with Contract.angular_range, (the command array, its angular command in rad/s, or NaN where the input is
+# invalid)
 Policy = Callable[[np.ndarray], tuple[np.ndarray, float]]
 
 
@@ -369,8 +375,13 @@ class Driver:
         return Command(self.contract.linear_velocity, angular, "policy", observation, q_values, action)
 
     def _command(self, outputs: np.ndarray, angular: float, observation: np.ndarray) -> Command:
-        """A continuous policy's command, kept within the contract's bounds (as the task clips it); NaN: a stop."""
+        """A continuous policy's command, kept within the contract's bounds (as the task clips it); NaN: a stop.
+        A twist's linear velocity is its command's first column; otherwise the contract's fixed one."""
         if not math.isfinite(angular):
             return Command(0.0, 0.0, "policy found its input invalid", observation)
         low, high = self.contract.angular_range
-        return Command(self.contract.linear_velocity, min(max(angular, low), high), "policy", observation)
+        linear = self.contract.linear_velocity
+        if self.contract.linear_range is not None:
+            slowest, fastest = self.contract.linear_range
+            linear = min(max(float(outputs[0]), slowest), fastest)
+        return Command(linear, min(max(angular, low), high), "policy", observation)

@@ -33,9 +33,9 @@ def policy_from_checkpoint(checkpoint: Path) -> tuple[Policy, Contract]:
 
 def _row(contract: Contract, outputs: list[np.ndarray], valid: bool) -> tuple[np.ndarray, float]:
     """The policy's outputs for one observation as the driver takes them (tb3rl.bridge.core.Policy)."""
-    if contract.angular_range is not None:  # (command [1, 1], valid)
+    if contract.angular_range is not None:  # (command [1, 1] or a twist's [1, 2], valid)
         command = outputs[0][0]
-        return command, float(command[0]) if valid else math.nan
+        return command, float(command[-1]) if valid else math.nan
     q_values, action = outputs  # STOP_ACTION where the row is invalid
     return q_values[0], int(action[0])
 

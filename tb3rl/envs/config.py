@@ -40,8 +40,10 @@ class EnvConfig:
     linear_velocity: float = bounded(robot.LINEAR_VELOCITY, 0.0, 10.0, low_open=True)
     angular_velocities: list[float] = bounded(list(robot.ANGULAR_VELOCITIES), -100.0, 100.0)
     # "discrete": an action is an index into angular_velocities (the paper's); "continuous": an action is
-    # the angular velocity itself, clipped to the extremes of angular_velocities (rad/s)
+    # the angular velocity itself, clipped to the extremes of angular_velocities (rad/s), at linear_velocity;
+    # "twist": an action is [linear m/s, angular rad/s], the linear one clipped to [0, max_linear_velocity]
     actions: str = "discrete"
+    max_linear_velocity: float = bounded(robot.MAX_LINEAR_VELOCITY, 0.0, 10.0, low_open=True)  # twist only
     control_dt: float = bounded(robot.CONTROL_DT, 0.0, 10.0, low_open=True)
     physics_substeps: int = bounded(robot.PHYSICS_SUBSTEPS, 1, 10_000)
     max_wheel_acceleration: float = bounded(robot.MAX_WHEEL_ACCELERATION, 0.0, 1000.0, low_open=True)
@@ -76,13 +78,29 @@ class EnvConfig:
 
     @property
     def continuous(self) -> bool:
-        """An action is an angular velocity, not an index (env.actions)."""
-        return self.actions == "continuous"
+        """An action is a command (an angular velocity, or a twist), not an index (env.actions)."""
+        return self.actions != "discrete"
+
+    @property
+    def twist(self) -> bool:
+        """An action commands the linear velocity too: [linear, angular]."""
+        return self.actions == "twist"
 
     @property
     def angular_range(self) -> tuple[float, float]:
         """A continuous action's bounds: the discrete actions' extremes (the paper's [-1.5, 1.5] rad/s)."""
         return min(self.angular_velocities), max(self.angular_velocities)
+
+    @property
+    def linear_range(self) -> tuple[float, float]:
+        """A twist's linear bounds: forward only, up to the robot's limit (m/s)."""
+        return 0.0, self.max_linear_velocity
+
+    @property
+    def command_bounds(self) -> tuple[list[float], list[float]]:
+        """A continuous action's lows and highs, one a command: [angular], or a twist's [linear, angular]."""
+        (low, high), ranges = self.angular_range, [self.linear_range] if self.twist else []
+        return [r[0] for r in ranges] + [low], [r[1] for r in ranges] + [high]
 
     @property
     def history(self) -> History:
@@ -91,7 +109,7 @@ class EnvConfig:
 
 
 SIM_BACKENDS = ("torch", "pymunk")
-ACTION_KINDS = ("discrete", "continuous")
+ACTION_KINDS = ("discrete", "continuous", "twist")
 
 
 def env_config_from(cfg: Any) -> EnvConfig:

@@ -35,11 +35,12 @@ def observation_space(config: EnvConfig, num_beams: int, world: World) -> gym.sp
 
 
 def action_space(config: EnvConfig, num_actions: int) -> gym.spaces.Space:
-    """An index into the angular velocities, or (env.actions=continuous) an angular velocity in their range;
+    """An index into the angular velocities, or (env.actions=continuous) an angular velocity in their range
+    (twist: [linear, angular]);
     Gymnasium's contract: a step outside the space is refused (the TorchRL env clips)."""
     if config.continuous:
-        low, high = config.angular_range
-        return gym.spaces.Box(np.float32(low), np.float32(high), shape=(1,), dtype=np.float32)
+        low, high = (np.array(b, dtype=np.float32) for b in config.command_bounds)
+        return gym.spaces.Box(low, high, dtype=np.float32)
     return gym.spaces.Discrete(num_actions)
 
 
@@ -117,7 +118,7 @@ class TurtleBot3NavEnv(gym.Env):
             raise ValueError(f"action {action!r} is not in the action space {self.action_space}")
         if self._ended:
             raise RuntimeError("step() after the episode ended (or before reset()): call reset() first")
-        command = torch.as_tensor(action).reshape(1) if self.config.continuous else torch.as_tensor([int(action)])
+        command = torch.as_tensor(action).reshape(1, -1) if self.config.continuous else torch.as_tensor([int(action)])
         result = self.task.step(command)
         self._ended = bool(result.terminated[0] | result.truncated[0])
         return (

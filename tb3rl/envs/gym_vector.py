@@ -62,7 +62,8 @@ class TurtleBot3NavVectorEnv(gym.vector.VectorEnv):
         """The batch of actions as the task takes it; one outside the action space is an error (2.7 is no
         discrete action, not action 2)."""
         if self.config.continuous:
-            inside = actions.shape == (self.num_envs, 1) and self.action_space.contains(actions.astype(np.float32))
+            shape = (self.num_envs, *self.single_action_space.shape)
+            inside = actions.shape == shape and self.action_space.contains(actions.astype(np.float32))
             dtype = torch.float32
         else:
             integers = np.issubdtype(actions.dtype, np.integer)

@@ -68,9 +68,9 @@ class NavEnv(EnvBase):
             shape=n,
             device=self.device,
         )
-        if self.config.continuous:  # an angular velocity (rad/s) per robot
-            low, high = self.config.angular_range
-            self.action_spec = Bounded(low, high, shape=(*n, 1), dtype=torch.float32, device=self.device)
+        if self.config.continuous:  # an angular velocity (rad/s) per robot, or a twist [m/s, rad/s]
+            low, high = (torch.tensor(b, dtype=torch.float32).expand(*n, -1) for b in self.config.command_bounds)
+            self.action_spec = Bounded(low, high, shape=low.shape, dtype=torch.float32, device=self.device)
         else:
             self.action_spec = Categorical(self.task.num_actions, shape=n, device=self.device)
         self.reward_spec = real(1)

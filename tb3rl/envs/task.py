@@ -307,13 +307,16 @@ class NavTask:
 
     def step(self, action: Tensor) -> StepResult:
         """One control period; ``action``: an index per robot, or with env.actions=continuous an angular
-        velocity per robot ([N] or [N, 1]), clipped to env.angular_range."""
+        velocity per robot ([N] or [N, 1]), clipped to env.angular_range, or with env.actions=twist
+        [linear, angular] per robot ([N, 2]), each clipped to its range."""
         cfg = self.config
         if cfg.continuous:
-            angular = self._angular_command(action)
+            command = self._command(action)
+            angular = command[:, -1]
+            linear = command[:, 0] if cfg.twist else torch.full_like(angular, cfg.linear_velocity)
         else:
             angular = self.angular_table[self._checked(action) if self.check_actions else action.long()]
-        linear = torch.full_like(angular, cfg.linear_velocity)
+            linear = torch.full_like(angular, cfg.linear_velocity)
         touched = self.sim.step(linear, angular)
         self.steps += 1
         observed = self._observe(touched)
@@ -321,15 +324,18 @@ class NavTask:
         self.last = observed
         return self.last
 
-    def _angular_command(self, action: Tensor) -> Tensor:
-        """Continuous actions as [N] float32 angular velocities within the range; NaN or a wrong shape is an error."""
+    def _command(self, action: Tensor) -> Tensor:
+        """Continuous actions as [N, commands] float32 within their ranges; NaN or a wrong shape is an error."""
         action = torch.as_tensor(action, device=self.device, dtype=torch.float32)
-        if action.shape not in ((self.num_envs,), (self.num_envs, 1)):
-            raise ValueError(f"action: shape {list(action.shape)}, expected [{self.num_envs}] or [{self.num_envs}, 1]")
+        low, high = (torch.tensor(b, device=self.device) for b in self.config.command_bounds)
+        shapes = ([(self.num_envs,)] if low.numel() == 1 else []) + [(self.num_envs, low.numel())]
+        if action.shape not in shapes:
+            expected = " or ".join(str(list(shape)) for shape in shapes)
+            raise ValueError(f"action: shape {list(action.shape)}, expected {expected}")
         if self.check_actions and not bool(torch.isfinite(action).all()):
-            raise ValueError("action: a continuous action is not a finite number (expected rad/s)")
-        low, high = self.config.angular_range
-        return action.reshape(self.num_envs).clamp(low, high)
+            unit = "[m/s, rad/s]" if self.config.twist else "rad/s"
+            raise ValueError(f"action: a continuous action is not a finite number (expected {unit})")
+        return action.reshape(self.num_envs, low.numel()).clamp(low, high)
 
     def _checked(self, action: Tensor) -> Tensor:
         """Action indices 0..num_actions-1 as long; anything else (-1, 2.7, NaN) is an error naming it."""

@@ -204,7 +204,7 @@ class StackedQNetwork(nn.Module):
 
 def _squared_norms(stacked: Tensor) -> Tensor:
     """[P] squared norms as batched dot products (bmm): a plain sum's order would change with P."""
-    rows = stacked.flatten(1)
+    rows = stacked.reshape(stacked.shape[0], -1)  # [P] too (SAC's temperatures)
     if rows.shape[0] == 1:  # batch one takes another path (see StackedQNetwork.forward)
         rows = torch.cat((rows, rows))
     return torch.bmm(rows[:, None], rows[:, :, None]).view(-1)[: stacked.shape[0]]

@@ -1,27 +1,27 @@
-"""P members' TD3 or DDPG as stacked weights and one update for all of them (``train.learner=stacked``).
+"""P members' SAC, TD3 or DDPG as stacked weights and one update for all of them (``train.learner=stacked``).
 
-TorchRL's ``TD3Loss`` and ``DDPGLoss`` hold one actor and one set of critics; a population would run P of
-them one after another (tb3rl.population.loss_learner). Here each member's deterministic actor and each of
-its critics are a :class:`~tb3rl.population.stacked.StackedQNetwork` (bias as a weight row, members
-aligned, so that a member does not depend on its mates), and the update is those losses' arithmetic over
-the stack: TD(0) targets from the target actor (TD3: with clipped policy noise, the smaller of two target
-critics), the critics' distance loss summed over critics, the actor's loss as minus the first critic's value
-of its action, per-member gradient clipping, one Adam (elementwise, so P optimisers), soft targets, and
-TD3's actor and targets every ``policy_delay`` updates. Each member starts from its TorchRL loss module's
-weights (tb3rl.training.actor_critic.make_parts) and draws its noise from its own stream, as the
-per-member learner does, so the two learners agree to rounding (tests/test_stacked_actor_critic.py).
+TorchRL's ``SACLoss``, ``TD3Loss`` and ``DDPGLoss`` hold one actor and one set of critics; a population would
+run P of them one after another (tb3rl.population.loss_learner). Here each member's actor and each of its
+critics are a :class:`~tb3rl.population.stacked.StackedQNetwork` (bias as a weight row, members aligned, so
+that a member does not depend on its mates), and the update is those losses' arithmetic over the stack,
+with per-member gradient clipping, one Adam (elementwise, so P optimisers) and soft targets. Each member
+starts from its TorchRL loss module's weights (tb3rl.training.actor_critic.make_parts) and draws its noise
+from its own stream in the order TorchRL's modules draw it from the global generator, so the two learners
+agree to rounding (tests/test_stacked_actor_critic.py).
 """
 
 from __future__ import annotations
 
 import copy
+import itertools
 from collections.abc import Sequence
 from typing import Any
 
 import torch
 from tensordict import TensorDictBase
+from tensordict.nn.distributions import NormalParamExtractor
 from torch import Tensor, nn
-from torchrl.objectives import TD3Loss
+from torchrl.modules import TanhNormal
 from torchrl.objectives.utils import distance_loss
 from torchrl.objectives.value.functional import td0_return_estimate
 
@@ -45,10 +45,15 @@ def _linears(params: TensorDictBase) -> nn.Sequential:
 
 
 class StackedActorCriticLearner(Learner):
-    """Online and target actors and critics, Adam and the TD3 / DDPG update of P members at equal progress.
+    """Online and target actors and critics, Adam and the TD3 / DDPG update of P members at equal progress:
+    TD(0) targets from the target actor (TD3: with clipped policy noise, the smaller of two target critics),
+    the critics' distance loss summed over critics, the actor's loss as minus the first critic's value of
+    its command, and TD3's actor and targets every ``policy_delay`` updates.
 
     Member p's draws (its exploration noise while acting, TD3's target policy noise) come from
-    ``streams[p]``, in the order TorchRL's modules draw them from the global generator."""
+    ``streams[p]``."""
+
+    target_actor = True  # SAC's targets are its critics only
 
     def __init__(
         self,
@@ -61,38 +66,48 @@ class StackedActorCriticLearner(Learner):
         bounds: tuple[Tensor, Tensor],
     ) -> None:
         """``parts``: each member's TorchRL modules (make_parts), whose weights the stack starts from;
-        ``bounds``: the command range (low, high) the actor's command is clipped to."""
+        ``bounds``: the command range (low, high)."""
         losses = [p.loss for p in parts]
-        self.td3 = isinstance(losses[0], TD3Loss)
         super().__init__(len(parts), exploration, losses[0].actor_network_params.device)
         self.algo, self.optim_cfg, self.streams, self.actor_every = algo, optim, streams, parts[0].actor_every
-        self.low, self.high = bounds
+        self.loss_kind, (self.low, self.high) = algo.actor_critic.loss, bounds
         squash = parts[0].greedy.module[1]  # SquashedCommand: tanh into [low, high]
-        self.spread, self.middle = squash.spread, squash.middle
+        self.commands, self.spread, self.middle = squash.width, squash.spread, squash.middle
         self.template = copy.deepcopy(parts[0].greedy)  # the layout actor_state writes
-        ac, largest = algo.actor_critic, float(self.high.abs().max())
-        self.exploration_noise = ac.exploration_noise * largest
-        self.policy_noise, self.noise_clip = ac.policy_noise * largest, ac.noise_clip * largest
+        ac, half_range = algo.actor_critic, (self.high - self.low) / 2  # noise scales, one a command
+        self.exploration_noise = ac.exploration_noise * half_range
+        self.policy_noise, self.noise_clip = ac.policy_noise * half_range, ac.noise_clip * half_range
 
         def stack(name: str, critic: int | None = None) -> StackedQNetwork:
             tds = [getattr(loss, name) if critic is None else getattr(loss, name)[critic] for loss in losses]
             return StackedQNetwork([_linears(td) for td in tds], activation, 0.0)
 
-        critic = "qvalue_network_params" if self.td3 else "value_network_params"
-        critics = range(losses[0].num_qvalue_nets) if self.td3 else [None]
+        several = self.loss_kind != "ddpg"
+        critic = "qvalue_network_params" if several else "value_network_params"
+        critics = range(losses[0].num_qvalue_nets) if several else [None]
         self.actor = stack("actor_network_params")
-        self.critics = nn.ModuleList(stack(critic, c) for c in critics)
-        targets = [stack("target_actor_network_params"), *(stack("target_" + critic, c) for c in critics)]
         self.actor_params = list(self.actor.parameters())
-        self.params = [*self.actor_params, *self.critics.parameters()]
-        self.target = [w.detach() for network in targets for w in network.parameters()]
+        self.critics = nn.ModuleList(stack(critic, c) for c in critics)
+        self.target_critics = [[w.detach() for w in stack("target_" + critic, c).parameters()] for c in critics]
+        target_command = stack("target_actor_network_params").parameters() if self.target_actor else []
+        self.target_command = [w.detach() for w in target_command]
+        self.params = [*self.actor_params, *self.critics.parameters(), *self.own_parameters(losses)]
+        self.target = [*self.target_command, *itertools.chain.from_iterable(self.target_critics)]
+        # the online parameters the targets move towards, in the same order
+        self.followed = [*(self.actor_params if self.target_actor else []), *self.critics.parameters()]
         self.optimizer = make_optimizer(optim, self.params)
+
+    def own_parameters(self, losses: Sequence[Any]) -> list[nn.Parameter]:
+        """Stacked parameters of the loss itself (SAC's temperature); none here."""
+        return []
 
     # ------------------------------------------------------------------ acting
 
     def command(self, observation: Tensor, weights: Sequence[Tensor] | None = None) -> Tensor:
-        """[P, B, commands]: the deterministic actor's command (``weights``: the target's, or some members')."""
-        return torch.tanh(self.actor(observation, None, weights)) * self.spread + self.middle
+        """[P, B, commands]: the deterministic command (TD3 and DDPG's actor; SAC's tanh of its mean);
+        ``weights``: the target's, or some members'."""
+        outputs = self.actor(observation, None, weights)[..., : self.commands]
+        return torch.tanh(outputs) * self.spread + self.middle
 
     def value(
         self, critic: int, action: Tensor, observation: Tensor, weights: Sequence[Tensor] | None = None
@@ -116,31 +131,34 @@ class StackedActorCriticLearner(Learner):
 
     # ------------------------------------------------------------------ learning
 
-    def _weights(self, network: int) -> list[Tensor]:
-        """The target weights of network ``network`` (0: the actor, then the critics)."""
-        sizes = [len(self.actor_params), *(len(list(c.parameters())) for c in self.critics)]
-        start = sum(sizes[:network])
-        return self.target[start : start + sizes[network]]
+    def td_target(self, batch: TensorDictBase, next_value: Tensor) -> Tensor:
+        """[P, B]: TorchRL's TD(0) estimate from the next state's value (n-step transitions: gamma^m)."""
+        nxt = batch["next"]
+        gamma = self.algo.gamma ** batch[STEPS_KEY] if self.algo.n_step > 1 else self.algo.gamma
+        return td0_return_estimate(gamma, next_value[..., None], nxt["reward"], nxt["terminated"]).squeeze(-1)
+
+    def critics_loss(self, batch: TensorDictBase, target: Tensor) -> Tensor:
+        """[P, B]: the critics' distance loss to ``target``, summed over critics."""
+        observation, action = batch["observation"], batch["action"]
+        values = torch.stack([self.value(c, action, observation) for c in range(len(self.critics))])
+        return distance_loss(values, target.expand_as(values), self.algo.loss.loss_function).sum(0)
 
     def critic_loss(self, batch: TensorDictBase) -> Tensor:
-        """[P, B]: the critics' distance loss to the TD(0) target, summed over critics (TD3Loss.value_loss,
-        DDPGLoss.loss_value); TD3's target policy noise is drawn first, as TorchRL draws it."""
-        observation, action, nxt = batch["observation"], batch["action"], batch["next"]
+        """[P, B]: TD3Loss.value_loss, DDPGLoss.loss_value; TD3's target policy noise is drawn first."""
+        action, nxt = batch["action"], batch["next"]
         noise = None
-        if self.td3:
+        if self.loss_kind == "td3":
             noise = (self._normal(tuple(action.shape[1:])) * self.policy_noise).clamp(-self.noise_clip, self.noise_clip)
         with torch.no_grad():
-            next_action = self.command(nxt["observation"], self._weights(0))
+            next_action = self.command(nxt["observation"], self.target_command)
             if noise is not None:
                 next_action = (next_action + noise).clamp(self.low, self.high)
             next_values = [
-                self.value(c, next_action, nxt["observation"], self._weights(c + 1)) for c in range(len(self.critics))
+                self.value(c, next_action, nxt["observation"], weights) for c, weights in enumerate(self.target_critics)
             ]
-            next_value = torch.stack(next_values).min(0).values if self.td3 else next_values[0]
-            gamma = self.algo.gamma ** batch[STEPS_KEY] if self.algo.n_step > 1 else self.algo.gamma
-            target = td0_return_estimate(gamma, next_value[..., None], nxt["reward"], nxt["terminated"]).squeeze(-1)
-        values = torch.stack([self.value(c, action, observation) for c in range(len(self.critics))])
-        return distance_loss(values, target.expand_as(values), self.algo.loss.loss_function).sum(0)
+            next_value = torch.stack(next_values).min(0).values  # DDPG's one critic: its value
+            target = self.td_target(batch, next_value)
+        return self.critics_loss(batch, target)
 
     def actor_loss(self, batch: TensorDictBase) -> Tensor:
         """[P, B]: minus the first critic's value (its weights held fixed) of the actor's command."""
@@ -148,13 +166,18 @@ class StackedActorCriticLearner(Learner):
         fixed = [w.detach() for w in self.critics[0].parameters()]
         return -self.value(0, self.command(observation), observation, fixed)
 
-    def update(self, batch: TensorDictBase, keep: Tensor | None, weights: Tensor | None = None) -> Tensor:
-        """One gradient step of every member: critics every update, the actor and the targets every
-        ``actor_every``-th (TD3's delay; DDPG's every one); [P] losses, the terms' sum as TorchRL's."""
-        moves_actor = self.updates % self.actor_every == 0
+    def losses(self, batch: TensorDictBase) -> Tensor:
+        """[P]: the sum of the update's loss terms, as the per-member learner sums TorchRL's: the critics'
+        every update, the actor's every ``actor_every``-th (TD3's delay; DDPG's every one)."""
         loss = self.critic_loss(batch).mean(-1)
-        if moves_actor:
+        if self.updates % self.actor_every == 0:
             loss = self.actor_loss(batch).mean(-1) + loss
+        return loss
+
+    def update(self, batch: TensorDictBase, keep: Tensor | None, weights: Tensor | None = None) -> Tensor:
+        """One gradient step of every member; the targets follow on the actor's steps. [P] losses."""
+        moves_actor = self.updates % self.actor_every == 0
+        loss = self.losses(batch)
         self.optimizer.zero_grad(set_to_none=True)  # an actor without a gradient is not stepped
         loss.sum().backward()
         if self.optim_cfg.max_grad_norm is not None:
@@ -162,14 +185,14 @@ class StackedActorCriticLearner(Learner):
         self.optimizer.step()
         if moves_actor:
             with torch.no_grad():  # TorchRL's SoftUpdate: target.lerp_(online, 1 - eps), eps = 1 - tau
-                torch._foreach_lerp_(self.target, self.params, 1 - (1 - self.algo.target_update.tau))
+                torch._foreach_lerp_(self.target, self.followed, 1 - (1 - self.algo.target_update.tau))
         self.updates += 1
         return loss.detach()
 
     def copy_targets(self, members: Tensor) -> None:
         """The targets of ``members`` set to their online weights."""
         with torch.no_grad():
-            for target, online in zip(self.target, self.params, strict=True):
+            for target, online in zip(self.target, self.followed, strict=True):
                 target.index_copy_(0, members, online.detach().index_select(0, members))
 
     # ------------------------------------------------------------------ state
@@ -188,9 +211,65 @@ class StackedActorCriticLearner(Learner):
 
     def load_members(self, states: Sequence[dict[str, Any]]) -> None:
         with torch.no_grad():
-            for i, (param, target) in enumerate(zip(self.params, self.target, strict=True)):
+            for i, param in enumerate(self.params):
                 param.copy_(torch.stack([s["network"][i] for s in states]))
+            for i, target in enumerate(self.target):
                 target.copy_(torch.stack([s["target"][i] for s in states]))
         load_adam_members(self.optimizer, [s["optimizer"] for s in states])
         self.epsilon = torch.stack([s["epsilon"] for s in states]).to(self.epsilon.device)
         self.updates = states[0]["updates"]
+
+
+class StackedSACLearner(StackedActorCriticLearner):
+    """SACLoss (v2, a learned temperature) over the stack: the TanhNormal policy's reparametrised samples,
+    each member's normals from its own stream (the next state's action, then the actor's, as TorchRL draws
+    them); targets from the online actor and the smaller target critic less alpha log p; the actor's loss
+    alpha log p minus the smaller (fixed) critic; the temperature's -log alpha (log p + target entropy)."""
+
+    target_actor = False
+
+    def own_parameters(self, losses: Sequence[Any]) -> list[nn.Parameter]:
+        self.log_alpha = nn.Parameter(torch.stack([loss.log_alpha.detach().clone() for loss in losses]))
+        self.target_entropy = float(losses[0].target_entropy)
+        self.scale_of = NormalParamExtractor()  # TorchRL's mapping of the actor's outputs to loc and scale
+        return [self.log_alpha]
+
+    def policy(self, observation: Tensor) -> TanhNormal:
+        """The members' squashed Gaussians over commands [P, B] (the ProbabilisticActor's)."""
+        loc, scale = self.scale_of(self.actor(observation))
+        return TanhNormal(loc, scale, low=self.low, high=self.high, tanh_loc=False)
+
+    def sample(self, policy: TanhNormal) -> tuple[Tensor, Tensor]:
+        """A reparametrised command and its log-probability (TanhNormal.rsample_and_log_prob), the normals
+        drawn from each member's stream."""
+        root = policy.root_dist
+        preimage = root.loc + self._normal(tuple(root.loc.shape[1:])) * root.scale
+        transform = policy.transforms[0]
+        command = transform(preimage)
+        log_prob = policy.base_dist.log_prob(preimage) - transform.log_abs_det_jacobian(preimage, command).sum(-1)
+        return command, log_prob
+
+    def acting_actions(self, observation: Tensor, draws: Tensor) -> Tensor:
+        return self.sample(self.policy(observation))[0]
+
+    def critic_loss(self, batch: TensorDictBase) -> Tensor:
+        nxt = batch["next"]
+        with torch.no_grad():
+            next_action, log_prob = self.sample(self.policy(nxt["observation"]))
+            values = torch.stack(
+                [self.value(c, next_action, nxt["observation"], w) for c, w in enumerate(self.target_critics)]
+            )
+            alpha = self.log_alpha.exp()[:, None]
+            target = self.td_target(batch, (values - alpha * log_prob).min(0).values)
+        return self.critics_loss(batch, target)
+
+    def losses(self, batch: TensorDictBase) -> Tensor:
+        """[P]: the actor's, the critics' and the temperature's losses summed, in SACLoss's order."""
+        critics = self.critic_loss(batch).mean(-1)
+        observation = batch["observation"]
+        command, log_prob = self.sample(self.policy(observation))
+        fixed = [[w.detach() for w in critic.parameters()] for critic in self.critics]
+        value = torch.stack([self.value(c, command, observation, w) for c, w in enumerate(fixed)]).min(0).values
+        actor = (self.log_alpha.detach().exp()[:, None] * log_prob - value).mean(-1)
+        temperature = (-self.log_alpha[:, None] * (log_prob.detach() + self.target_entropy)).mean(-1)
+        return actor + critics + temperature

@@ -37,7 +37,7 @@ from tb3rl.population.loss_learner import LossModuleLearner
 from tb3rl.population.memory import check_population_fits
 from tb3rl.population.replay import StackedPrioritizedReplay, StackedReplay, uniform
 from tb3rl.population.stacked import StackedLearner, StackedQNetwork
-from tb3rl.population.stacked_actor_critic import StackedActorCriticLearner
+from tb3rl.population.stacked_actor_critic import StackedActorCriticLearner, StackedSACLearner
 from tb3rl.seeding import AGENT_STREAM, EVAL_STREAM, generators
 from tb3rl.training import actor_critic, factories
 from tb3rl.training.checkpoint import (
@@ -194,13 +194,13 @@ class PopulationPolicy(TensorDictModuleBase):
         pop = self.population
         observation = td["observation"].view(pop.size, pop.num_envs, -1)
         hidden = pop.learner.acting_draws
-        draws = uniform(pop.agent_streams, (pop.num_envs, hidden + 2), pop.device)
+        draws = uniform(pop.agent_streams, (pop.num_envs, hidden + 1 + pop.random_draws), pop.device)
         with torch.no_grad():
             greedy = pop.learner.acting_actions(observation, draws[..., :hidden])
         explore = draws[..., hidden] < pop.learner.epsilon[:, None]
         if pop.members[0].counters["frames"] < pop.train_cfg.random_frames:  # members at equal frames
             explore = torch.ones_like(explore)
-        td.set("action", pop.mix_random(explore, draws[..., hidden + 1], greedy))
+        td.set("action", pop.mix_random(explore, draws[..., hidden + 1 :], greedy))
         return td
 
 
@@ -271,15 +271,20 @@ class Population:
         for member in members:
             self._start_logging(member)
 
+    @property
+    def random_draws(self) -> int:
+        """Uniform draws a random action takes: one a command (an index is one)."""
+        return len(self.env_config.command_bounds[0]) if self.env_config.continuous else 1
+
     def mix_random(self, explore: torch.Tensor, draws: torch.Tensor, greedy: torch.Tensor) -> torch.Tensor:
         """[P, E] (or [M, T]) actions, flat as the environment takes them: a uniformly random action where
-        ``explore``, from ``draws`` uniform in [0, 1): an index, or a command in the continuous range."""
+        ``explore``, from ``draws`` [..., random_draws] uniform in [0, 1): an index, or a command in range."""
         if self.env_config.continuous:
-            low, high = self.env_config.angular_range
-            random = (low + draws * (high - low))[..., None]
-            return torch.where(explore[..., None], random, greedy).reshape(-1, 1)
+            low, high = (torch.tensor(b, device=draws.device) for b in self.env_config.command_bounds)
+            random = low + draws * (high - low)
+            return torch.where(explore[..., None], random, greedy).reshape(-1, low.numel())
         actions = len(self.env_config.angular_velocities)
-        random = (draws * actions).long().clamp_max(actions - 1)
+        random = (draws[..., 0] * actions).long().clamp_max(actions - 1)
         return torch.where(explore, random, greedy).reshape(-1)
 
     def _make_learner(self) -> Learner:
@@ -297,9 +302,8 @@ class Population:
             space = self.env.action_spec_unbatched.to(self.device).space
             activation = factories.activation_class(self.cfg.network.activation)
             streams = self.agent_streams
-            learner = StackedActorCriticLearner(
-                parts, self.algo, optim, exploration, streams, activation, (space.low, space.high)
-            )
+            stacked = StackedSACLearner if self.algo.actor_critic.loss == "sac" else StackedActorCriticLearner
+            learner = stacked(parts, self.algo, optim, exploration, streams, activation, (space.low, space.high))
             for network in (learner.actor, learner.critics[0]):  # the critics share one shape
                 self._warn_unless_invariant(network)
             return learner
@@ -560,8 +564,8 @@ class Population:
         def policy(td: TensorDictBase) -> TensorDictBase:
             observation = td["observation"].view(len(members), trials, -1)
             greedy = self.learner.greedy_actions(observation, index)
-            draws = uniform(streams, (trials, 2), self.device)
-            return td.set("action", self.mix_random(draws[..., 0] < ev.epsilon, draws[..., 1], greedy))
+            draws = uniform(streams, (trials, 1 + self.random_draws), self.device)
+            return td.set("action", self.mix_random(draws[..., 0] < ev.epsilon, draws[..., 1:], greedy))
 
         played = play_trials(env, policy, self.env_config.max_steps)
         return [
@@ -606,6 +610,7 @@ class Population:
             "actor": self.learner.actor_state(p),  # what launch/evaluate.py loads
             **self.learner.member_state(p),
             "update_credit": self.update_credit,
+            "last_loss": float(self.last_loss[p]),  # what the next log shows if no update comes before it
             "counters": dict(member.counters),
             "recent_success": list(member.recent_success),
             "periodic_eval": member.periodic_eval,
@@ -666,6 +671,7 @@ class Population:
     def _load_states(self, states: list[dict[str, Any]]) -> None:
         self.learner.load_members(states)
         self.update_credit = states[0]["update_credit"]
+        self.last_loss = torch.tensor([_logged_loss(s.get("last_loss", float("nan"))) for s in states])
         for stream, state in zip(self.agent_streams, states, strict=True):
             stream.set_state(state["generator"])
         if any(s["buffer"] is None for s in states):
@@ -688,6 +694,13 @@ class Population:
         )
         for generator, block in zip(task.generators, blocks, strict=True):
             generator.set_state(block["generator"])
+
+
+def _logged_loss(value: object) -> float:
+    """A checkpoint's last logged loss: a number (NaN before the first update), refused otherwise."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError("last_loss is not a number")
+    return float(value)
 
 
 def _note_interrupted(members: list[Member]) -> None:

@@ -76,7 +76,7 @@ def make_parts(
     spec = env.action_spec_unbatched.to(device)
     inputs = env.observation_spec["observation"].shape[-1] + spec.shape[-1]
     critic = ValueOperator(_mlp(network, inputs, 1, device), in_keys=["action", "observation"])
-    ac, largest = algo.actor_critic, float(spec.space.high.abs().max())
+    ac, half_range = algo.actor_critic, (spec.space.high - spec.space.low) / 2  # noise scales, one a command
     if ac.loss == "sac":
         body = greedy.module[0]
         parameters = TensorDictModule(
@@ -100,7 +100,8 @@ def make_parts(
             action_spec=spec,
         )
     else:
-        noise = AdditiveGaussianModule(spec, sigma_init=1.0, sigma_end=1.0, std=ac.exploration_noise * largest)
+        std = (ac.exploration_noise * half_range).tolist()
+        noise = AdditiveGaussianModule(spec, sigma_init=1.0, sigma_end=1.0, std=std)
         acting = TensorDictSequential(greedy, noise)
         if ac.loss == "td3":
             loss = TD3Loss(
@@ -108,8 +109,8 @@ def make_parts(
                 critic,
                 action_spec=spec,
                 num_qvalue_nets=ac.num_qvalue_nets,
-                policy_noise=ac.policy_noise * largest,
-                noise_clip=ac.noise_clip * largest,
+                policy_noise=ac.policy_noise * half_range,
+                noise_clip=ac.noise_clip * half_range,
                 loss_function=algo.loss.loss_function,
             )
         else:
