@@ -82,6 +82,19 @@ def test_a_checkpoint_with_missing_keys_or_wrong_shapes_is_one_line(tmp_path: Pa
         train_job(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))
 
 
+def test_a_last_loss_that_is_not_a_number_is_refused_unquoted(tmp_path: Path) -> None:
+    """The loss a resume logs until its first update comes from the checkpoint: a number, or one line."""
+    train_job(compose_run(TINY_RUN, run_dir=tmp_path))
+    (tmp_path / "results.json").unlink()
+    path = tmp_path / "checkpoint.pt"
+    state = torch.load(path, weights_only=True)
+    assert isinstance(state["last_loss"], float)
+    torch.save({**state, "last_loss": "evil text"}, path)
+    with pytest.raises(CheckpointError, match=r"do not fit this population \(last_loss is not a number\)") as error:
+        train_job(compose_run([*TINY_RUN, "resume=true"], run_dir=tmp_path))
+    assert "evil" not in str(error.value) and "\n" not in str(error.value)
+
+
 @pytest.mark.parametrize("counter", [10**9, "3"])
 def test_a_torchrl_learner_s_target_counter_out_of_reach_is_refused(tmp_path: Path, counter: object) -> None:
     """A HardUpdate counter the updater never reaches would stop the target copies without a word."""
