@@ -67,10 +67,10 @@ class TargetUpdateConfig:
 @dataclass
 class ActorCriticConfig:
     """TorchRL's actor-critic losses (tb3rl.training.actor_critic); the values are set by each algorithm's YAML
-    (conf/algo/sac.yaml, td3.yaml, ddpg.yaml, sac_discrete.yaml), from its paper."""
+    (conf/algo/sac.yaml, td3.yaml, ddpg.yaml, sac_discrete.yaml, ppo.yaml), from its paper."""
 
-    # sac (SACLoss), td3 (TD3Loss), ddpg (DDPGLoss) on continuous commands, sac_discrete (DiscreteSACLoss) on the
-    # discrete actions; None: a Q-learning algorithm
+    # sac (SACLoss), td3 (TD3Loss), ddpg (DDPGLoss), ppo (ClipPPOLoss) on continuous commands, sac_discrete
+    # (DiscreteSACLoss) on the discrete actions; None: a Q-learning algorithm
     loss: str | None = None
     alpha_init: float = bounded(1.0, 0.0, 1e6, low_open=True)  # SAC's initial entropy temperature
     # discrete SAC's target entropy as a fraction of the uniform policy's (TorchRL's DiscreteSACLoss)
@@ -81,6 +81,13 @@ class ActorCriticConfig:
     noise_clip: float = bounded(0.5, 0.0, 10.0)
     exploration_noise: float = bounded(0.1, 0.0, 10.0)
     policy_delay: int = bounded(1, 1, 1000)  # TD3: the actor and the targets move every policy_delay updates
+    # PPO (TorchRL's sota ppo/config_mujoco.yaml): each rollout of replay_buffer.capacity frames a member trains
+    # `epochs` passes of minibatches of replay_buffer.batch_size, then is emptied
+    epochs: int = bounded(10, 1, 1000)
+    clip_epsilon: float = bounded(0.2, 0.0, 1.0, low_open=True)  # the probability ratio's clip
+    gae_lambda: float = bounded(0.95, 0.0, 1.0)  # GAE's lambda (Schulman et al. 2016)
+    critic_coef: float = bounded(0.25, 0.0, 1e6)  # the value loss's weight in the sum
+    entropy_coef: float = bounded(0.0, 0.0, 1e6)  # the entropy bonus's weight; 0: none
 
 
 @dataclass
@@ -262,7 +269,8 @@ def check_distributional(algo: Any, network: Any) -> None:
         )
 
 
-ACTOR_CRITIC_LOSSES = ("sac", "td3", "ddpg", "sac_discrete")
+ACTOR_CRITIC_LOSSES = ("sac", "td3", "ddpg", "sac_discrete", "ppo")
+ON_POLICY_LOSSES = ("ppo",)  # trained on each rollout once, then emptied: tb3rl.population.on_policy
 STACKED_ACTOR_CRITICS = ("sac", "td3", "ddpg")  # train.learner=stacked: tb3rl.population.stacked_actor_critic
 
 
@@ -286,9 +294,12 @@ def check_actor_critic(cfg: Any) -> None:
         "network.dropout": (cfg.network.dropout, 0.0),
         "replay_buffer.prioritized": (cfg.replay_buffer.prioritized, False),
         "algo.loss.distributional": (cfg.algo.loss.distributional, False),
-        "algo.target_update.kind": (cfg.algo.target_update.kind, "soft"),
         "algo.target_update.copy_on_episode_end": (cfg.algo.target_update.copy_on_episode_end, False),
     }
+    if loss in ON_POLICY_LOSSES:  # no replay, no target network: each rollout is trained on once
+        wrong |= {"algo.n_step": (cfg.algo.n_step, 1), "train.random_frames": (cfg.train.random_frames, 0)}
+    else:
+        wrong["algo.target_update.kind"] = (cfg.algo.target_update.kind, "soft")
     if loss not in STACKED_ACTOR_CRITICS:  # no stacked update of theirs yet
         wrong["train.learner"] = (cfg.train.learner, "torchrl")
     if cfg.env.actions not in commands:
@@ -297,6 +308,20 @@ def check_actor_critic(cfg: Any) -> None:
     for key, (value, expected) in wrong.items():
         if value != expected:
             raise ConfigError(f"{key}: {value} with algo '{cfg.algo.name}' ({loss}); expected {expected}")
+    if loss in ON_POLICY_LOSSES:
+        _check_rollout(cfg)
+
+
+def _check_rollout(cfg: Any) -> None:
+    """PPO's rollout (replay_buffer.capacity frames a member) fills in whole collector batches and splits into
+    whole minibatches: it is trained on exactly when full, every row once an epoch."""
+    rollout, minibatch = cfg.replay_buffer.capacity, cfg.replay_buffer.batch_size
+    batch = cfg.train.frames_per_batch or cfg.train.num_envs
+    if rollout % batch or rollout % minibatch:
+        raise ConfigError(
+            f"replay_buffer.capacity: PPO's rollout of {rollout} frames is not a multiple of the collector batch "
+            f"({batch} frames) and of replay_buffer.batch_size ({minibatch}); expected a multiple of both"
+        )
 
 
 def check_logger(cfg: Any) -> None:

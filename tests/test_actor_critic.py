@@ -1,11 +1,12 @@
-"""SAC, TD3 and DDPG on continuous commands and discrete SAC through the one trainer: member independence,
-exact resume, the greedy actor a checkpoint holds, its export and drive, TD3's delayed actor, and the configs
-the learner refuses."""
+"""SAC, TD3, DDPG and PPO on continuous commands and discrete SAC through the one trainer: member independence,
+exact resume (PPO's mid-rollout too), the greedy actor a checkpoint holds, its export and drive, TD3's delayed
+actor, PPO's rollout order and behaviour log-probabilities, and the configs the learner refuses."""
 
 from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -22,8 +23,10 @@ from tb3rl.errors import ConfigError
 from tb3rl.export import export_policy
 from tb3rl.population import train_population
 from tb3rl.population.loss_learner import LossModuleLearner
+from tb3rl.population.on_policy import PPOLearner
+from tb3rl.population.replay import StackedReplay
 from tb3rl.population.trainer import Population
-from tb3rl.training import actor_critic
+from tb3rl.training import actor_critic, factories
 from tb3rl.training.checkpoint import CheckpointError
 from tb3rl.training.evaluate import evaluate_checkpoint, load_actor
 
@@ -37,24 +40,27 @@ ACTOR_CRITIC_RUN = [
     "train.random_frames=100",
     "replay_buffer.batch_size=32",
 ]
+# PPO takes no random frames; its rollout is 64 frames (two a run and a part), trained 2 epochs of 2 minibatches
+ALGO_RUN = {"ppo": ["train.random_frames=0", "replay_buffer.capacity=64", "algo.actor_critic.epochs=2"]}
 
 
 def _population(root: Path, algo: str, seeds: list[int], extra: list[str] | None = None) -> Path:
     protocol = ["eval.epsilon=0"] if algo == "sac" else []
-    cfgs = [
-        compose_run(
-            [*ACTOR_CRITIC_RUN, f"algo={algo}", f"seed={s}", *protocol, *(extra or [])], run_dir=root / f"{algo}_{s}"
-        )
-        for s in seeds
-    ]
+    own = [f"algo={algo}", *ALGO_RUN.get(algo, []), *protocol, *(extra or [])]
+    cfgs = [compose_run([*ACTOR_CRITIC_RUN, f"seed={s}", *own], run_dir=root / f"{algo}_{s}") for s in seeds]
     train_population(cfgs)
     return root
 
 
 def _killed_after_a_checkpoint_and_resumed(
-    root: Path, algo: str, monkeypatch: pytest.MonkeyPatch, extra: list[str] | None = None
+    root: Path,
+    algo: str,
+    monkeypatch: pytest.MonkeyPatch,
+    extra: list[str] | None = None,
+    at_kill: Callable[[dict], None] | None = None,
 ) -> Path:
-    """A population [1, 2] killed right after its first checkpoint round (mid-run), then resumed."""
+    """A population [1, 2] killed right after its first checkpoint round (mid-run), then resumed; ``at_kill``
+    sees seed 1's checkpoint as the kill left it."""
     save = Population.save
 
     def save_then_die(self: Population, members: list) -> None:
@@ -66,7 +72,10 @@ def _killed_after_a_checkpoint_and_resumed(
         _population(root, algo, [1, 2], extra)
     monkeypatch.setattr(Population, "save", save)
     assert not list(root.glob("*/results.json"))
-    assert torch.load(root / f"{algo}_1" / "checkpoint.pt", weights_only=True)["counters"]["frames"] < 160
+    state = torch.load(root / f"{algo}_1" / "checkpoint.pt", weights_only=True)
+    assert state["counters"]["frames"] < 160
+    if at_kill is not None:
+        at_kill(state)
     return _population(root, algo, [1, 2], [*(extra or []), "resume=true"])
 
 
@@ -263,7 +272,15 @@ def test_td3_moves_its_actor_and_targets_every_second_update_and_its_critics_eve
         (["algo=sac", "network.dropout=0.2"], r"^network\.dropout: 0\.2 with algo 'sac' \(sac\); expected 0\.0$"),
         (["algo=ddpg", "replay_buffer=prioritized"], r"^replay_buffer\.prioritized: True with algo 'ddpg'"),
         (["algo=sac", "algo.target_update.kind=hard"], r"^algo\.target_update\.kind: hard with algo 'sac'"),
-        (["algo=sac", "algo.actor_critic.loss=ppo"], r"^algo\.actor_critic\.loss: unknown 'ppo' \(expected one of"),
+        (["algo=sac", "algo.actor_critic.loss=a2c"], r"^algo\.actor_critic\.loss: unknown 'a2c' \(expected one of"),
+        (["algo=ppo", "train.random_frames=10"], r"^train\.random_frames: 10 with algo 'ppo' \(ppo\); expected 0$"),
+        (["algo=ppo", "algo.n_step=3"], r"^algo\.n_step: 3 with algo 'ppo' \(ppo\); expected 1$"),
+        (["algo=ppo", "train.learner=stacked"], r"^train\.learner: stacked with algo 'ppo' \(ppo\); expected torchrl$"),
+        (
+            ["algo=ppo", "replay_buffer.capacity=100"],
+            r"^replay_buffer\.capacity: PPO's rollout of 100 frames is not a multiple of the collector batch "
+            r"\(1 frames\) and of replay_buffer\.batch_size \(64\); expected a multiple of both$",
+        ),
     ],
 )
 def test_what_the_actor_critic_learner_does_not_train_is_refused_in_one_line(
@@ -303,3 +320,64 @@ def test_a_twist_policy_trains_evaluates_exports_and_drives_both_velocities(tmp_
         driver.on_scan(lds01([2.0] * 360), 0.0)
         step = driver.step(0.0)
         assert (step.linear, step.angular) == pytest.approx(expected) and step.reason == "policy"
+
+
+def test_ppo_members_are_independent_resume_exactly_mid_rollout_and_export_their_mean_command(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """PPO in a population: seed 2 beside a mate is the run alone; killed at a checkpoint that holds part of a
+    rollout and resumed, each is the uninterrupted run; 160 frames train two 64-frame rollouts (2 epochs of 2
+    minibatches each) and keep the last 32 for the next; the actor's command is tanh of the Gaussian's mean."""
+    beside = _beside_is_alone(tmp_path, "ppo")
+
+    def mid_rollout(state: dict) -> None:
+        assert 0 < state["buffer"]["size"] < 64
+
+    no_replay = ["train.checkpoint_buffer=false"]  # a rollout is no replay: its checkpoint keeps it anyway
+    resumed = _killed_after_a_checkpoint_and_resumed(tmp_path / "killed", "ppo", monkeypatch, no_replay, mid_rollout)
+    for seed in (1, 2):
+        same_run(beside / f"ppo_{seed}", resumed / f"ppo_{seed}")
+    state = torch.load(beside / "ppo_1" / "checkpoint.pt", weights_only=True)
+    assert state["counters"]["updates"] == 8 and state["buffer"]["size"] == 32
+    assert 0 < state["buffer"]["rows"]["action"].abs().max() <= 1.5
+    agent = load_actor(beside / "ppo_1" / "checkpoint.pt", torch.device("cpu"))
+    observation = torch.randn(7, 26, generator=torch.Generator().manual_seed(0))
+    loc = agent.actor.module[0](observation).detach()
+    with torch.no_grad():
+        command = agent.actor(TensorDict({"observation": observation}, [7]))["action"]
+    assert torch.allclose(command, torch.tanh(loc) * 1.5) and command.shape == (7, 1)
+    _exports_its_command(beside / "ppo_1" / "checkpoint.pt", tmp_path / "export", command, observation)
+
+
+def test_ppo_trains_each_rollout_in_time_order_from_its_behaviour_policy() -> None:
+    """The buffer hands PPO its rollout as the environments lived it, episode ends included; the first
+    minibatch's probability ratios are 1 (the log-probabilities of the policy that acted), later ones moved."""
+    env = make_env("first", num_envs=3, actions="continuous", max_steps=8)  # episodes end inside the rollout
+    cfg = compose_run(["algo=ppo", "algo.actor_critic.epochs=2"])
+    torch.manual_seed(0)
+    parts = actor_critic.make_parts(cfg.algo, cfg.network, cfg.optim, env, torch.device("cpu"))
+    with torch.no_grad():
+        lived = env.rollout(20, parts.acting, break_when_any_done=False).select(*factories.TRANSITION_KEYS)
+    assert lived["next", "done"].any()
+    replay = StackedReplay(60, 1, torch.device("cpu"))
+    for step in range(20):  # as the loop stores a step: [envs, members] rows
+        replay.extend(lived[:, step].unsqueeze(1))
+    rollout = replay.in_order(3)
+    assert rollout.shape == (1, 3, 20)
+    for key in factories.TRANSITION_KEYS:
+        assert torch.equal(rollout[0][key], lived[key]), key
+    learner = PPOLearner([parts], cfg.network, cfg.optim, cfg.exploration, [torch.Generator().manual_seed(1)], 2)
+    seen = []
+    parts.loss.register_forward_hook(lambda _module, _inputs, output: seen.append(output.detach()))
+    losses, steps = learner.learn_rollout(rollout, 20)
+    assert steps == 6 and len(seen) == 6 and torch.isfinite(losses).all()
+    assert float(seen[0]["max_ratio"]) == pytest.approx(1.0, abs=1e-5)
+    assert float(seen[0]["kl_approx"]) == pytest.approx(0.0, abs=1e-6)
+    assert float(seen[-1]["max_ratio"]) != pytest.approx(1.0, abs=1e-5)
+
+
+def test_a_ppo_twist_policy_samples_both_velocities_within_their_ranges(tmp_path: Path) -> None:
+    run = _population(tmp_path / "run", "ppo", [1], ["env.actions=twist"])
+    rows = torch.load(run / "ppo_1" / "checkpoint.pt", weights_only=True)["buffer"]["rows"]["action"]
+    linear, angular = rows[..., 0], rows[..., 1]
+    assert linear.min() >= 0 and linear.max() <= 0.22 and linear.std() > 0 and angular.abs().max() <= 1.5

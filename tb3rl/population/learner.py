@@ -7,7 +7,8 @@ Two kinds, chosen by ``train.learner``:
   actors and critics likewise (:mod:`tb3rl.population.stacked_actor_critic`);
 - ``torchrl`` (:class:`tb3rl.population.loss_learner.LossModuleLearner`): each member its own TorchRL
   actor, loss module and Adam, updated one after another: for algorithms with no stacked update yet,
-  and the reference the stacked update is checked against.
+  and the reference the stacked update is checked against; PPO's (:mod:`tb3rl.population.on_policy`)
+  trains on each full rollout instead of on replayed batches.
 
 A new kind of update is a subclass of :class:`Learner`, a name in ``tb3rl.config.LEARNERS`` and a
 branch in ``tb3rl.population.trainer.Population._make_learner``.
@@ -34,6 +35,7 @@ class Learner(ABC):
     """
 
     acting_draws: int = 0  # uniform draws an acting row hands to ``acting_actions`` (stacked dropout masks)
+    on_policy: bool = False  # trained on each full rollout (tb3rl.population.on_policy), not from a replay
 
     def __init__(self, members: int, exploration: ExplorationConfig, device: torch.device) -> None:
         self.exploration = exploration

@@ -87,7 +87,8 @@ class LossModuleLearner(Learner):
                 losses.append(self._step(parts, sample).detach())
                 if self.noisy:  # new noise after every update (Fortunato et al. 2018)
                     parts.acting.apply(reset_noise)
-            priority = sample.get(parts.loss.tensor_keys.priority, None)
+            priority_key = getattr(parts.loss.tensor_keys, "priority", None)  # PPO's keys have none
+            priority = None if priority_key is None else sample.get(priority_key, None)
             priorities.append(None if priority is None else priority.detach().flatten())
         self.updates += 1
         self.priorities = None if None in priorities else torch.stack(priorities)
@@ -108,7 +109,7 @@ class LossModuleLearner(Learner):
         if self.optim_cfg.max_grad_norm is not None:
             torch.nn.utils.clip_grad_norm_(loss.parameters(), self.optim_cfg.max_grad_norm)
         parts.optimizer.step()
-        if moves_actor:
+        if moves_actor and parts.updater is not None:
             parts.updater.step()
         return value
 

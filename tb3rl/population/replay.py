@@ -52,6 +52,16 @@ class StackedReplay:
         )
         return self._unflatten(self.storage.get((index, self._member_index)))
 
+    def in_order(self, envs: int) -> TensorDictBase:
+        """[P, envs, steps]: every row written since the last ``clear``, each environment's in time order
+        (an on-policy rollout; rows go in a step at a time, ``envs`` rows each)."""
+        rows = self._unflatten(self.storage.get(slice(0, self.size)))  # [steps * envs, P]
+        return rows.reshape(self.size // envs, envs, self.members).permute(2, 1, 0)
+
+    def clear(self) -> None:
+        """Forget every row (an on-policy learner's rollout, once trained on)."""
+        self.size, self.cursor = 0, 0
+
     def _flatten(self, rows: TensorDictBase) -> Tensor:
         if not self.fields:
             keys = rows.keys(include_nested=True, leaves_only=True)

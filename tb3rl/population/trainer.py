@@ -28,6 +28,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from tqdm import tqdm
 
+from tb3rl.config import ON_POLICY_LOSSES
 from tb3rl.envs.config import env_config_from
 from tb3rl.envs.nav_env import NavEnv
 from tb3rl.errors import ConfigError
@@ -35,6 +36,7 @@ from tb3rl.numerics import invariance_warning
 from tb3rl.population.learner import Learner
 from tb3rl.population.loss_learner import LossModuleLearner
 from tb3rl.population.memory import check_population_fits
+from tb3rl.population.on_policy import PPOLearner
 from tb3rl.population.replay import StackedPrioritizedReplay, StackedReplay, uniform
 from tb3rl.population.stacked import StackedLearner, StackedQNetwork
 from tb3rl.population.stacked_actor_critic import StackedActorCriticLearner, StackedSACLearner
@@ -297,6 +299,9 @@ class Population:
             for member in self.members:
                 torch.manual_seed(member.cfg.seed)
                 parts.append(make(member.cfg.algo, self.cfg.network, optim, self.env, self.device))
+            if self.algo.actor_critic.loss in ON_POLICY_LOSSES:
+                epochs = self.algo.actor_critic.epochs
+                return PPOLearner(parts, self.cfg.network, optim, exploration, self.agent_streams, epochs)
             if self.train_cfg.learner == "torchrl":
                 return LossModuleLearner(parts, self.cfg.network, optim, exploration, self.agent_streams)
             space = self.env.action_spec_unbatched.to(self.device).space
@@ -462,6 +467,9 @@ class Population:
     def learn(self) -> None:
         """The updates one collector batch buys (updates_per_frame per transition), all members at once."""
         train = self.train_cfg
+        if self.learner.on_policy:
+            self._rollout_updates()
+            return
         if self.replay.size < train.learning_starts:
             return
         self.update_credit += self.steps * self.num_envs * train.updates_per_frame
@@ -484,6 +492,17 @@ class Population:
         keep = self.learner.dropout_masks(self.agent_streams, count, size)
         for k in range(count):
             self.last_loss = self.learner.update(batches[:, k], None if keep is None else keep[:, :, k])
+
+    def _rollout_updates(self) -> None:
+        """PPO: a full rollout (the buffer, filled in whole collector batches) trains every member, then is
+        emptied."""
+        if self.replay.size < self.replay.capacity:
+            return
+        assert isinstance(self.learner, PPOLearner)
+        self.last_loss, count = self.learner.learn_rollout(self.replay.in_order(self.num_envs), self.batch_size)
+        self.replay.clear()
+        for member in self.active_members():
+            member.counters["updates"] += count
 
     def _prioritised_updates(self, count: int) -> None:
         """One batch at a time: each draw reads the priorities the previous update wrote."""
@@ -602,9 +621,10 @@ class Population:
         save_checkpoints(states, POPULATION_FORMAT)
 
     def member_state(self, p: int, with_buffer: bool = False) -> dict[str, Any]:
-        """Member p's checkpoint; its replay too where ``train.checkpoint_buffer`` or ``with_buffer`` asks."""
+        """Member p's checkpoint; its replay too where ``train.checkpoint_buffer`` or ``with_buffer`` asks, and
+        always an on-policy learner's rollout (small, and what the next update trains on)."""
         member = self.members[p]
-        buffer = self.train_cfg.checkpoint_buffer or with_buffer
+        buffer = self.train_cfg.checkpoint_buffer or with_buffer or self.learner.on_policy
         return {
             "config": OmegaConf.to_container(member.cfg, resolve=True),
             "actor": self.learner.actor_state(p),  # what launch/evaluate.py loads

@@ -1,23 +1,23 @@
-"""TorchRL's actor-critic pieces: SAC, TD3 and DDPG on continuous commands, discrete SAC on the paper's
+"""TorchRL's actor-critic pieces: SAC, TD3, DDPG and PPO on continuous commands, discrete SAC on the paper's
 actions (``algo.actor_critic.loss``).
 
 Each member gets what TorchRL's sota-implementations build: an MLP actor and MLP critics over
 ``network.hidden_sizes``, the loss module, a soft target updater and Adam. The actor's command is
 squashed into the angular range by tanh; the test protocol's greedy command is the deterministic one
-(TD3 and DDPG's actor; SAC's tanh of its Gaussian's mean), and discrete SAC's the most probable action,
+(TD3 and DDPG's actor; SAC's and PPO's tanh of their Gaussian's mean), and discrete SAC's the most probable action,
 the same module ``launch/evaluate.py`` loads.
 """
 
 from __future__ import annotations
 
 import torch
-from tensordict.nn import InteractionType, TensorDictModule, TensorDictSequential
+from tensordict.nn import AddStateIndependentNormalScale, InteractionType, TensorDictModule, TensorDictSequential
 from tensordict.nn.distributions import NormalParamExtractor
 from torch import nn
 from torch.distributions import Categorical
 from torchrl.envs import EnvBase
 from torchrl.modules import MLP, AdditiveGaussianModule, ProbabilisticActor, QValueActor, TanhNormal, ValueOperator
-from torchrl.objectives import DDPGLoss, DiscreteSACLoss, SACLoss, SoftUpdate, TD3Loss
+from torchrl.objectives import ClipPPOLoss, DDPGLoss, DiscreteSACLoss, SACLoss, SoftUpdate, TD3Loss, ValueEstimators
 
 from tb3rl.config import AlgoConfig, NetworkConfig, OptimConfig
 from tb3rl.training import factories
@@ -39,7 +39,7 @@ class SquashedCommand(nn.Module):
 
 def actor_outputs(algo: AlgoConfig, env: EnvBase) -> int:
     """The actor network's outputs: a mean and a scale per command for SAC, the commands for TD3 and DDPG,
-    a logit per action for discrete SAC."""
+    a mean per command for PPO (its scale is a parameter of its own), a logit per action for discrete SAC."""
     spec = env.action_spec_unbatched
     if algo.actor_critic.loss == "sac_discrete":
         return spec.n
@@ -70,6 +70,8 @@ def make_parts(
 ) -> factories.LossParts:
     """A member's actor, critic, loss, target updater and Adam; its weights from torch's global stream, as a
     single run draws them (the caller seeds it)."""
+    if algo.actor_critic.loss == "ppo":
+        return _ppo_parts(algo, network, optim, env, device)
     greedy = make_greedy_actor(algo, network, env, device)
     if algo.actor_critic.loss == "sac_discrete":
         return _discrete_sac_parts(algo, network, optim, env, greedy)
@@ -153,3 +155,46 @@ def _discrete_sac_parts(
     loss.make_value_estimator(gamma=algo.gamma)
     updater = SoftUpdate(loss, tau=algo.target_update.tau)
     return factories.LossParts(acting, greedy, loss, updater, factories.make_optimizer(optim, loss.parameters()))
+
+
+def _ppo_parts(
+    algo: AlgoConfig, network: NetworkConfig, optim: OptimConfig, env: EnvBase, device: torch.device
+) -> factories.LossParts:
+    """PPO as TorchRL's sota ppo_mujoco builds it: a TanhNormal policy whose means are the greedy actor's
+    and whose scale is one state-independent parameter a command, a state-value critic, orthogonal weights
+    (gain 1 for the actor, 0.01 for the critic) and zero biases; ClipPPOLoss with GAE. No target network."""
+    greedy = make_greedy_actor(algo, network, env, device)
+    spec, ac, body = env.action_spec_unbatched.to(device), algo.actor_critic, greedy.module[0]
+    _orthogonal(body, 1.0)
+    scale = AddStateIndependentNormalScale(spec.shape[-1], scale_lb=1e-8, device=device)
+    parameters = TensorDictModule(nn.Sequential(body, scale), in_keys=["observation"], out_keys=["loc", "scale"])
+    acting = ProbabilisticActor(
+        parameters,
+        in_keys=["loc", "scale"],
+        spec=spec,
+        distribution_class=TanhNormal,
+        distribution_kwargs={"low": spec.space.low, "high": spec.space.high, "tanh_loc": False},
+        default_interaction_type=InteractionType.RANDOM,
+    )
+    value = _mlp(network, env.observation_spec["observation"].shape[-1], 1, device)
+    _orthogonal(value, 0.01)
+    loss = ClipPPOLoss(
+        acting,
+        ValueOperator(value, in_keys=["observation"]),
+        clip_epsilon=ac.clip_epsilon,
+        entropy_bonus=ac.entropy_coef > 0,
+        entropy_coeff=ac.entropy_coef,
+        critic_coeff=ac.critic_coef,
+        loss_critic_type=algo.loss.loss_function,
+        normalize_advantage=True,
+    )
+    loss.make_value_estimator(ValueEstimators.GAE, gamma=algo.gamma, lmbda=ac.gae_lambda, average_gae=False)
+    return factories.LossParts(acting, greedy, loss, None, factories.make_optimizer(optim, loss.parameters()))
+
+
+def _orthogonal(mlp: nn.Module, gain: float) -> None:
+    """Orthogonal weights and zero biases for every linear layer, drawn from torch's global stream."""
+    for layer in mlp.modules():
+        if isinstance(layer, nn.Linear):
+            nn.init.orthogonal_(layer.weight, gain)
+            nn.init.zeros_(layer.bias)

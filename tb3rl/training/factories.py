@@ -135,7 +135,7 @@ class LossParts:
     acting: TensorDictModuleBase
     greedy: TensorDictModule
     loss: LossModule
-    updater: TargetNetUpdater
+    updater: TargetNetUpdater | None  # None: no target network (PPO)
     optimizer: torch.optim.Optimizer
     actor_every: int = 1  # TD3's policy delay: updates between the actor's (and the targets') steps
 
