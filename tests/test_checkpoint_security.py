@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import os
 import pickle
+import re
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 import torch
+from tensordict import TensorDict
 
 from tb3rl.training.checkpoint import POPULATION_FORMAT, CheckpointError, load_checkpoint
 from tb3rl.training.job import train_job
@@ -108,3 +111,47 @@ def test_a_torchrl_learner_s_target_counter_out_of_reach_is_refused(tmp_path: Pa
     torch.save(state, path)
     with pytest.raises(CheckpointError, match=r"do not fit this population \(target counter is not a whole number"):
         train_job(compose_run([*args, "resume=true"], run_dir=tmp_path))
+
+
+def _resume_with_buffer(tmp_path: Path, run: list[str], change: Callable[[dict], None]) -> CheckpointError:
+    """A finished run's checkpoint, its replay changed, resumed: the one-line error it gives."""
+    train_job(compose_run(run, run_dir=tmp_path))
+    (tmp_path / "results.json").unlink()
+    path = tmp_path / "checkpoint.pt"
+    state = torch.load(path, weights_only=True)
+    change(state["buffer"])
+    torch.save(state, path)
+    with pytest.raises(CheckpointError, match="do not fit this population") as error:
+        train_job(compose_run([*run, "resume=true"], run_dir=tmp_path))
+    assert "\n" not in str(error.value)
+    return error.value
+
+
+def _grow_observation(buffer: dict) -> None:
+    buffer["rows"]["observation"] = torch.zeros(buffer["size"], 27)
+
+
+@pytest.mark.parametrize(
+    ("change", "reason"),
+    [
+        (lambda b: b.update(size=10**9), r"buffer size is not a whole number in \[0, 5000\]"),
+        (lambda b: b.update(cursor="7"), r"buffer cursor is not a whole number in \[0, 4999\]"),
+        (lambda b: b.update(cursor=b["cursor"] - 1), "buffer cursor is not where a ring of its size writes next"),
+        (_grow_observation, r"buffer rows are not this run's transitions \(keys, types or shapes\)"),
+    ],
+)
+def test_a_replay_the_ring_cannot_hold_is_refused(tmp_path: Path, change: Callable[[dict], None], reason: str) -> None:
+    """A replay's counts and rows come from the checkpoint: ones that would misplace or misread rows are refused."""
+    assert re.search(reason, str(_resume_with_buffer(tmp_path, TINY_RUN, change)))
+
+
+def test_a_ppo_rollout_saved_full_is_refused(tmp_path: Path) -> None:
+    """A full rollout is trained on before any save: a checkpoint holding one was not written by the trainer
+    (resumed, its next step would overwrite the rollout's first row)."""
+    ppo = [*TINY_RUN, "algo=ppo", "replay_buffer.capacity=64", "replay_buffer.batch_size=32"]
+
+    def fill(buffer: dict) -> None:
+        rows = TensorDict(buffer["rows"], [buffer["size"]])
+        buffer.update(rows=torch.cat([rows, rows])[:64].to_dict(), size=64, cursor=0)
+
+    assert "the rollout is full, which a checkpoint never saves" in str(_resume_with_buffer(tmp_path, ppo, fill))

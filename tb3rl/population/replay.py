@@ -62,10 +62,15 @@ class StackedReplay:
         """Forget every row (an on-policy learner's rollout, once trained on)."""
         self.size, self.cursor = 0, 0
 
+    def refuse_other_fields(self, like: TensorDictBase) -> None:
+        """Rows loaded from a checkpoint must be the transitions ``like`` (a step of this run) holds: the same
+        keys, types and shapes, or they would be misread."""
+        if self.fields and set(self.fields) != set(_fields(like)):
+            raise ValueError("buffer rows are not this run's transitions (keys, types or shapes)")
+
     def _flatten(self, rows: TensorDictBase) -> Tensor:
         if not self.fields:
-            keys = rows.keys(include_nested=True, leaves_only=True)
-            self.fields = [(key, rows[key].dtype, tuple(rows[key].shape[rows.batch_dims :])) for key in keys]
+            self.fields = _fields(rows)
             floats = [dtype for _, dtype, _ in self.fields if dtype.is_floating_point]
             self.dtype = functools.reduce(torch.promote_types, floats, torch.float32)
         batch = rows.batch_size
@@ -88,8 +93,16 @@ class StackedReplay:
         return {"rows": rows, "cursor": self.cursor, "size": self.size}
 
     def load_members(self, states: Sequence[dict]) -> None:
-        """Members at equal progress: the same size and cursor, their rows side by side."""
-        size = states[0]["size"]
+        """Members at equal progress: the same size and cursor, their rows side by side. A checkpoint's count
+        the ring cannot hold, or one that disagrees with its mates', is refused (it would misplace rows)."""
+        size, cursor = states[0]["size"], states[0]["cursor"]
+        for key, value, end in (("size", size, self.capacity), ("cursor", cursor, self.capacity - 1)):
+            if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= end:
+                raise ValueError(f"buffer {key} is not a whole number in [0, {end}]")
+        if cursor != size and size < self.capacity:
+            raise ValueError("buffer cursor is not where a ring of its size writes next")
+        if any(s["size"] != size or s["cursor"] != cursor for s in states):
+            raise ValueError("buffer size or cursor differs between members")
         if size:
             rows = [TensorDict(s["rows"], batch_size=[size]) for s in states]
             self.storage.set(torch.arange(size), self._flatten(torch.stack(rows, 1).to(self.storage.device)))
@@ -149,6 +162,12 @@ class StackedPrioritizedReplay(StackedReplay):
         super().load_members(states)
         for sampler, state in zip(self.samplers, states, strict=True):
             load_sampler_trees(sampler, state["priorities"])
+
+
+def _fields(rows: TensorDictBase) -> list[tuple[NestedKey, torch.dtype, tuple[int, ...]]]:
+    """Each leaf of ``rows``: its key, type and shape past the batch dimensions."""
+    keys = rows.keys(include_nested=True, leaves_only=True)
+    return [(key, rows[key].dtype, tuple(rows[key].shape[rows.batch_dims :])) for key in keys]
 
 
 def uniform(streams: Sequence[torch.Generator], shape: tuple[int, ...], device: torch.device) -> Tensor:

@@ -679,6 +679,7 @@ class Population:
             self.learner.load_members(states)
             if self.cfg.curriculum.carry_replay and all(s["buffer"] is not None for s in states):
                 self.replay.load_members([s["buffer"] for s in states])
+                self.replay.refuse_other_fields(self._a_transition())
             elif self.cfg.curriculum.carry_replay:
                 print("train.start_from: a checkpoint holds no replay buffer; the run starts with an empty one")
         except (KeyError, RuntimeError, ValueError, TypeError, IndexError) as error:
@@ -687,6 +688,10 @@ class Population:
         for member in self.members:
             note(member.run_dir, f"its agent starts from {member.cfg.train.start_from}")
             member.start = None
+
+    def _a_transition(self) -> TensorDictBase:
+        """What the loop stores of a step (zeros): the fields a loaded replay must have."""
+        return self.env.fake_tensordict().select(*factories.TRANSITION_KEYS)
 
     def _load_states(self, states: list[dict[str, Any]]) -> None:
         self.learner.load_members(states)
@@ -698,6 +703,9 @@ class Population:
             print(NO_BUFFER_NOTE)
         else:
             self.replay.load_members([s["buffer"] for s in states])
+            self.replay.refuse_other_fields(self._a_transition())
+        if self.learner.on_policy and self.replay.size >= self.replay.capacity:  # a full one is trained at once
+            raise ValueError("the rollout is full, which a checkpoint never saves")
         if self.n_step is not None:
             self.n_step.load_members([s["n_step"] for s in states], self.device)
         self.episode_stats.load([s.get("episodes_in_flight") for s in states], self.device)
