@@ -41,7 +41,7 @@ def agent_steps_per_second(entry: str, frames: int, members: int, folder: Path) 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    algos = ["ddqn", "sac", "sac:torchrl", "td3", "td3:torchrl", "ddpg", "ddpg:torchrl", "sac_discrete"]
+    algos = ["ddqn", "sac", "sac:torchrl", "td3", "td3:torchrl", "ddpg", "ddpg:torchrl", "sac_discrete", "ppo"]
     parser.add_argument("--algos", nargs="+", default=algos)
     parser.add_argument("--frames", type=int, default=3000)
     parser.add_argument("--members", type=int, default=1)
