@@ -381,3 +381,18 @@ def test_a_ppo_twist_policy_samples_both_velocities_within_their_ranges(tmp_path
     rows = torch.load(run / "ppo_1" / "checkpoint.pt", weights_only=True)["buffer"]["rows"]["action"]
     linear, angular = rows[..., 0], rows[..., 1]
     assert linear.min() >= 0 and linear.max() <= 0.22 and linear.std() > 0 and angular.abs().max() <= 1.5
+
+
+def test_a_ppo_member_left_by_its_mate_goes_on_with_its_rollout_as_it_would_alone(tmp_path: Path) -> None:
+    """Episode budgets end at different frames: the member left takes its part-filled rollout into a
+    population of its own (in memory) and is the run it is alone."""
+    budget = ["train.frames=null", "train.episodes=8"]
+    together = _population(tmp_path / "together", "ppo", [1, 2], budget)
+    went_on = [
+        s for s in (1, 2) if "goes on without its finished mates" in (together / f"ppo_{s}" / "run.log").read_text()
+    ]
+    assert len(went_on) == 1
+    seed = went_on[0]
+    frames = [torch.load(together / f"ppo_{s}" / "checkpoint.pt", weights_only=True)["counters"] for s in (1, 2)]
+    assert frames[seed - 1]["frames"] // 64 > frames[2 - seed]["frames"] // 64  # it trained a rollout after
+    same_run(together / f"ppo_{seed}", _population(tmp_path / "alone", "ppo", [seed], budget) / f"ppo_{seed}")
