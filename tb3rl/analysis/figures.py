@@ -34,6 +34,7 @@ ALGO_COLOURS = {
     "td3": "tab:olive",
     "ddpg": "tab:gray",
     "sac_discrete": "gold",
+    "ppo": "crimson",
 }
 
 
