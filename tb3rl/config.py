@@ -271,7 +271,8 @@ def check_distributional(algo: Any, network: Any) -> None:
 
 ACTOR_CRITIC_LOSSES = ("sac", "td3", "ddpg", "sac_discrete", "ppo")
 ON_POLICY_LOSSES = ("ppo",)  # trained on each rollout once, then emptied: tb3rl.population.on_policy
-STACKED_ACTOR_CRITICS = ("sac", "td3", "ddpg")  # train.learner=stacked: tb3rl.population.stacked_actor_critic
+# train.learner=stacked: tb3rl.population.stacked_actor_critic
+STACKED_ACTOR_CRITICS = ("sac", "td3", "ddpg", "sac_discrete")
 
 
 def check_actor_critic(cfg: Any) -> None:

@@ -206,9 +206,12 @@ def _a_crafted_actor_critic_config_is_refused_unquoted(checkpoint: Path, tmp_pat
         ("td3", "stacked"),
         pytest.param("ddpg", "stacked", marks=pytest.mark.slow),  # the same learner as TD3's, with DDPG's loss
         pytest.param("td3", "torchrl", marks=pytest.mark.slow),  # SAC's resume tests this learner's keys
+        ("sac_discrete", "stacked"),  # its actions are indices; its temperature is carried as SAC's
     ],
 )
-def test_td3_and_ddpg_resume_exactly(algo: str, learner: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_td3_ddpg_and_discrete_sac_resume_exactly(
+    algo: str, learner: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     extra = [f"train.learner={learner}"]
     whole = _population(tmp_path / "whole", algo, [1, 2], extra)
     resumed = _killed_after_a_checkpoint_and_resumed(tmp_path / "killed", algo, monkeypatch, extra)
@@ -257,10 +260,6 @@ def test_td3_moves_its_actor_and_targets_every_second_update_and_its_critics_eve
 @pytest.mark.parametrize(
     ("overrides", "message"),
     [
-        (
-            ["algo=sac_discrete", "train.learner=stacked"],
-            r"^train\.learner: stacked with algo 'sac_discrete' \(sac_discrete\); expected torchrl$",
-        ),
         (
             ["algo=td3", "env.actions=discrete"],
             r"^env\.actions: discrete with algo 'td3' \(td3\); expected continuous or twist$",

@@ -1,4 +1,5 @@
-"""The stacked SAC, TD3 and DDPG update against the same members updated one by one with TorchRL's loss modules."""
+"""The stacked SAC, TD3, DDPG and discrete SAC update against the same members updated one by one with TorchRL's
+loss modules."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ from tensordict import TensorDict
 
 from tb3rl.envs.nav_env import make_env
 from tb3rl.population.loss_learner import LossModuleLearner
-from tb3rl.population.stacked_actor_critic import StackedActorCriticLearner, StackedSACLearner, _linears
+from tb3rl.population.stacked_actor_critic import StackedActorCriticLearner, _linears
+from tb3rl.population.trainer import STACKED_LEARNERS
 from tb3rl.training import actor_critic
 from tb3rl.training.nstep import STEPS_KEY
 
@@ -17,12 +19,17 @@ from .helpers import compose_run
 MEMBERS, BATCH = 3, 32
 
 
-def _batch(g: torch.Generator, n_step: int, low: torch.Tensor, high: torch.Tensor) -> TensorDict:
+def _batch(g: torch.Generator, n_step: int, space: object) -> TensorDict:
+    """Random transitions of every member: commands in range, or indices of the discrete actions."""
     shape = (MEMBERS, BATCH)
+    if hasattr(space, "low"):
+        action = space.low + torch.rand(*shape, space.low.numel(), generator=g) * (space.high - space.low)
+    else:
+        action = torch.randint(space.n, shape, generator=g)
     batch = TensorDict(
         {
             "observation": torch.randn(*shape, 26, generator=g),
-            "action": low + torch.rand(*shape, low.numel(), generator=g) * (high - low),
+            "action": action,
             ("next", "observation"): torch.randn(*shape, 26, generator=g),
             ("next", "reward"): torch.randn(*shape, 1, generator=g),
             ("next", "terminated"): torch.rand(*shape, 1, generator=g) < 0.2,
@@ -49,6 +56,8 @@ def _streams() -> list[torch.Generator]:
         ["algo=sac", "algo.n_step=3", "algo.actor_critic.alpha_init=0.2"],
         ["algo=sac", "env.actions=twist"],  # [linear, angular] commands, each its own range
         ["algo=td3", "env.actions=twist"],
+        ["algo=sac_discrete", "optim.max_grad_norm=0.5"],  # exact expectations over the five actions
+        ["algo=sac_discrete", "algo.n_step=3", "algo.actor_critic.alpha_init=0.2"],
     ],
 )
 def test_stacked_update_equals_each_members_torchrl_loss(overrides: list[str]) -> None:
@@ -61,16 +70,18 @@ def test_stacked_update_equals_each_members_torchrl_loss(overrides: list[str]) -
     for seed in range(MEMBERS):
         torch.manual_seed(seed)
         parts.append(actor_critic.make_parts(cfg.algo, cfg.network, cfg.optim, env, torch.device("cpu")))
-    space = env.action_spec_unbatched.space
-    learner = StackedSACLearner if cfg.algo.actor_critic.loss == "sac" else StackedActorCriticLearner
-    stacked = learner(parts, cfg.algo, cfg.optim, cfg.exploration, _streams(), torch.nn.ReLU, (space.low, space.high))
+    space, loss = env.action_spec_unbatched.space, cfg.algo.actor_critic.loss
+    bounds = (space.low, space.high) if loss != "sac_discrete" else None
+    learner = STACKED_LEARNERS.get(loss, StackedActorCriticLearner)
+    stacked = learner(parts, cfg.algo, cfg.optim, cfg.exploration, _streams(), torch.nn.ReLU, bounds)
     reference = LossModuleLearner(parts, cfg.network, cfg.optim, cfg.exploration, _streams())
     g = torch.Generator().manual_seed(1)
     for _ in range(6):
-        batch = _batch(g, cfg.algo.n_step, space.low, space.high)
+        batch = _batch(g, cfg.algo.n_step, space)
         acting = stacked.acting_actions(batch["observation"], torch.empty(MEMBERS, BATCH, 0))
         assert torch.allclose(acting, reference.acting_actions(batch["observation"], None), atol=1e-5)
-        assert (space.low <= acting).all() and (acting <= space.high).all()
+        if bounds is not None:
+            assert (space.low <= acting).all() and (acting <= space.high).all()
         losses = stacked.update(batch, None)
         assert torch.allclose(losses, reference.update(batch, None), rtol=1e-4, atol=1e-5)
     members = torch.tensor([2, 0])

@@ -29,5 +29,4 @@ optim:
 replay_buffer:
   batch_size: 256
 train:
-  learner: stacked
   random_frames: 25000

@@ -5,7 +5,8 @@
 # 0.005, the target entropy 0.2 of the uniform policy's (that file lowers TorchRL's 0.98 for small action
 # sets), 1,000 uniformly random frames first. Kept from the paper: the replay capacity and one update
 # per transition. No epsilon-greedy: the policy samples; the test protocol's greedy action is its most
-# probable one.
+# probable one. All members update together as stacked weights (tb3rl/population/stacked_actor_critic.py;
+# train.learner=torchrl runs TorchRL's DiscreteSACLoss for each member instead).
 defaults:
   - /exploration/none@exploration
   - _self_
@@ -27,5 +28,4 @@ optim:
 replay_buffer:
   batch_size: 256
 train:
-  learner: torchrl
   random_frames: 1000

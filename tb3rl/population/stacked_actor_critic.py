@@ -1,13 +1,15 @@
-"""P members' SAC, TD3 or DDPG as stacked weights and one update for all of them (``train.learner=stacked``).
+"""P members' SAC, TD3, DDPG or discrete SAC as stacked weights and one update for all of them
+(``train.learner=stacked``).
 
-TorchRL's ``SACLoss``, ``TD3Loss`` and ``DDPGLoss`` hold one actor and one set of critics; a population would
-run P of them one after another (tb3rl.population.loss_learner). Here each member's actor and each of its
-critics are a :class:`~tb3rl.population.stacked.StackedQNetwork` (bias as a weight row, members aligned, so
-that a member does not depend on its mates), and the update is those losses' arithmetic over the stack,
-with per-member gradient clipping, one Adam (elementwise, so P optimisers) and soft targets. Each member
-starts from its TorchRL loss module's weights (tb3rl.training.actor_critic.make_parts) and draws its noise
-from its own stream in the order TorchRL's modules draw it from the global generator, so the two learners
-agree to rounding (tests/test_stacked_actor_critic.py).
+TorchRL's ``SACLoss``, ``TD3Loss``, ``DDPGLoss`` and ``DiscreteSACLoss`` hold one actor and one set of
+critics; a population would run P of them one after another (tb3rl.population.loss_learner). Here each
+member's actor and each of its critics are a :class:`~tb3rl.population.stacked.StackedQNetwork` (bias as
+a weight row, members aligned, so that a member does not depend on its mates), and the update is those
+losses' arithmetic over the stack, with per-member gradient clipping, one Adam (elementwise, so P
+optimisers) and soft targets. Each member starts from its TorchRL loss module's weights
+(tb3rl.training.actor_critic.make_parts) and draws its noise from its own stream in the order TorchRL's
+modules draw it from the global generator, so the two learners agree to rounding
+(tests/test_stacked_actor_critic.py).
 """
 
 from __future__ import annotations
@@ -63,20 +65,17 @@ class StackedActorCriticLearner(Learner):
         exploration: ExplorationConfig,
         streams: Sequence[torch.Generator],
         activation: type[nn.Module],
-        bounds: tuple[Tensor, Tensor],
+        bounds: tuple[Tensor, Tensor] | None,
     ) -> None:
         """``parts``: each member's TorchRL modules (make_parts), whose weights the stack starts from;
-        ``bounds``: the command range (low, high)."""
+        ``bounds``: the command range (low, high); None for discrete actions."""
         losses = [p.loss for p in parts]
         super().__init__(len(parts), exploration, losses[0].actor_network_params.device)
         self.algo, self.optim_cfg, self.streams, self.actor_every = algo, optim, streams, parts[0].actor_every
-        self.loss_kind, (self.low, self.high) = algo.actor_critic.loss, bounds
-        squash = parts[0].greedy.module[1]  # SquashedCommand: tanh into [low, high]
-        self.commands, self.spread, self.middle = squash.width, squash.spread, squash.middle
+        self.loss_kind = algo.actor_critic.loss
         self.template = copy.deepcopy(parts[0].greedy)  # the layout actor_state writes
-        ac, half_range = algo.actor_critic, (self.high - self.low) / 2  # noise scales, one a command
-        self.exploration_noise = ac.exploration_noise * half_range
-        self.policy_noise, self.noise_clip = ac.policy_noise * half_range, ac.noise_clip * half_range
+        if bounds is not None:
+            self._command_layout(parts[0], algo, bounds)
 
         def stack(name: str, critic: int | None = None) -> StackedQNetwork:
             tds = [getattr(loss, name) if critic is None else getattr(loss, name)[critic] for loss in losses]
@@ -96,6 +95,15 @@ class StackedActorCriticLearner(Learner):
         # the online parameters the targets move towards, in the same order
         self.followed = [*(self.actor_params if self.target_actor else []), *self.critics.parameters()]
         self.optimizer = make_optimizer(optim, self.params)
+
+    def _command_layout(self, parts: LossParts, algo: AlgoConfig, bounds: tuple[Tensor, Tensor]) -> None:
+        """The command range, the actor's squashing into it and the noise scales (one a command)."""
+        self.low, self.high = bounds
+        squash = parts.greedy.module[1]  # SquashedCommand: tanh into [low, high]
+        self.commands, self.spread, self.middle = squash.width, squash.spread, squash.middle
+        ac, half_range = algo.actor_critic, (self.high - self.low) / 2
+        self.exploration_noise = ac.exploration_noise * half_range
+        self.policy_noise, self.noise_clip = ac.policy_noise * half_range, ac.noise_clip * half_range
 
     def own_parameters(self, losses: Sequence[Any]) -> list[nn.Parameter]:
         """Stacked parameters of the loss itself (SAC's temperature); none here."""
@@ -272,4 +280,58 @@ class StackedSACLearner(StackedActorCriticLearner):
         value = torch.stack([self.value(c, command, observation, w) for c, w in enumerate(fixed)]).min(0).values
         actor = (self.log_alpha.detach().exp()[:, None] * log_prob - value).mean(-1)
         temperature = (-self.log_alpha[:, None] * (log_prob.detach() + self.target_entropy)).mean(-1)
+        return actor + critics + temperature
+
+
+class StackedDiscreteSACLearner(StackedSACLearner):
+    """DiscreteSACLoss over the stack: a categorical policy over the actions and critics of every action,
+    whose expectations are exact sums over the actions (no samples in the update); targets the policy's
+    expectation of the smaller target critic less alpha log p; the actor's loss the expectation of alpha
+    log p less the smaller (fixed) critic; the temperature's -log alpha (minus the entropy + target).
+    Acting samples each member's categorical from its own stream, as torch's ``Categorical.sample``."""
+
+    def log_policy(self, observation: Tensor, weights: Sequence[Tensor] | None = None) -> Tensor:
+        """[P, B, actions]: the members' log-probabilities (Categorical's normalised logits)."""
+        return torch.log_softmax(self.actor(observation, None, weights), -1)
+
+    def action_values(self, critic: int, observation: Tensor, weights: Sequence[Tensor] | None = None) -> Tensor:
+        """[P, B, actions]: a critic's value of every action."""
+        return self.critics[critic](observation, None, weights)
+
+    def acting_actions(self, observation: Tensor, draws: Tensor) -> Tensor:
+        probs = self.log_policy(observation).exp()
+        rows = [
+            torch.multinomial(p.reshape(-1, p.shape[-1]), 1, True, generator=s)
+            for p, s in zip(probs, self.streams, strict=True)
+        ]
+        return torch.stack(rows).view(probs.shape[:-1])
+
+    def greedy_actions(self, observation: Tensor, members: Tensor) -> Tensor:
+        return self.actor(observation, None, [w.detach()[members] for w in self.actor_params]).argmax(-1)
+
+    def critic_loss(self, batch: TensorDictBase) -> Tensor:
+        nxt = batch["next"]
+        with torch.no_grad():
+            probs = self.log_policy(nxt["observation"]).exp()
+            log_prob = torch.log(torch.where(probs == 0, 1e-8, probs))  # DiscreteSACLoss's, on its default path
+            values = torch.stack(
+                [self.action_values(c, nxt["observation"], w) for c, w in enumerate(self.target_critics)]
+            )
+            alpha = self.log_alpha.exp()[:, None, None]
+            target = self.td_target(batch, (probs * (values.min(0).values - alpha * log_prob)).sum(-1))
+        values = torch.stack([self.action_values(c, batch["observation"]) for c in range(len(self.critics))])
+        chosen = values.gather(-1, batch["action"].expand(values.shape[:-1])[..., None]).squeeze(-1)
+        return distance_loss(chosen, target.expand_as(chosen), self.algo.loss.loss_function).sum(0)
+
+    def losses(self, batch: TensorDictBase) -> Tensor:
+        """[P]: the actor's, the critics' and the temperature's losses summed, in DiscreteSACLoss's order."""
+        critics = self.critic_loss(batch).mean(-1)
+        observation = batch["observation"]
+        log_prob = self.log_policy(observation)
+        probs = log_prob.exp()
+        fixed = [[w.detach() for w in critic.parameters()] for critic in self.critics]
+        value = torch.stack([self.action_values(c, observation, w) for c, w in enumerate(fixed)]).min(0).values
+        actor = (probs * (self.log_alpha.detach().exp()[:, None, None] * log_prob - value)).sum(-1).mean(-1)
+        negative_entropy = (log_prob * probs).sum(-1).detach()
+        temperature = (-self.log_alpha[:, None] * (negative_entropy + self.target_entropy)).mean(-1)
         return actor + critics + temperature

@@ -39,7 +39,11 @@ from tb3rl.population.memory import check_population_fits
 from tb3rl.population.on_policy import PPOLearner
 from tb3rl.population.replay import StackedPrioritizedReplay, StackedReplay, uniform
 from tb3rl.population.stacked import StackedLearner, StackedQNetwork
-from tb3rl.population.stacked_actor_critic import StackedActorCriticLearner, StackedSACLearner
+from tb3rl.population.stacked_actor_critic import (
+    StackedActorCriticLearner,
+    StackedDiscreteSACLearner,
+    StackedSACLearner,
+)
 from tb3rl.seeding import AGENT_STREAM, EVAL_STREAM, generators
 from tb3rl.training import actor_critic, factories
 from tb3rl.training.checkpoint import (
@@ -89,6 +93,9 @@ MEMBER_KEYS = (
     "buffer",
     "csv_rows",
 )
+# the stacked actor-critics with an update of their own (TD3's and DDPG's is StackedActorCriticLearner's)
+STACKED_LEARNERS = {"sac": StackedSACLearner, "sac_discrete": StackedDiscreteSACLearner}
+
 # what may differ between the members of one population: everything else is shared arithmetic
 MEMBER_KEYS_IN_CONFIG = ("seed", "run_dir", "resume", "train.start_from", "algo.name", "algo.loss.double_dqn")
 
@@ -305,10 +312,10 @@ class Population:
             if self.train_cfg.learner == "torchrl":
                 return LossModuleLearner(parts, self.cfg.network, optim, exploration, self.agent_streams)
             space = self.env.action_spec_unbatched.to(self.device).space
+            bounds = (space.low, space.high) if self.env_config.continuous else None
             activation = factories.activation_class(self.cfg.network.activation)
-            streams = self.agent_streams
-            stacked = StackedSACLearner if self.algo.actor_critic.loss == "sac" else StackedActorCriticLearner
-            learner = stacked(parts, self.algo, optim, exploration, streams, activation, (space.low, space.high))
+            stacked = STACKED_LEARNERS.get(self.algo.actor_critic.loss, StackedActorCriticLearner)
+            learner = stacked(parts, self.algo, optim, exploration, self.agent_streams, activation, bounds)
             for network in (learner.actor, learner.critics[0]):  # the critics share one shape
                 self._warn_unless_invariant(network)
             return learner
