@@ -3,8 +3,8 @@
 Two kinds, chosen by ``train.learner``:
 
 - ``stacked`` (:class:`tb3rl.population.stacked.StackedLearner`): the P members' networks as stacked
-  weights and one update for all of them: DQN, Double DQN and C51 with every option; SAC, TD3 and DDPG's
-  actors and critics likewise (:mod:`tb3rl.population.stacked_actor_critic`);
+  weights and one update for all of them: DQN, Double DQN and C51 with every option; SAC, TD3, DDPG
+  and discrete SAC's actors and critics likewise (:mod:`tb3rl.population.stacked_actor_critic`);
 - ``torchrl`` (:class:`tb3rl.population.loss_learner.LossModuleLearner`): each member its own TorchRL
   actor, loss module and Adam, updated one after another: for algorithms with no stacked update yet,
   and the reference the stacked update is checked against; PPO's (:mod:`tb3rl.population.on_policy`)

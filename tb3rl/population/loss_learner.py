@@ -1,7 +1,7 @@
 """``train.learner=torchrl``: each member its own TorchRL actor, loss module, target updater and Adam.
 
-The loop's learner for algorithms with no stacked update yet (discrete SAC:
-tb3rl.training.actor_critic), and the reference the stacked updates are checked against
+The loop's learner for algorithms with no stacked update yet (PPO, through tb3rl.population.on_policy),
+and the reference the stacked updates are checked against
 (tests/test_population.py, tests/test_stacked_actor_critic.py). Members are updated one after another, so it is P
 times one member's cost. TorchRL's dropout and noisy layers draw from torch's global generator: for
 member p's turn that generator holds member p's own stream (``_drawing_from``), so a member's numbers
