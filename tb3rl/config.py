@@ -276,7 +276,8 @@ STACKED_ACTOR_CRITICS = ("sac", "td3", "ddpg", "sac_discrete")
 
 
 def check_actor_critic(cfg: Any) -> None:
-    """An actor-critic loss with the actions it takes (continuous commands; discrete ones for sac_discrete),
+    """An actor-critic loss with the actions it takes (continuous commands; discrete ones for sac_discrete,
+    either for ppo),
     and only what that learner trains: one line each."""
     loss, continuous = cfg.algo.actor_critic.loss, env_config_from(cfg).continuous  # its own checks first
     if loss is None:
@@ -288,7 +289,9 @@ def check_actor_critic(cfg: Any) -> None:
         return
     if loss not in ACTOR_CRITIC_LOSSES:
         raise ConfigError(f"algo.actor_critic.loss: unknown '{loss}' (expected one of {list(ACTOR_CRITIC_LOSSES)})")
-    commands = ("discrete",) if loss == "sac_discrete" else ("continuous", "twist")
+    commands = {"sac_discrete": ("discrete",), "ppo": ("discrete", "continuous", "twist")}.get(
+        loss, ("continuous", "twist")
+    )
     wrong = {
         "network.head": (cfg.network.head, "q"),
         "network.noisy": (cfg.network.noisy, False),

@@ -78,8 +78,8 @@ def _outputs(env_config: Any, algo: Any) -> tuple[dict[str, Any], dict[str, Any]
         outputs = {"q_values": [None, len(env_config.angular_velocities)], "action": [None], "valid": [None]}
         invalid = {"when": "an observation or Q-value that is not finite", "valid": False, "action": STOP_ACTION}
         actions = {"kind": "discrete", "angular_velocities_rad_s": list(env_config.angular_velocities)}
-        if algo.actor_critic.loss == "sac_discrete":  # its greedy action is the most probable: the largest logit
-            actions["q_values_are"] = "the policy's logits (discrete SAC)"
+        if algo.actor_critic.loss:  # a policy's greedy action is the most probable: the largest logit
+            actions["q_values_are"] = f"the policy's logits ({algo.name})"
     invalid["meaning"] = "stop: zero linear and angular velocity; the row's other outputs mean nothing"
     return outputs, invalid, actions
 

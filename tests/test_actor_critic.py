@@ -348,11 +348,12 @@ def test_ppo_members_are_independent_resume_exactly_mid_rollout_and_export_their
     _exports_its_command(beside / "ppo_1" / "checkpoint.pt", tmp_path / "export", command, observation)
 
 
-def test_ppo_trains_each_rollout_in_time_order_from_its_behaviour_policy() -> None:
+@pytest.mark.parametrize("actions", ["continuous", "discrete"])
+def test_ppo_trains_each_rollout_in_time_order_from_its_behaviour_policy(actions: str) -> None:
     """The buffer hands PPO its rollout as the environments lived it, episode ends included; the first
     minibatch's probability ratios are 1 (the log-probabilities of the policy that acted), later ones moved."""
-    env = make_env("first", num_envs=3, actions="continuous", max_steps=8)  # episodes end inside the rollout
-    cfg = compose_run(["algo=ppo", "algo.actor_critic.epochs=2"])
+    env = make_env("first", num_envs=3, actions=actions, max_steps=8)  # episodes end inside the rollout
+    cfg = compose_run(["algo=ppo", "algo.actor_critic.epochs=2", f"env.actions={actions}"])
     torch.manual_seed(0)
     parts = actor_critic.make_parts(cfg.algo, cfg.network, cfg.optim, env, torch.device("cpu"))
     with torch.no_grad():
@@ -395,3 +396,17 @@ def test_a_ppo_member_left_by_its_mate_goes_on_with_its_rollout_as_it_would_alon
     frames = [torch.load(together / f"ppo_{s}" / "checkpoint.pt", weights_only=True)["counters"] for s in (1, 2)]
     assert frames[seed - 1]["frames"] // 64 > frames[2 - seed]["frames"] // 64  # it trained a rollout after
     same_run(together / f"ppo_{seed}", _population(tmp_path / "alone", "ppo", [seed], budget) / f"ppo_{seed}")
+
+
+def test_a_discrete_ppo_policy_samples_the_papers_actions_and_exports_its_most_probable_one(tmp_path: Path) -> None:
+    run = _population(tmp_path / "run", "ppo", [1], ["env.actions=discrete"])
+    rows = torch.load(run / "ppo_1" / "checkpoint.pt", weights_only=True)["buffer"]["rows"]["action"]
+    assert rows.dtype == torch.long and set(rows.unique().tolist()) == set(range(5))
+    agent = load_actor(run / "ppo_1" / "checkpoint.pt", torch.device("cpu"))
+    with torch.no_grad():
+        greedy = agent.actor(TensorDict({"observation": torch.rand(7, 26) * 2.5}, [7]))
+    assert torch.equal(greedy["action"], greedy["action_value"].argmax(-1))
+    meta = json.loads(
+        export_policy(run / "ppo_1" / "checkpoint.pt", tmp_path / "x", "torchscript")["metadata"].read_text()
+    )
+    assert meta["actions"]["kind"] == "discrete" and meta["actions"]["q_values_are"] == "the policy's logits (ppo)"

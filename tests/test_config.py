@@ -36,8 +36,8 @@ def build_everything(cfg) -> None:
 
 def test_groups_hold_the_expected_options() -> None:
     assert GROUPS["algo"] == [
-        *("c51", "ddpg", "ddqn", "ddqn_dueling_per", "ddqn_huber", "ddqn_soft", "dqn", "rainbow", "sac"),
-        *("sac_discrete", "td3"),
+        *("c51", "ddpg", "ddqn", "ddqn_dueling_per", "ddqn_huber", "ddqn_soft", "dqn", "ppo", "rainbow"),
+        *("sac", "sac_discrete", "td3"),
     ]
     stages = [
         "robotis_stage1",

@@ -15,6 +15,7 @@ from tensordict.nn import AddStateIndependentNormalScale, InteractionType, Tenso
 from tensordict.nn.distributions import NormalParamExtractor
 from torch import nn
 from torch.distributions import Categorical
+from torchrl.data import Categorical as CategoricalSpec
 from torchrl.envs import EnvBase
 from torchrl.modules import MLP, AdditiveGaussianModule, ProbabilisticActor, QValueActor, TanhNormal, ValueOperator
 from torchrl.objectives import ClipPPOLoss, DDPGLoss, DiscreteSACLoss, SACLoss, SoftUpdate, TD3Loss, ValueEstimators
@@ -41,9 +42,14 @@ def actor_outputs(algo: AlgoConfig, env: EnvBase) -> int:
     """The actor network's outputs: a mean and a scale per command for SAC, the commands for TD3 and DDPG,
     a mean per command for PPO (its scale is a parameter of its own), a logit per action for discrete SAC."""
     spec = env.action_spec_unbatched
-    if algo.actor_critic.loss == "sac_discrete":
+    if discrete(env):
         return spec.n
     return 2 * spec.shape[-1] if algo.actor_critic.loss == "sac" else spec.shape[-1]
+
+
+def discrete(env: EnvBase) -> bool:
+    """The paper's action indices (discrete SAC, PPO on env.actions=discrete) rather than commands."""
+    return isinstance(env.action_spec_unbatched, CategoricalSpec)
 
 
 def _mlp(network: NetworkConfig, inputs: int, outputs: int, device: torch.device) -> MLP:
@@ -54,12 +60,12 @@ def _mlp(network: NetworkConfig, inputs: int, outputs: int, device: torch.device
 def make_greedy_actor(
     algo: AlgoConfig, network: NetworkConfig, env: EnvBase, device: torch.device
 ) -> TensorDictModule | QValueActor:
-    """The deterministic actor (observation -> action): what acting builds on and evaluate loads; discrete
-    SAC's takes the largest logit, as a Q-network's greedy action (so it exports as one)."""
+    """The deterministic actor (observation -> action): what acting builds on and evaluate loads; over
+    discrete actions it takes the largest logit, as a Q-network's greedy action (so it exports as one)."""
     spec = env.action_spec_unbatched.to(device)
     inputs = env.observation_spec["observation"].shape[-1]
     body = _mlp(network, inputs, actor_outputs(algo, env), device)
-    if algo.actor_critic.loss == "sac_discrete":
+    if discrete(env):
         return QValueActor(body, in_keys=["observation"], spec=spec)
     squash = SquashedCommand(spec.shape[-1], spec.space.low, spec.space.high).to(device)
     return TensorDictModule(nn.Sequential(body, squash), in_keys=["observation"], out_keys=["action"])
@@ -162,20 +168,34 @@ def _ppo_parts(
 ) -> factories.LossParts:
     """PPO as TorchRL's sota ppo_mujoco builds it: a TanhNormal policy whose means are the greedy actor's
     and whose scale is one state-independent parameter a command, a state-value critic, orthogonal weights
-    (gain 1 for the actor, 0.01 for the critic) and zero biases; ClipPPOLoss with GAE. No target network."""
+    (gain 1 for the actor, 0.01 for the critic) and zero biases; ClipPPOLoss with GAE. No target network.
+    On discrete actions the policy is categorical over the greedy actor's logits (as sota ppo_atari's)."""
     greedy = make_greedy_actor(algo, network, env, device)
-    spec, ac, body = env.action_spec_unbatched.to(device), algo.actor_critic, greedy.module[0]
-    _orthogonal(body, 1.0)
-    scale = AddStateIndependentNormalScale(spec.shape[-1], scale_lb=1e-8, device=device)
-    parameters = TensorDictModule(nn.Sequential(body, scale), in_keys=["observation"], out_keys=["loc", "scale"])
-    acting = ProbabilisticActor(
-        parameters,
-        in_keys=["loc", "scale"],
-        spec=spec,
-        distribution_class=TanhNormal,
-        distribution_kwargs={"low": spec.space.low, "high": spec.space.high, "tanh_loc": False},
-        default_interaction_type=InteractionType.RANDOM,
-    )
+    spec, ac = env.action_spec_unbatched.to(device), algo.actor_critic
+    if discrete(env):
+        body = greedy.module[0].module
+        _orthogonal(body, 1.0)
+        logits = TensorDictModule(body, in_keys=["observation"], out_keys=["logits"])
+        acting = ProbabilisticActor(
+            logits,
+            in_keys=["logits"],
+            spec=spec,
+            distribution_class=Categorical,
+            default_interaction_type=InteractionType.RANDOM,
+        )
+    else:
+        body = greedy.module[0]
+        _orthogonal(body, 1.0)
+        scale = AddStateIndependentNormalScale(spec.shape[-1], scale_lb=1e-8, device=device)
+        parameters = TensorDictModule(nn.Sequential(body, scale), in_keys=["observation"], out_keys=["loc", "scale"])
+        acting = ProbabilisticActor(
+            parameters,
+            in_keys=["loc", "scale"],
+            spec=spec,
+            distribution_class=TanhNormal,
+            distribution_kwargs={"low": spec.space.low, "high": spec.space.high, "tanh_loc": False},
+            default_interaction_type=InteractionType.RANDOM,
+        )
     value = _mlp(network, env.observation_spec["observation"].shape[-1], 1, device)
     _orthogonal(value, 0.01)
     loss = ClipPPOLoss(
