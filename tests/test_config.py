@@ -9,9 +9,10 @@ from omegaconf import OmegaConf
 from omegaconf.errors import ConfigKeyError, ValidationError
 
 from tb3rl.cli import composition_error, rewrite_argv
-from tb3rl.config import CONF_DIR
+from tb3rl.config import CONF_DIR, ON_POLICY_LOSSES
 from tb3rl.envs.config import env_config_from
 from tb3rl.envs.nav_env import NavEnv
+from tb3rl.population.on_policy import PPOLearner
 from tb3rl.training import actor_critic, factories
 from tb3rl.worlds import world_from_config
 
@@ -29,8 +30,13 @@ def build_everything(cfg) -> None:
     env = factories.with_episode_stats(NavEnv(world_from_config(cfg.world), env_config_from(cfg), num_envs=2))
     make = actor_critic.make_parts if cfg.algo.actor_critic.loss else factories.make_q_parts
     parts = make(cfg.algo, cfg.network, cfg.optim, env, device)
-    transitions = env.rollout(3, parts.acting).reshape(-1).select(*factories.TRANSITION_KEYS)
-    terms = parts.loss(transitions)
+    with torch.no_grad():  # as the collector acts
+        transitions = env.rollout(3, parts.acting).select(*factories.TRANSITION_KEYS)
+    if cfg.algo.actor_critic.loss in ON_POLICY_LOSSES:  # the loss needs the rollout's log-probs and advantages
+        learner = PPOLearner([parts], cfg.network, cfg.optim, cfg.exploration, [torch.Generator()], 1)
+        assert learner.learn_rollout(transitions[None], transitions.numel())[0].isfinite().all()
+        return
+    terms = parts.loss(transitions.reshape(-1))
     assert all(value.isfinite() for key, value in terms.items() if key.startswith("loss"))
 
 
