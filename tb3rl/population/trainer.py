@@ -72,7 +72,7 @@ from tb3rl.training.lifecycle import (
     write_run_folder,
 )
 from tb3rl.training.loggers import RunLogger
-from tb3rl.training.nstep import LockstepNStepWindow
+from tb3rl.training.nstep import STEPS_KEY, LockstepNStepWindow
 from tb3rl.training.run_folder import exclusive, note, note_interrupted, read_results, write_hydra_files
 from tb3rl.worlds import world_from_config
 
@@ -697,8 +697,12 @@ class Population:
             member.start = None
 
     def _a_transition(self) -> TensorDictBase:
-        """What the loop stores of a step (zeros): the fields a loaded replay must have."""
-        return self.env.fake_tensordict().select(*factories.TRANSITION_KEYS)
+        """What the loop stores of a step (zeros; n-step transitions carry their length): the fields a loaded
+        replay must have."""
+        rows = self.env.fake_tensordict().select(*factories.TRANSITION_KEYS)
+        if self.n_step is not None:
+            rows[STEPS_KEY] = torch.zeros_like(rows["next", "reward"])
+        return rows
 
     def _load_states(self, states: list[dict[str, Any]]) -> None:
         self.learner.load_members(states)
