@@ -16,6 +16,7 @@ from tensordict.nn.distributions import NormalParamExtractor
 from torch import nn
 from torch.distributions import Categorical
 from torchrl.data import Categorical as CategoricalSpec
+from torchrl.data import TensorSpec
 from torchrl.envs import EnvBase
 from torchrl.modules import MLP, AdditiveGaussianModule, ProbabilisticActor, QValueActor, TanhNormal, ValueOperator
 from torchrl.objectives import ClipPPOLoss, DDPGLoss, DiscreteSACLoss, SACLoss, SoftUpdate, TD3Loss, ValueEstimators
@@ -136,14 +137,7 @@ def _discrete_sac_parts(
     """Discrete SAC (Christodoulou 2019): a categorical policy over the greedy actor's logits, Q-critics of
     every action."""
     spec, ac = env.action_spec_unbatched.to(greedy.spec.device), algo.actor_critic
-    logits = TensorDictModule(greedy.module[0].module, in_keys=["observation"], out_keys=["logits"])
-    acting = ProbabilisticActor(
-        logits,
-        in_keys=["logits"],
-        spec=spec,
-        distribution_class=Categorical,
-        default_interaction_type=InteractionType.RANDOM,
-    )
+    acting = _categorical_policy(greedy, spec)
     inputs = env.observation_spec["observation"].shape[-1]
     critic = TensorDictModule(
         _mlp(network, inputs, spec.n, spec.device), in_keys=["observation"], out_keys=["action_value"]
@@ -173,16 +167,8 @@ def _ppo_parts(
     greedy = make_greedy_actor(algo, network, env, device)
     spec, ac = env.action_spec_unbatched.to(device), algo.actor_critic
     if discrete(env):
-        body = greedy.module[0].module
-        _orthogonal(body, 1.0)
-        logits = TensorDictModule(body, in_keys=["observation"], out_keys=["logits"])
-        acting = ProbabilisticActor(
-            logits,
-            in_keys=["logits"],
-            spec=spec,
-            distribution_class=Categorical,
-            default_interaction_type=InteractionType.RANDOM,
-        )
+        _orthogonal(greedy.module[0].module, 1.0)
+        acting = _categorical_policy(greedy, spec)
     else:
         body = greedy.module[0]
         _orthogonal(body, 1.0)
@@ -210,6 +196,18 @@ def _ppo_parts(
     )
     loss.make_value_estimator(ValueEstimators.GAE, gamma=algo.gamma, lmbda=ac.gae_lambda, average_gae=False)
     return factories.LossParts(acting, greedy, loss, None, factories.make_optimizer(optim, loss.parameters()))
+
+
+def _categorical_policy(greedy: QValueActor, spec: TensorSpec) -> ProbabilisticActor:
+    """A policy sampling the discrete actions from the softmax of the greedy actor's logits (its network)."""
+    logits = TensorDictModule(greedy.module[0].module, in_keys=["observation"], out_keys=["logits"])
+    return ProbabilisticActor(
+        logits,
+        in_keys=["logits"],
+        spec=spec,
+        distribution_class=Categorical,
+        default_interaction_type=InteractionType.RANDOM,
+    )
 
 
 def _orthogonal(mlp: nn.Module, gain: float) -> None:
