@@ -276,9 +276,8 @@ STACKED_ACTOR_CRITICS = ("sac", "td3", "ddpg", "sac_discrete")
 
 
 def check_actor_critic(cfg: Any) -> None:
-    """An actor-critic loss with the actions it takes (continuous commands; discrete ones for sac_discrete,
-    either for ppo),
-    and only what that learner trains: one line each."""
+    """An actor-critic loss with the actions it takes (continuous commands; discrete ones for sac_discrete;
+    either for ppo) and only what that learner trains: one line each."""
     loss, continuous = cfg.algo.actor_critic.loss, env_config_from(cfg).continuous  # its own checks first
     if loss is None:
         if continuous:

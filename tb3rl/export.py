@@ -27,7 +27,8 @@ from tb3rl.errors import ConfigError
 from tb3rl.files import refuse_links, write_text_atomic
 
 FORMATS = {"torchscript": "policy.pt", "onnx": "policy.onnx"}
-# policy.json's layout; 2: the outputs include the validity flag; 3: history; 4: actions.kind (continuous commands)
+# policy.json's layout; 2: the outputs include the validity flag; 3: history; 4: actions.kind (continuous commands);
+# 5: twist commands (actions.linear_range_m_s)
 POLICY_FORMAT_VERSION = 5
 # a version 2 file's observation is one frame; before 4, discrete actions; before 5, no twist commands
 READABLE_FORMAT_VERSIONS = (2, 3, 4, 5)
