@@ -175,6 +175,20 @@ def test_resume_after_sigkill_finishes_without_duplicate_rows_and_as_if_uninterr
         assert (whole / csv).read_text() == (tmp_path / csv).read_text(), name
 
 
+def test_a_fresh_start_drops_the_rows_of_an_attempt_that_left_no_checkpoint(tmp_path: Path) -> None:
+    """Killed before its first checkpoint, a run resumed in its folder starts again: its episodes must not
+    follow the dead attempt's rows (episode 1 twice in the learning curve)."""
+    clean, retried = tmp_path / "clean", tmp_path / "retried"
+    train_job(compose_run(TINY_RUN, run_dir=clean))
+    stale = retried / "csv/scalars/train"
+    stale.mkdir(parents=True)
+    (stale / "episode_reward.csv").write_text("1,-20.0\n2,200.0\n")
+    (stale / "epsilon.csv").write_text("100,0.9\n")
+    train_job(compose_run([*TINY_RUN, "resume=true"], run_dir=retried))
+    same_run(clean, retried)
+    assert "earlier attempt without a checkpoint" in (retried / "run.log").read_text()
+
+
 def test_corrupt_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
     (tmp_path / "checkpoint.pt").write_bytes(b"not a checkpoint at all")
     with pytest.raises(CheckpointError, match="is unreadable"):

@@ -185,6 +185,14 @@ def open_member(cfg: DictConfig) -> Member:
     return member
 
 
+def drop_stale_logs(member: Member) -> None:
+    """A fresh start in a folder holding CSV rows of an attempt killed before its first checkpoint: those
+    rows describe frames this run trains again, so they go (appended to, episodes would repeat)."""
+    if member.csv_dir.is_dir() and any(count for count in csv_row_counts(member.csv_dir).values()):
+        truncate_csv_files(member.csv_dir, {})
+        note(member.run_dir, "the CSV rows of an earlier attempt without a checkpoint were dropped")
+
+
 # ---------------------------------------------------------------------------------------- the policy
 
 
@@ -781,6 +789,8 @@ def train_population(cfgs: list[DictConfig], hydra_files: list[dict[str, str]] |
         for member, files in zip(members, hydra_files or [{} for _ in cfgs], strict=True):
             if member.active:
                 write_hydra_files(member.run_dir, files)
+                if member.state is None:
+                    drop_stale_logs(member)
         pending = [m for m in members if m.active]
         try:
             for progress in sorted({_progress(m) for m in pending}):
