@@ -63,6 +63,24 @@ def _one_line(error: BaseException) -> str:
     return " ".join(parts)
 
 
+def _unparsable(candidates: Sequence[str]) -> str | None:
+    """The first override Hydra's grammar refuses on its own, named, with the usual cause: a run folder's
+    name (``algo=ppo,seed=1``) or another value holding ``=``, spaces or brackets must be quoted."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    parser = OverridesParser.create()
+    for arg in candidates:
+        try:
+            parser.parse_overrides([arg])
+        except Exception:  # Hydra's parser raises many types; all are this override's
+            key, value = arg.split("=", 1)
+            return (
+                f"'{arg}': Hydra cannot parse this override; a value holding '=', ',', spaces or brackets "
+                f"needs quotes, as in \"{key}='{value}'\""
+            )
+    return None
+
+
 def composition_error(config_dir: str, config_name: str, argv: Sequence[str]) -> str | None:
     """Compose the config with the task overrides (first value of each sweep); the error, if any."""
     from hydra import compose, initialize_config_dir
@@ -81,7 +99,7 @@ def composition_error(config_dir: str, config_name: str, argv: Sequence[str]) ->
     except UserInputError as error:
         return str(error)
     except Exception as error:  # Hydra's parser raises many types; all are the user's override
-        return _one_line(error)
+        return _unparsable(candidates) or _one_line(error)
     try:
         with initialize_config_dir(config_dir=config_dir, version_base="1.3"):
             cfg = compose(config_name=config_name, overrides=_first_values(parsed), return_hydra_config=True)

@@ -96,6 +96,7 @@ OVERRIDES = [  # (overrides, a fragment the one-line error must hold)
     (["--multirun", "seed=range(0,3000)"], "hydra.launcher.max_jobs"),
     (["--multirun", "seed=range(0,30)", "algo=dqn,ddqn", "world=first,second,third", "train.num_envs=1,2,3"], "540"),
     (["algo=ddqn,,x"], "algo=ddqn,,x"),
+    (["seed=2", "train.start_from=runs/algo=dqn,seed=1/checkpoint.pt"], "\"train.start_from='runs/algo=dqn,seed=1/"),
 ]
 
 
