@@ -180,7 +180,7 @@ def csv_row_counts(directory: Path) -> dict[str, int]:
 
 
 def truncate_csv_files(directory: Path, counts: Mapping[str, int]) -> None:
-    """Drop rows logged after the checkpoint (files new since then are removed)."""
+    """Drop rows logged after the checkpoint (a file the counts do not name is emptied)."""
     for path in directory.rglob("*.csv"):
         keep = counts.get(str(path.relative_to(directory)), 0)
         lines = path.read_text().splitlines(keepends=True)
