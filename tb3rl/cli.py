@@ -75,8 +75,8 @@ def _unparsable(candidates: Sequence[str]) -> str | None:
         except Exception:  # Hydra's parser raises many types; all are this override's
             key, value = arg.split("=", 1)
             return (
-                f"'{arg}': Hydra cannot parse this override; a value holding '=', ',', spaces or brackets "
-                f"needs quotes, as in \"{key}='{value}'\""
+                f"'{arg}': Hydra cannot parse this override (expected a value, a sweep a,b or a list [a,b]; "
+                f"a value holding '=', ',', spaces or brackets needs quotes, as in \"{key}='{value}'\")"
             )
     return None
 
