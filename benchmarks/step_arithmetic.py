@@ -62,6 +62,7 @@ def product_rate(cfg: Any, members: int, batch: int, repeats: int = 200) -> floa
 def timed_calls(target: Any, names: dict[str, str], totals: dict[str, float]) -> Iterator[None]:
     """Add the wall-clock of ``target``'s methods ``names`` (method -> part) to ``totals`` while inside."""
     originals = {method: getattr(target, method) for method in names}
+    own = {method: method in vars(target) for method in names}  # a module's function, not a class's method
 
     def timer(method: str, call: Callable) -> Callable:
         def wrapped(*args: Any, **kwargs: Any) -> Any:
@@ -78,14 +79,19 @@ def timed_calls(target: Any, names: dict[str, str], totals: dict[str, float]) ->
     try:
         yield
     finally:
-        for method in originals:
-            delattr(target, method)  # the instance attribute goes; the class's method shows again
+        for method, call in originals.items():
+            if own[method]:
+                setattr(target, method, call)
+            else:
+                delattr(target, method)  # the instance attribute goes; the class's method shows again
 
 
 def step_breakdown(population: Any, steps: int, warmup: int) -> dict[str, float]:
     """Milliseconds per population step by part, over ``steps`` batches after ``warmup``: the loop of
     ``Population.run`` (collect, record and store, learn, periodic work), each part timed around its
     named call; the products from a profiled run of a quarter as many steps (acting's included)."""
+    from tb3rl.population import stacked
+
     totals: dict[str, float] = defaultdict(float)
     learner, replay = population.learner, population.replay
     sampling = "sample_weighted" if hasattr(replay, "sample_weighted") else "sample"
@@ -110,7 +116,8 @@ def step_breakdown(population: Any, steps: int, warmup: int) -> dict[str, float]
     with (
         timed_calls(population, {"learn": "learn", "periodic_work": "logging", "take_step": "record"}, totals),
         timed_calls(replay, {sampling: "sampling"}, totals),
-        timed_calls(learner, {"dropout_masks": "dropout", "update": "update", "_clip_per_member": "clip"}, totals),
+        timed_calls(learner, {"dropout_masks": "dropout", "update": "update"}, totals),
+        timed_calls(stacked, {"clip_per_member": "clip"}, totals),
         timed_calls(learner.optimizer, {"step": "adam"}, totals),
     ):
         start = time.perf_counter()
