@@ -18,6 +18,10 @@ prints where one step of a P-member population goes (products, dropout masks, re
 Adam, clipping, the loss and other elementwise work, record and store, the collector and
 environment, logging).
 
+``--protocol-agent-steps`` (the paper protocol's 8.40 M, docs/results/paper_more_seeds) turns each
+population row into the wall-clock of that protocol on ``--cores`` processes, at the row's rate and at
+its limit: the figure the limit predicts on a CPU other than the one where the protocol ran.
+
 ``--numerics portable fast`` measures every row under each of tb3rl.numerics' modes, side by side (each
 child process pins its mode before torch loads, as the programs do; default: the programs' default).
 
@@ -182,6 +186,8 @@ def main() -> None:
         "--numerics", nargs="+", default=["portable"], choices=["portable", "fast"], help="tb3rl.numerics modes"
     )
     parser.add_argument("--breakdown", type=int, nargs="*", default=[], metavar="P", help="populations to break down")
+    parser.add_argument("--protocol-agent-steps", type=float, default=8.40e6, help="0: no protocol forecast")
+    parser.add_argument("--cores", type=int, default=2, help="population processes side by side (one a core)")
     parser.add_argument("--one", nargs=2, metavar=("KIND", "P"), help=argparse.SUPPRESS)  # a child process
     args = parser.parse_args()
     if min(args.sizes + args.updates_only + args.breakdown, default=1) < 1 or args.frames < 1 or args.warmup < 0:
@@ -208,6 +214,8 @@ def main() -> None:
             sys.exit(f"{kind} P={members}: {(child.stderr.strip().splitlines() or ['failed'])[-1]}")
         rows.append((mode, kind, members, json.loads(child.stdout.strip().splitlines()[-1])))
     _print_rates([row for row in rows if row[1] != "breakdown"])
+    if args.protocol_agent_steps > 0:
+        _print_protocol([row for row in rows if row[1] == "population"], args.protocol_agent_steps, args.cores)
     for mode, _, members, parts in (row for row in rows if row[1] == "breakdown"):
         print(f"\none step of a population of {members} ({mode} numerics), ms:")
         for part, ms in parts.items():
@@ -227,6 +235,15 @@ def _print_rates(rows: list[tuple[str, str, int, dict[str, float]]]) -> None:
         limit_text = f"{limit:>8.0f}" if limit else f"{'':>8}"
         memory = result["peak_rss_mib"]
         print(f"{label:<26}{mode:>10}{rate:>15.0f}{rate / sb3[mode]:>8.2f}{limit_text}{share}{memory:>10.0f}")
+
+
+def _print_protocol(rows: list[tuple[str, str, int, dict[str, float]]], agent_steps: float, cores: int) -> None:
+    print(f"\nthe protocol's {agent_steps / 1e6:.2f} M agent-steps on {cores} cores, minutes:")
+    print(f"{'population':<26}{'numerics':>10}{'at its rate':>13}{'at the limit':>14}")
+    for mode, _, members, result in rows:
+        at_rate = agent_steps / (cores * result["agent_steps_per_second"]) / 60
+        at_limit = agent_steps / (cores * result["limit_agent_steps_per_second"]) / 60
+        print(f"{f'P={members}':<26}{mode:>10}{at_rate:>13.0f}{at_limit:>14.0f}")
 
 
 if __name__ == "__main__":
