@@ -201,6 +201,19 @@ def main() -> None:
         one = run_one(kind, members, args.frames, args.warmup, dropout, args.matmul_precision, overrides)
         print(json.dumps(one))
         return
+    rows = _run_children(args)
+    _print_rates([row for row in rows if row[1] != "breakdown"])
+    if args.protocol_agent_steps > 0:
+        _print_protocol([row for row in rows if row[1] == "population"], args.protocol_agent_steps, args.cores)
+    for mode, _, members, parts in (row for row in rows if row[1] == "breakdown"):
+        print(f"\none step of a population of {members} ({mode} numerics), ms:")
+        for part, ms in parts.items():
+            if part != "peak_rss_mib":
+                print(f"  {part:<34}{ms:>8.2f}")
+
+
+def _run_children(args: argparse.Namespace) -> list[tuple[str, str, int, dict[str, float]]]:
+    """Every measurement in its own process, each numerics mode pinned before torch loads there."""
     rows = []
     jobs = [("sb3", 1)] + [("population", p) for p in args.sizes] + [("updates", p) for p in args.updates_only]
     jobs += [("breakdown", p) for p in args.breakdown]
@@ -213,14 +226,7 @@ def main() -> None:
         if child.returncode != 0:  # the child's last line says why (a one-line error or a traceback's end)
             sys.exit(f"{kind} P={members}: {(child.stderr.strip().splitlines() or ['failed'])[-1]}")
         rows.append((mode, kind, members, json.loads(child.stdout.strip().splitlines()[-1])))
-    _print_rates([row for row in rows if row[1] != "breakdown"])
-    if args.protocol_agent_steps > 0:
-        _print_protocol([row for row in rows if row[1] == "population"], args.protocol_agent_steps, args.cores)
-    for mode, _, members, parts in (row for row in rows if row[1] == "breakdown"):
-        print(f"\none step of a population of {members} ({mode} numerics), ms:")
-        for part, ms in parts.items():
-            if part != "peak_rss_mib":
-                print(f"  {part:<34}{ms:>8.2f}")
+    return rows
 
 
 def _print_rates(rows: list[tuple[str, str, int, dict[str, float]]]) -> None:
