@@ -192,6 +192,8 @@ def main() -> None:
     args = parser.parse_args()
     if min(args.sizes + args.updates_only + args.breakdown, default=1) < 1 or args.frames < 1 or args.warmup < 0:
         parser.error("--sizes, --updates-only and --frames must be at least 1, --warmup at least 0")
+    if args.cores < 1 or not 0 <= args.protocol_agent_steps < float("inf"):
+        parser.error("--cores must be at least 1 and --protocol-agent-steps a finite number at least 0")
     if args.one:
         from tb3rl.numerics import pin_numerics
 
