@@ -153,7 +153,7 @@ def report() -> None:
 
 def summary() -> None:
     """``tb3rl-summary --set NAME REPORT [REPORT ...] [--set ...] --out DIR``: every set's Table 1 SR and
-    P(DDQN > DQN) per world and over worlds, from the reports' runs.csv."""
+    P(DDQN > DQN) and every other algorithm's P(> DQN), P(> DDQN), per world and over worlds, from runs.csv."""
     pin_numerics()
     parser = argparse.ArgumentParser(description="Published run sets side by side, from their runs.csv.")
     parser.add_argument(

@@ -62,6 +62,27 @@ def test_more_seeds_of_a_cell_in_a_second_report_extend_the_set(tmp_path: Path) 
     assert "| first | DDQN | 99.7 +- 1.4 (3) | 100 |" in text
 
 
+def test_another_algorithm_is_compared_with_dqn_and_ddqn_where_they_ran(tmp_path: Path) -> None:
+    # PPO in both worlds; DQN only in the first (its second-world runs in a report still to come)
+    first = {**FIRST_REPORT, ("first", "ppo"): [100.0, 100.0, 97.0]}
+    second = {("second", "ddqn"): SECOND_REPORT[("second", "ddqn")], ("second", "ppo"): [80.0, 85.0, 90.0]}
+    result = write_summary(
+        {"ac": [write_runs(tmp_path / "a", first), write_runs(tmp_path / "b", second)]}, tmp_path / "out"
+    )
+    rows = {row["worlds"]: row for row in result["challengers"]}
+    assert set(rows) == {"first", "second", "all worlds"} and {r["algo"] for r in rows.values()} == {"ppo"}
+    expected = probability_of_improvement(first[("first", "ppo")], first[("first", "dqn")])
+    assert rows["first"]["p_over_dqn"][0] == pytest.approx(expected)
+    assert rows["second"]["p_over_dqn"] is None and rows["all worlds"]["p_over_dqn"] is None
+    assert rows["second"]["p_over_ddqn"] == (0.0, 0.0, 0.0)  # every DDQN run beats every PPO run
+    assert rows["all worlds"]["runs"] == 6
+    text = result["markdown"].read_text()
+    assert "| ac | second | ppo | 3 | 85.0 [80.0, 90.0] | - | 0.00 [0.00, 0.00] | DDQN better |" in text
+    pairs = {(r["worlds"], r["algo_or_pair"]) for r in csv.DictReader(result["csv"].open())}
+    assert {("first", "ppo>dqn"), ("second", "ppo>ddqn"), ("all worlds", "ppo")} <= pairs
+    assert ("second", "ppo>dqn") not in pairs
+
+
 def test_a_seed_in_two_reports_or_two_budgets_of_one_cell_are_refused(tmp_path: Path) -> None:
     first, again = write_runs(tmp_path / "a", FIRST_REPORT), write_runs(tmp_path / "b", FIRST_REPORT)
     with pytest.raises(UserInputError, match="cell first/dqn: seed 1 is in both"):

@@ -1,5 +1,6 @@
-"""All published run sets on one page: each set's Table 1 success rates next to the paper's, and
-whether DDQN beats DQN per world and over worlds in each set.
+"""All published run sets on one page: each set's Table 1 success rates next to the paper's,
+whether DDQN beats DQN per world and over worlds in each set, and whether any other algorithm of a
+set (a variant, an actor-critic) beats either of them.
 
 A set is named on the command line (a threshold set, a trainer) and may span several reports, as a
 protocol run one world at a time does; the summary reads only their ``runs.csv`` (see
@@ -21,6 +22,7 @@ from tb3rl.analysis.tables import (
     mean_text,
     read_runs_csv,
 )
+from tb3rl.analysis.variants import BASELINES, against_baselines, ordered_algorithms, world_groups
 from tb3rl.errors import UserInputError
 from tb3rl.worlds import world_rank
 
@@ -108,7 +110,46 @@ def improvement_table(rows: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
-def write_summary_csv(sets: dict[str, Cells], rows: list[dict[str, Any]], out_dir: Path) -> Path:
+def challenger_rows(sets: dict[str, Cells]) -> list[dict[str, Any]]:
+    """Per set, per world and over all its worlds (where it ran in each): every algorithm other than
+    DQN and DDQN, its IQM of SR and P(> DQN), P(> DDQN) of the final networks (tb3rl.analysis.variants)."""
+    rows = []
+    for name, cells in sets.items():
+        scores = csv_scores(cells)
+        challengers = [a for a in ordered_algorithms({algo for _, algo in cells}) if a not in BASELINES]
+        for label, group in world_groups({world for world, _ in cells}):
+            for algo in challengers:
+                if all(cells.get((w, algo)) for w in group):
+                    runs = sum(len(cells[(w, algo)]["sr"]) for w in group)
+                    rows.append(
+                        {
+                            "set": name,
+                            "worlds": label,
+                            "algo": algo,
+                            "runs": runs,
+                            **against_baselines(scores, group, algo),
+                        }
+                    )
+    return rows
+
+
+def challenger_table(rows: list[dict[str, Any]]) -> list[str]:
+    lines = [
+        "| set | worlds | algo | runs | IQM SR (%) | P(> DQN) | P(> DDQN) | against DDQN, what it says |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        lines.append(
+            f"| {row['set']} | {row['worlds']} | {row['algo']} | {row['runs']} | {interval_text(row['iqm_final'])} "
+            f"| {interval_text(row['p_over_dqn'], 2)} | {interval_text(row['p_over_ddqn'], 2)} "
+            f"| {improvement_verdict(row['p_over_ddqn'], row['algo'], 'DDQN')} |"
+        )
+    return lines
+
+
+def write_summary_csv(
+    sets: dict[str, Cells], rows: list[dict[str, Any]], challengers: list[dict[str, Any]], out_dir: Path
+) -> Path:
     """summary.csv: one row per (set, world, algo) cell and per (set, worlds) improvement."""
     path = out_dir / "summary.csv"
     with path.open("w", newline="") as handle:
@@ -123,6 +164,12 @@ def write_summary_csv(sets: dict[str, Cells], rows: list[dict[str, Any]], out_di
         for row in rows:
             if row["p_ddqn_better"] is not None:
                 writer.writerow([row["set"], row["worlds"], "ddqn>dqn", "p_improvement", *row["p_ddqn_better"], ""])
+        for row in challengers:
+            writer.writerow([row["set"], row["worlds"], row["algo"], "iqm_sr", *row["iqm_final"], row["runs"]])
+            for base in BASELINES:
+                if row[f"p_over_{base}"] is not None:
+                    pair = f"{row['algo']}>{base}"
+                    writer.writerow([row["set"], row["worlds"], pair, "p_improvement", *row[f"p_over_{base}"], ""])
     return path
 
 
@@ -133,7 +180,7 @@ def write_summary(named_paths: dict[str, list[Path]], out_dir: Path) -> dict[str
     if out_dir.exists() and not out_dir.is_dir():
         raise UserInputError(f"--out {out_dir}: is a file (expected a folder for summary.md and summary.csv)")
     sets = {name: load_run_set(name, paths) for name, paths in named_paths.items()}
-    rows = improvement_rows(sets)
+    rows, challengers = improvement_rows(sets), challenger_rows(sets)
     out_dir.mkdir(parents=True, exist_ok=True)
     sources = "\n".join(f"- {name}: " + ", ".join(f"`{p}`" for p in paths) for name, paths in named_paths.items())
     text = (
@@ -144,8 +191,22 @@ def write_summary(named_paths: dict[str, list[Path]], out_dir: Path) -> dict[str
         + "\n".join(success_table(sets))
         + "\n\nInterquartile mean of the runs' success rates and the probability that a DDQN run beats a DQN "
         "run (ties count half; 'all worlds' averages the worlds), with 95 % stratified bootstrap intervals "
-        "(Agarwal et al., NeurIPS 2021); final networks:\n\n" + "\n".join(improvement_table(rows)) + "\n"
+        "(Agarwal et al., NeurIPS 2021; resampled in seed order, where a report resamples in run-folder "
+        "order, so the last digit can differ from a report's); final networks:\n\n"
+        + "\n".join(improvement_table(rows))
+        + "\n"
+        + _challenger_text(challengers)
     )
     markdown = out_dir / "summary.md"
     markdown.write_text(text)
-    return {"markdown": markdown, "csv": write_summary_csv(sets, rows, out_dir), "rows": rows, "text": text}
+    csv_path = write_summary_csv(sets, rows, challengers, out_dir)
+    return {"markdown": markdown, "csv": csv_path, "rows": rows, "challengers": challengers, "text": text}
+
+
+def _challenger_text(rows: list[dict[str, Any]]) -> str:
+    if not rows:
+        return ""
+    return (
+        "\nEvery other algorithm of a set against DQN and DDQN (the same statistics; a world where a baseline "
+        "has no runs gives no probability over it):\n\n" + "\n".join(challenger_table(rows)) + "\n"
+    )

@@ -406,14 +406,15 @@ def write_improvement_comparison(mine: list[dict[str, Any]], theirs: list[dict[s
     return write_section(out_dir / "improvement.md", "\n".join(lines) + "\n")
 
 
-def improvement_verdict(interval: statistics.Interval | None) -> str:
+def improvement_verdict(interval: statistics.Interval | None, first: str = "DDQN", second: str = "DQN") -> str:
+    """What P(first > second) with its interval says."""
     if interval is None:
         return "-"
     _, low, high = interval
     if low > 0.5:
-        return "DDQN better"
+        return f"{first} better"
     if high < 0.5:
-        return "DQN better"
+        return f"{second} better"
     return "cannot tell (the interval holds 0.5)"
 
 

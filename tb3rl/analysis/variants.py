@@ -36,47 +36,58 @@ def has_variants(runs: list[Run]) -> bool:
     return any(run.results["algo"] not in BASELINES for run in runs)
 
 
-def _algorithms(runs: list[Run]) -> list[str]:
+def ordered_algorithms(names: set[str]) -> list[str]:
     """DQN and DDQN first, then the variants by name."""
-    names = {run.results["algo"] for run in runs}
     return sorted(
         names, key=lambda name: (name not in BASELINES, BASELINES.index(name) if name in BASELINES else 0, name)
     )
 
 
+def world_groups(worlds: set[str]) -> list[tuple[str, list[str]]]:
+    """Each world alone, then all of them together when there are several."""
+    ordered = sorted(worlds, key=world_rank)
+    return [(w, [w]) for w in ordered] + ([("all worlds", ordered)] if len(ordered) > 1 else [])
+
+
+def against_baselines(scores: Scores, group: list[str], algo: str) -> dict[str, Any]:
+    """Over a group of worlds where ``algo`` has runs in each: the IQM of its final and along-training
+    SR, and P(a run of it beats a DQN / DDQN run) of the final networks, where the baseline has runs too."""
+    final, along = scores["final"], scores.get("along", {})
+    row: dict[str, Any] = {
+        "iqm_final": statistics.iqm_interval([final[(w, algo)] for w in group]),
+        "iqm_along": statistics.iqm_interval([along[(w, algo)] for w in group])
+        if all(along.get((w, algo)) for w in group)
+        else None,
+    }
+    for base in BASELINES:
+        comparable = algo != base and all(final.get((w, base)) for w in group)
+        row[f"p_over_{base}"] = (
+            statistics.improvement_interval([final[(w, algo)] for w in group], [final[(w, base)] for w in group])
+            if comparable
+            else None
+        )
+    return row
+
+
 def variant_rows(runs: list[Run], scores: Scores) -> list[dict[str, Any]]:
     """One row per (worlds, algorithm) where the algorithm has runs in every world of the group."""
-    worlds = sorted({run.results["world"] for run in runs}, key=world_rank)
-    groups = [(w, [w]) for w in worlds] + ([("all worlds", worlds)] if len(worlds) > 1 else [])
-    final, along = scores["final"], scores["along"]
     rows = []
-    for label, group in groups:
-        for algo in _algorithms(runs):
-            if not all(final.get((w, algo)) for w in group):
+    for label, group in world_groups({run.results["world"] for run in runs}):
+        for algo in ordered_algorithms({run.results["algo"] for run in runs}):
+            if not all(scores["final"].get((w, algo)) for w in group):
                 continue
             solved = [episodes_to_solve(r.results) for r in runs if r.key[1] == algo and r.key[0] in group]
             reached = [e for e in solved if e is not None]
-            row: dict[str, Any] = {
-                "worlds": label,
-                "algo": algo,
-                "runs": len(solved),
-                "iqm_final": statistics.iqm_interval([final[(w, algo)] for w in group]),
-                "iqm_along": statistics.iqm_interval([along[(w, algo)] for w in group])
-                if all(along.get((w, algo)) for w in group)
-                else None,
-                "episodes_to_solve": float(np.median(reached)) if reached else None,
-                "solved": len(reached),
-            }
-            for base in BASELINES:
-                comparable = algo != base and all(final.get((w, base)) for w in group)
-                row[f"p_over_{base}"] = (
-                    statistics.improvement_interval(
-                        [final[(w, algo)] for w in group], [final[(w, base)] for w in group]
-                    )
-                    if comparable
-                    else None
-                )
-            rows.append(row)
+            rows.append(
+                {
+                    "worlds": label,
+                    "algo": algo,
+                    "runs": len(solved),
+                    **against_baselines(scores, group, algo),
+                    "episodes_to_solve": float(np.median(reached)) if reached else None,
+                    "solved": len(reached),
+                }
+            )
     return rows
 
 
