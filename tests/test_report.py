@@ -166,7 +166,9 @@ def test_report_compares_each_cell_with_a_baseline(sweep: Path, tmp_path: Path) 
     runs_csv = tmp_path / "a" / "runs.csv"
     runs = list(csv.DictReader(runs_csv.open()))
     assert sorted((r["algo"], r["seed"]) for r in runs) == [("ddqn", "1"), ("ddqn", "2"), ("dqn", "1"), ("dqn", "2")]
-    for baseline in ([runs_csv], [sweep]):  # a published runs.csv or the run folders: itself, p = 1
+    older = tmp_path / "older.csv"  # a report from before runs.csv kept the along-training SR
+    older.write_text("".join(line.rsplit(",", 1)[0] + "\n" for line in runs_csv.read_text().splitlines()))
+    for baseline in ([runs_csv], [sweep], [older]):  # a published runs.csv or the run folders: itself, p = 1
         report = write_report([sweep], tmp_path / "b", baseline)
         cells = list(csv.DictReader((tmp_path / "b" / "comparison.csv").open()))
         assert [(c["world"], c["algo"]) for c in cells] == [("second", "ddqn"), ("second", "dqn")]
@@ -177,7 +179,7 @@ def test_report_compares_each_cell_with_a_baseline(sweep: Path, tmp_path: Path) 
         final = next(line for line in improvement if "| final network |" in line).split("|")
         assert final[3] == final[5] and "[" in final[3]
         along = next(line for line in improvement if "| mean along training |" in line).split("|")
-        assert along[5].strip() == ("-" if baseline == [runs_csv] else along[3].strip())  # runs.csv: final SR only
+        assert along[5].strip() == ("-" if baseline == [older] else along[3].strip()) and "[" in along[3]
     mine = [float(r["sr"]) for r in runs if r["algo"] == "dqn"]
     assert max(mine) < 100  # a tiny run does not solve the world: a baseline of three perfect seeds is above both
     better = tmp_path / "better.csv"

@@ -11,7 +11,7 @@ import pytest
 
 from tb3rl.analysis.statistics import probability_of_improvement
 from tb3rl.analysis.summary import write_summary
-from tb3rl.analysis.tables import RUNS_CSV_FIELDS
+from tb3rl.analysis.tables import RUNS_CSV_ALONG, RUNS_CSV_FIELDS
 from tb3rl.errors import UserInputError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -22,15 +22,21 @@ SECOND_REPORT = {("second", "dqn"): [80.0, 85.0, 90.0], ("second", "ddqn"): [95.
 
 
 def write_runs(
-    folder: Path, cells: dict[tuple[str, str], list[float]], first_seed: int = 1, episodes: int = 3000
+    folder: Path,
+    cells: dict[tuple[str, str], list[float]],
+    first_seed: int = 1,
+    episodes: int = 3000,
+    along: dict[tuple[str, str], list[float | str]] | None = None,
 ) -> Path:
+    """A runs.csv; with ``along``, its optional along-training column ("" for a run without one)."""
     folder.mkdir(parents=True)
     with (folder / "runs.csv").open("w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow(RUNS_CSV_FIELDS)
+        writer.writerow([*RUNS_CSV_FIELDS, *([RUNS_CSV_ALONG] if along else [])])
         for (world, algo), rates in cells.items():
-            for seed, rate in enumerate(rates, start=first_seed):
-                writer.writerow([world, algo, seed, episodes, rate, 15.0])
+            for index, rate in enumerate(rates):
+                extra = [along[(world, algo)][index]] if along else []
+                writer.writerow([world, algo, first_seed + index, episodes, rate, 15.0, *extra])
     return folder
 
 
@@ -77,10 +83,31 @@ def test_another_algorithm_is_compared_with_dqn_and_ddqn_where_they_ran(tmp_path
     assert rows["second"]["p_over_ddqn"] == (0.0, 0.0, 0.0)  # every DDQN run beats every PPO run
     assert rows["all worlds"]["runs"] == 6
     text = result["markdown"].read_text()
-    assert "| ac | second | ppo | 3 | 85.0 [80.0, 90.0] | - | 0.00 [0.00, 0.00] | DDQN better |" in text
+    assert "| ac | second | ppo | 3 | 85.0 [80.0, 90.0] | - | - | 0.00 [0.00, 0.00] | DDQN better |" in text
     pairs = {(r["worlds"], r["algo_or_pair"]) for r in csv.DictReader(result["csv"].open())}
     assert {("first", "ppo>dqn"), ("second", "ppo>ddqn"), ("all worlds", "ppo")} <= pairs
     assert ("second", "ppo>dqn") not in pairs
+
+
+def test_along_training_scores_are_compared_where_every_run_of_both_cells_has_one(tmp_path: Path) -> None:
+    along = {("first", "dqn"): [90.0, 92.0, 94.0], ("first", "ddqn"): [95.0, 96.0, 97.0]}
+    with_along = write_runs(tmp_path / "a", FIRST_REPORT, along=along)
+    result = write_summary({"along": [with_along]}, tmp_path / "out")
+    rows = {row["score"]: row for row in result["rows"]}
+    assert rows["along"]["p_ddqn_better"] == (1.0, 1.0, 1.0)  # every DDQN run learned faster
+    assert "| along | first | mean along training | 92.0 [90.0, 94.0] | 96.0 [95.0, 97.0] | 1.00" in (
+        result["markdown"].read_text()
+    )
+    assert any(r["statistic"] == "p_improvement_along" for r in csv.DictReader(result["csv"].open()))
+    # one DDQN seed without periodic evaluations: no along-training comparison, the final one stays
+    gap = write_runs(tmp_path / "b", FIRST_REPORT, along={**along, ("first", "ddqn"): [95.0, "", 97.0]})
+    result = write_summary({"gap": [gap]}, tmp_path / "out2")
+    rows = {row["score"]: row for row in result["rows"]}
+    assert rows["along"]["p_ddqn_better"] is None and rows["along"]["iqm_ddqn"] is None
+    assert rows["final"]["p_ddqn_better"] is not None
+    bad = write_runs(tmp_path / "c", FIRST_REPORT, along={**along, ("first", "ddqn"): [95.0, 101.0, 97.0]})
+    with pytest.raises(UserInputError, match=r"sr_along 101.0 \(0-100 or empty\)"):
+        write_summary({"bad": [bad]}, tmp_path / "out3")
 
 
 def test_a_seed_in_two_reports_or_two_budgets_of_one_cell_are_refused(tmp_path: Path) -> None:

@@ -109,7 +109,7 @@ def _readable_results(path: Path) -> dict[str, Any] | None:
     return None
 
 
-def _along(run: Run) -> float | None:
+def along_training_sr(run: Run) -> float | None:
     """A run's mean test-protocol SR over its periodic evaluations (%), None without any."""
     periodic = run.results.get("periodic_eval")
     return 100 * float(np.mean([e["success_rate"] for e in periodic])) if periodic else None
@@ -123,7 +123,7 @@ def run_scores(runs: list[Run]) -> Scores:
     scores: Scores = {"final": defaultdict(list), "along": defaultdict(list)}
     for run in runs:
         scores["final"][run.key].append(100 * run.results["eval"]["success_rate"])
-        along = _along(run)
+        along = along_training_sr(run)
         if along is not None:
             scores["along"][run.key].append(along)
     return scores

@@ -99,12 +99,14 @@ def improvement_rows(sets: dict[str, Cells]) -> list[dict[str, Any]]:
 
 def improvement_table(rows: list[dict[str, Any]]) -> list[str]:
     lines = [
-        "| set | worlds | IQM SR DQN (%) | IQM SR DDQN (%) | P(DDQN > DQN) | what it says |",
-        "|---|---|---|---|---|---|",
+        "| set | worlds | score | IQM SR DQN (%) | IQM SR DDQN (%) | P(DDQN > DQN) | what it says |",
+        "|---|---|---|---|---|---|---|",
     ]
     for row in rows:
+        score = "final network" if row["score"] == "final" else "mean along training"
         lines.append(
-            f"| {row['set']} | {row['worlds']} | {interval_text(row['iqm_dqn'])} | {interval_text(row['iqm_ddqn'])} "
+            f"| {row['set']} | {row['worlds']} | {score} | {interval_text(row['iqm_dqn'])} "
+            f"| {interval_text(row['iqm_ddqn'])} "
             f"| {interval_text(row['p_ddqn_better'], 2)} | {improvement_verdict(row['p_ddqn_better'])} |"
         )
     return lines
@@ -135,12 +137,14 @@ def challenger_rows(sets: dict[str, Cells]) -> list[dict[str, Any]]:
 
 def challenger_table(rows: list[dict[str, Any]]) -> list[str]:
     lines = [
-        "| set | worlds | algo | runs | IQM SR (%) | P(> DQN) | P(> DDQN) | against DDQN, what it says |",
-        "|---|---|---|---|---|---|---|---|",
+        "| set | worlds | algo | runs | IQM SR final (%) | IQM SR along (%) | P(> DQN) | P(> DDQN) "
+        "| against DDQN, what it says |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         lines.append(
             f"| {row['set']} | {row['worlds']} | {row['algo']} | {row['runs']} | {interval_text(row['iqm_final'])} "
+            f"| {interval_text(row['iqm_along'])} "
             f"| {interval_text(row['p_over_dqn'], 2)} | {interval_text(row['p_over_ddqn'], 2)} "
             f"| {improvement_verdict(row['p_over_ddqn'], row['algo'], 'DDQN')} |"
         )
@@ -163,9 +167,14 @@ def write_summary_csv(
                 writer.writerow([name, world, algo, "mean_sr_t95", mean, low, high, len(values)])
         for row in rows:
             if row["p_ddqn_better"] is not None:
-                writer.writerow([row["set"], row["worlds"], "ddqn>dqn", "p_improvement", *row["p_ddqn_better"], ""])
+                statistic = "p_improvement" if row["score"] == "final" else "p_improvement_along"
+                writer.writerow([row["set"], row["worlds"], "ddqn>dqn", statistic, *row["p_ddqn_better"], ""])
         for row in challengers:
             writer.writerow([row["set"], row["worlds"], row["algo"], "iqm_sr", *row["iqm_final"], row["runs"]])
+            if row["iqm_along"] is not None:
+                writer.writerow(
+                    [row["set"], row["worlds"], row["algo"], "iqm_sr_along", *row["iqm_along"], row["runs"]]
+                )
             for base in BASELINES:
                 if row[f"p_over_{base}"] is not None:
                     pair = f"{row['algo']}>{base}"
@@ -192,7 +201,8 @@ def write_summary(named_paths: dict[str, list[Path]], out_dir: Path) -> dict[str
         + "\n\nInterquartile mean of the runs' success rates and the probability that a DDQN run beats a DQN "
         "run (ties count half; 'all worlds' averages the worlds), with 95 % stratified bootstrap intervals "
         "(Agarwal et al., NeurIPS 2021; resampled in seed order, where a report resamples in run-folder "
-        "order, so the last digit can differ from a report's); final networks:\n\n"
+        "order, so the last digit can differ from a report's); the final networks, and the mean of the test "
+        "protocol along training where every run of the cells has it in its runs.csv:\n\n"
         + "\n".join(improvement_table(rows))
         + "\n"
         + _challenger_text(challengers)

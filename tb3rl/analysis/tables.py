@@ -12,7 +12,7 @@ import numpy as np
 from scipy import stats
 
 from tb3rl.analysis import statistics
-from tb3rl.analysis.runs import Run, Scores, Section, find_runs, run_scores, write_section
+from tb3rl.analysis.runs import Run, Scores, Section, along_training_sr, find_runs, run_scores, write_section
 from tb3rl.analysis.statistics import EXACT_PERMUTATIONS, interval_text, mean_ci, sign_test_p
 from tb3rl.errors import UserInputError
 from tb3rl.worlds import world_rank
@@ -195,6 +195,9 @@ def compare_algorithms(rows: list[dict[str, Any]], runs: list[Run]) -> list[str]
 
 
 RUNS_CSV_FIELDS = ("world", "algo", "seed", "episodes", "sr", "et_all")
+# optional: the mean test-protocol SR along training, empty for a run without periodic evaluations
+# (older reports have no such column)
+RUNS_CSV_ALONG = "sr_along"
 
 
 def write_runs_csv(runs: list[Run], out_dir: Path) -> Path:
@@ -202,12 +205,13 @@ def write_runs_csv(runs: list[Run], out_dir: Path) -> Path:
     path = out_dir / "runs.csv"
     with path.open("w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow(RUNS_CSV_FIELDS)
+        writer.writerow([*RUNS_CSV_FIELDS, RUNS_CSV_ALONG])
         for run in sorted(runs, key=lambda r: (world_rank(r.key[0]), r.key[1], r.results["seed"])):
             ev = run.results["eval"]
             world, algo = run.key
             row = (world, algo, run.results["seed"], run.results["counters"]["episodes"])
-            writer.writerow([*row, 100 * ev["success_rate"], ev["time_mean_all"]])
+            along = along_training_sr(run)
+            writer.writerow([*row, 100 * ev["success_rate"], ev["time_mean_all"], "" if along is None else along])
     return path
 
 
@@ -249,24 +253,30 @@ def cell_values(rows: list[dict[str, Any]]) -> dict[tuple[str, str], dict[str, l
 
 
 def read_runs_csv(path: Path, role: str = "baseline") -> dict[tuple[str, str], dict[str, list[float]]]:
-    """A published run set's runs.csv (see write_runs_csv) as cell_values gives it; ``role`` names it
-    in the error (the report's baseline, a summary's set)."""
-    cells: dict[tuple[str, str], dict[str, list[float]]] = defaultdict(
-        lambda: {"seed": [], "sr": [], "et": [], "episodes": []}
+    """A published run set's runs.csv (see write_runs_csv) as cell_values gives it, with each run's
+    along-training SR (None where the file has none); ``role`` names it in the error (the report's
+    baseline, a summary's set)."""
+    cells: dict[tuple[str, str], dict[str, list[Any]]] = defaultdict(
+        lambda: {"seed": [], "sr": [], "et": [], "episodes": [], "along": []}
     )
     try:
         with path.open(newline="") as handle:
             for line, row in enumerate(csv.DictReader(handle), start=2):
                 sr, et = float(row["sr"]), float(row["et_all"])
-                if not (0 <= sr <= 100 and 0 <= et < math.inf):
-                    raise ValueError(f"line {line}: sr {row['sr']} (expected 0-100), et_all {row['et_all']} (>= 0)")
+                along = float(row[RUNS_CSV_ALONG]) if row.get(RUNS_CSV_ALONG) else None
+                if not (0 <= sr <= 100 and 0 <= et < math.inf and (along is None or 0 <= along <= 100)):
+                    raise ValueError(
+                        f"line {line}: sr {row['sr']} (expected 0-100), et_all {row['et_all']} (>= 0), "
+                        f"{RUNS_CSV_ALONG} {row.get(RUNS_CSV_ALONG)} (0-100 or empty)"
+                    )
                 cell = cells[(row["world"], row["algo"])]
                 cell["sr"].append(sr)
                 cell["et"].append(et)
+                cell["along"].append(along)
                 cell["seed"].append(int(row["seed"]))
                 cell["episodes"].append(int(row["episodes"]))
     except (OSError, KeyError, ValueError, UnicodeDecodeError) as error:
-        expected = f"expected a runs.csv with columns {list(RUNS_CSV_FIELDS)}"
+        expected = f"expected a runs.csv with columns {list(RUNS_CSV_FIELDS)} and optionally {RUNS_CSV_ALONG}"
         raise UserInputError(f"{role} '{path}': {expected} ({error})") from None
     return dict(cells)
 
@@ -299,14 +309,16 @@ def compare_run_sets(
     return cells
 
 
-def csv_scores(cells: dict[tuple[str, str], dict[str, list[float]]]) -> Scores:
-    """The scores of a run set read from runs.csv: final SR only (it keeps no along-training scores)."""
-    return {"final": {key: cell["sr"] for key, cell in cells.items()}, "along": {}}
+def csv_scores(cells: dict[tuple[str, str], dict[str, list[Any]]]) -> Scores:
+    """The scores of a run set read from runs.csv: the final SR, and the along-training SR of the
+    cells where every run has one."""
+    along = {key: cell["along"] for key, cell in cells.items() if all(v is not None for v in cell.get("along", [None]))}
+    return {"final": {key: cell["sr"] for key, cell in cells.items()}, "along": along}
 
 
 def load_baseline(paths: list[Path]) -> tuple[dict[tuple[str, str], dict[str, list[float]]], Scores]:
     """A baseline's cells and scores: from its run folders, or from a published runs.csv (a run set
-    whose folders are not kept; final SR only, no along-training scores)."""
+    whose folders are not kept; along-training scores only where its runs.csv has them)."""
     if len(paths) == 1 and paths[0].suffix == ".csv":
         cells = read_runs_csv(paths[0])
         return cells, csv_scores(cells)
