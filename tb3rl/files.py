@@ -1,4 +1,5 @@
-"""Writes that stay where we put them: never through a link, never into a fifo or device.
+"""Writes that stay where we put them, and reads of files we did not write: never through a link,
+never into (or from) a fifo or device.
 
 A run folder, sweep folder or report folder may come from someone else; a name or link inside it is data,
 not a place to write. Pathlib and ``open`` follow links, so every write of ours goes through here.
@@ -43,6 +44,24 @@ def open_for_writing(path: Path, mode: str = "w") -> IO[Any]:
         raise UnsafePathError(f"'{path}' is not a regular file; {_NOT_WRITTEN}")
     os.set_blocking(fd, True)
     return os.fdopen(fd, mode)
+
+
+def read_regular_text(path: Path, limit: int) -> str:
+    """The UTF-8 text of a regular file of at most ``limit`` bytes, opened without following a link
+    and without blocking on a fifo (a published table someone sent is data, not a pointer)."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError as error:
+        if error.errno == errno.ELOOP:
+            raise UnsafePathError(f"'{path}' is a link (expected a regular file)") from None
+        raise
+    with os.fdopen(fd, "rb") as handle:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise UnsafePathError(f"'{path}' is not a regular file")
+        data = handle.read(limit + 1)
+    if len(data) > limit:
+        raise UserInputError(f"'{path}' is over {limit} bytes")
+    return data.decode("utf-8")
 
 
 _NOT_WRITTEN = "tb3rl writes only regular files of its own in a run folder (remove it or choose another folder)"

@@ -106,7 +106,7 @@ def test_along_training_scores_are_compared_where_every_run_of_both_cells_has_on
     assert rows["along"]["p_ddqn_better"] is None and rows["along"]["iqm_ddqn"] is None
     assert rows["final"]["p_ddqn_better"] is not None
     bad = write_runs(tmp_path / "c", FIRST_REPORT, along={**along, ("first", "ddqn"): [95.0, 101.0, 97.0]})
-    with pytest.raises(UserInputError, match=r"sr_along 101.0 \(0-100 or empty\)"):
+    with pytest.raises(UserInputError, match=r"line 6: sr_along is not a number in 0-100\)$"):
         write_summary({"bad": [bad]}, tmp_path / "out3")
 
 
@@ -137,12 +137,42 @@ def test_summary_launcher_errors_name_the_bad_argument(tmp_path: Path) -> None:
     # a good run of the console script is in the wheel check (.ci/wheel-check)
 
 
-@pytest.mark.parametrize("rate", ["nan", "-1", "250", "ninety"])
-def test_a_meaningless_success_rate_is_refused_with_its_line(rate: str, tmp_path: Path) -> None:
+@pytest.mark.parametrize("rate", ["nan", "-1", "250", "ninety", "inf"])
+def test_a_meaningless_success_rate_is_refused_with_its_line_not_its_text(rate: str, tmp_path: Path) -> None:
     folder = write_runs(tmp_path / "a", FIRST_REPORT)
     rows = (folder / "runs.csv").read_text().splitlines()
     rows[1] = rows[1].replace(",100.0,", f",{rate},")  # seed 1 of DQN
     (folder / "runs.csv").write_text("\n".join(rows) + "\n")
     with pytest.raises(UserInputError, match=r"runs\.csv") as error:
         write_summary({"bad": [folder]}, tmp_path / "out")
-    assert "\n" not in str(error.value) and (rate in str(error.value))
+    assert str(error.value).endswith("(line 2: sr is not a number in 0-100)")
+
+
+@pytest.mark.parametrize(
+    ("world", "seed", "why"),
+    [
+        ("\x1b[2Jfirst", "1", "line 2: world is not a name of lower-case letters, digits and _"),
+        ("first", "1.5", "line 2: seed is not a whole number in 0-2147483648"),
+        ("first", "", "line 2: seed is not a whole number in 0-2147483648"),
+    ],
+)
+def test_a_bad_name_or_seed_is_refused_without_echoing_it(world: str, seed: str, why: str, tmp_path: Path) -> None:
+    folder = tmp_path / "a"
+    folder.mkdir()
+    (folder / "runs.csv").write_text(",".join(RUNS_CSV_FIELDS) + f"\n{world},dqn,{seed},3000,100.0,15.0\n")
+    with pytest.raises(UserInputError) as error:
+        write_summary({"bad": [folder]}, tmp_path / "out")
+    assert str(error.value).endswith(f"({why})") and "\x1b" not in str(error.value)
+
+
+def test_a_runs_csv_that_is_a_link_or_not_text_is_refused(tmp_path: Path) -> None:
+    real = write_runs(tmp_path / "a", FIRST_REPORT) / "runs.csv"
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "runs.csv").symlink_to(real)
+    with pytest.raises(UserInputError, match=r"runs\.csv' is a link \(expected a regular file\)$"):
+        write_summary({"link": [tmp_path / "b"]}, tmp_path / "out")
+    (tmp_path / "c").mkdir()
+    (tmp_path / "c" / "runs.csv").write_bytes(b"world,algo\n\xff\xfe\n")
+    with pytest.raises(UserInputError, match=r"\(not UTF-8 text in CSV form\)$"):
+        write_summary({"binary": [tmp_path / "c"]}, tmp_path / "out")
+    assert not (tmp_path / "out").exists()

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import csv
+import io
 import math
+import re
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -15,6 +17,7 @@ from tb3rl.analysis import statistics
 from tb3rl.analysis.runs import Run, Scores, Section, along_training_sr, find_runs, run_scores, write_section
 from tb3rl.analysis.statistics import EXACT_PERMUTATIONS, interval_text, mean_ci, sign_test_p
 from tb3rl.errors import UserInputError
+from tb3rl.files import read_regular_text
 from tb3rl.worlds import world_rank
 
 # The paper's Table 1 (ET in Gazebo seconds, mean +- std over 100 trials; SR in %), paper-facts section 3.
@@ -252,33 +255,63 @@ def cell_values(rows: list[dict[str, Any]]) -> dict[tuple[str, str], dict[str, l
     }
 
 
-def read_runs_csv(path: Path, role: str = "baseline") -> dict[tuple[str, str], dict[str, list[float]]]:
+RUNS_CSV_LIMIT = 16 * 2**20  # bytes: far above any run set's table, so a huge file is refused, not parsed
+_NAME = re.compile(r"[a-z0-9_]{1,64}")  # a world or algorithm name as our configs spell it
+
+
+def read_runs_csv(path: Path, role: str = "baseline") -> dict[tuple[str, str], dict[str, list[Any]]]:
     """A published run set's runs.csv (see write_runs_csv) as cell_values gives it, with each run's
     along-training SR (None where the file has none); ``role`` names it in the error (the report's
-    baseline, a summary's set)."""
+    baseline, a summary's set). Errors name the line and column, never echo the file's text."""
     cells: dict[tuple[str, str], dict[str, list[Any]]] = defaultdict(
         lambda: {"seed": [], "sr": [], "et": [], "episodes": [], "along": []}
     )
+    expected = f"expected a runs.csv with columns {list(RUNS_CSV_FIELDS)} and optionally {RUNS_CSV_ALONG}"
     try:
-        with path.open(newline="") as handle:
-            for line, row in enumerate(csv.DictReader(handle), start=2):
-                sr, et = float(row["sr"]), float(row["et_all"])
-                along = float(row[RUNS_CSV_ALONG]) if row.get(RUNS_CSV_ALONG) else None
-                if not (0 <= sr <= 100 and 0 <= et < math.inf and (along is None or 0 <= along <= 100)):
-                    raise ValueError(
-                        f"line {line}: sr {row['sr']} (expected 0-100), et_all {row['et_all']} (>= 0), "
-                        f"{RUNS_CSV_ALONG} {row.get(RUNS_CSV_ALONG)} (0-100 or empty)"
-                    )
-                cell = cells[(row["world"], row["algo"])]
-                cell["sr"].append(sr)
-                cell["et"].append(et)
-                cell["along"].append(along)
-                cell["seed"].append(int(row["seed"]))
-                cell["episodes"].append(int(row["episodes"]))
-    except (OSError, KeyError, ValueError, UnicodeDecodeError) as error:
-        expected = f"expected a runs.csv with columns {list(RUNS_CSV_FIELDS)} and optionally {RUNS_CSV_ALONG}"
+        rows = csv.DictReader(io.StringIO(read_regular_text(path, RUNS_CSV_LIMIT), newline=""))
+        if not set(RUNS_CSV_FIELDS) <= set(rows.fieldnames or []):
+            raise _RunsCsvError("a column is missing")
+        for line, row in enumerate(rows, start=2):
+            world, algo = (_runs_csv_name(row, column, line) for column in ("world", "algo"))
+            cell = cells[(world, algo)]
+            cell["sr"].append(_runs_csv_number(row, "sr", line, 100))
+            cell["et"].append(_runs_csv_number(row, "et_all", line, math.inf))
+            cell["along"].append(_runs_csv_number(row, RUNS_CSV_ALONG, line, 100) if row.get(RUNS_CSV_ALONG) else None)
+            cell["seed"].append(int(_runs_csv_number(row, "seed", line, 2**31, whole=True)))
+            cell["episodes"].append(int(_runs_csv_number(row, "episodes", line, 2**31, whole=True)))
+    except UserInputError as error:  # a link, a fifo, too large: the message names only the path
+        raise UserInputError(f"{role}: {error}") from None
+    except _RunsCsvError as error:
         raise UserInputError(f"{role} '{path}': {expected} ({error})") from None
+    except OSError as error:
+        raise UserInputError(f"{role} '{path}': cannot be read ({error.strerror})") from None
+    except (UnicodeDecodeError, csv.Error):
+        raise UserInputError(f"{role} '{path}': {expected} (not UTF-8 text in CSV form)") from None
     return dict(cells)
+
+
+class _RunsCsvError(ValueError):
+    """A runs.csv line that does not hold what write_runs_csv writes; the message quotes none of it."""
+
+
+def _runs_csv_name(row: dict[str, Any], column: str, line: int) -> str:
+    value = row.get(column)
+    if not isinstance(value, str) or not _NAME.fullmatch(value):
+        raise _RunsCsvError(f"line {line}: {column} is not a name of lower-case letters, digits and _")
+    return value
+
+
+def _runs_csv_number(row: dict[str, Any], column: str, line: int, high: float, whole: bool = False) -> float:
+    """A finite number in [0, high] (a whole one where ``whole``), or an error naming line and column."""
+    try:
+        value = float(row.get(column) or "")
+    except ValueError:
+        value = math.nan
+    if not (0 <= value <= high and value < math.inf) or (whole and not value.is_integer()):
+        kind = "a whole number" if whole else "a number"
+        bound = f"in 0-{high:.0f}" if high < math.inf else ">= 0 and finite"
+        raise _RunsCsvError(f"line {line}: {column} is not {kind} {bound}")
+    return value
 
 
 def compare_run_sets(
