@@ -15,7 +15,7 @@ import yaml
 
 from tb3rl.errors import UserInputError
 from tb3rl.training.results_schema import results_problem
-from tb3rl.worlds import World, load_world, world_from_config
+from tb3rl.worlds import World, load_world, world_from_config, world_rank
 
 
 @dataclass
@@ -107,6 +107,12 @@ def _readable_results(path: Path) -> dict[str, Any] | None:
         return results
     warnings.warn(f"report: skipping {path}: unreadable results ({reason})", stacklevel=2)
     return None
+
+
+def world_groups(worlds: set[str]) -> list[tuple[str, list[str]]]:
+    """Each world alone, then all of them together when there are several."""
+    ordered = sorted(worlds, key=world_rank)
+    return [(w, [w]) for w in ordered] + ([("all worlds", ordered)] if len(ordered) > 1 else [])
 
 
 def along_training_sr(run: Run) -> float | None:

@@ -13,6 +13,7 @@ import csv
 from pathlib import Path
 from typing import Any
 
+from tb3rl.analysis.runs import world_groups
 from tb3rl.analysis.statistics import interval_text, mean_ci
 from tb3rl.analysis.tables import (
     PAPER_TABLE,
@@ -22,7 +23,7 @@ from tb3rl.analysis.tables import (
     mean_text,
     read_runs_csv,
 )
-from tb3rl.analysis.variants import BASELINES, against_baselines, ordered_algorithms, world_groups
+from tb3rl.analysis.variants import BASELINES, against_baselines, ordered_algorithms
 from tb3rl.errors import UserInputError
 from tb3rl.worlds import world_rank
 

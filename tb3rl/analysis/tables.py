@@ -14,7 +14,16 @@ import numpy as np
 from scipy import stats
 
 from tb3rl.analysis import statistics
-from tb3rl.analysis.runs import Run, Scores, Section, along_training_sr, find_runs, run_scores, write_section
+from tb3rl.analysis.runs import (
+    Run,
+    Scores,
+    Section,
+    along_training_sr,
+    find_runs,
+    run_scores,
+    world_groups,
+    write_section,
+)
 from tb3rl.analysis.statistics import EXACT_PERMUTATIONS, interval_text, mean_ci, sign_test_p
 from tb3rl.errors import UserInputError
 from tb3rl.files import read_regular_text
@@ -345,7 +354,7 @@ def compare_run_sets(
 def csv_scores(cells: dict[tuple[str, str], dict[str, list[Any]]]) -> Scores:
     """The scores of a run set read from runs.csv: the final SR, and the along-training SR of the
     cells where every run has one."""
-    along = {key: cell["along"] for key, cell in cells.items() if all(v is not None for v in cell.get("along", [None]))}
+    along = {key: cell["along"] for key, cell in cells.items() if all(v is not None for v in cell["along"])}
     return {"final": {key: cell["sr"] for key, cell in cells.items()}, "along": along}
 
 
@@ -408,9 +417,8 @@ def write_comparison(cells: list[dict[str, Any]], out_dir: Path, baseline_name: 
 def aggregate_statistics(scores: Scores) -> list[dict[str, Any]]:
     """Per world and over all worlds: each algorithm's IQM of SR, and the probability that DDQN
     improves on DQN, for final and along-training scores, with stratified bootstrap intervals."""
-    worlds = sorted({key[0] for key in scores["final"]}, key=world_rank)
     rows = []
-    for label, group in [(w, [w]) for w in worlds] + ([("all worlds", worlds)] if len(worlds) > 1 else []):
+    for label, group in world_groups({key[0] for key in scores["final"]}):
         for kind in ("final", "along"):
             cell = scores.get(kind, {})
             row: dict[str, Any] = {"worlds": label, "score": kind}

@@ -16,9 +16,8 @@ from typing import Any
 import numpy as np
 
 from tb3rl.analysis import statistics
-from tb3rl.analysis.runs import Run, Scores, Section, write_section
+from tb3rl.analysis.runs import Run, Scores, Section, world_groups, write_section
 from tb3rl.analysis.statistics import interval_text
-from tb3rl.worlds import world_rank
 
 SOLVED = 0.95  # the success rate that counts as solved (the population issue's time-to-solve target)
 BASELINES = ("dqn", "ddqn")  # the paper's two algorithms, which every variant is compared with
@@ -43,16 +42,10 @@ def ordered_algorithms(names: set[str]) -> list[str]:
     )
 
 
-def world_groups(worlds: set[str]) -> list[tuple[str, list[str]]]:
-    """Each world alone, then all of them together when there are several."""
-    ordered = sorted(worlds, key=world_rank)
-    return [(w, [w]) for w in ordered] + ([("all worlds", ordered)] if len(ordered) > 1 else [])
-
-
 def against_baselines(scores: Scores, group: list[str], algo: str) -> dict[str, Any]:
     """Over a group of worlds where ``algo`` has runs in each: the IQM of its final and along-training
     SR, and P(a run of it beats a DQN / DDQN run) of the final networks, where the baseline has runs too."""
-    final, along = scores["final"], scores.get("along", {})
+    final, along = scores["final"], scores["along"]
     row: dict[str, Any] = {
         "iqm_final": statistics.iqm_interval([final[(w, algo)] for w in group]),
         "iqm_along": statistics.iqm_interval([along[(w, algo)] for w in group])
