@@ -8,11 +8,15 @@ not a place to write. Pathlib and ``open`` follow links, so every write of ours 
 from __future__ import annotations
 
 import errno
+import json
 import os
 import re
 import stat
+from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
+
+import yaml
 
 from tb3rl.errors import UserInputError
 
@@ -61,7 +65,55 @@ def read_regular_text(path: Path, limit: int) -> str:
         data = handle.read(limit + 1)
     if len(data) > limit:
         raise UserInputError(f"'{path}' is over {limit} bytes")
-    return data.decode("utf-8")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise UserInputError(f"'{path}' is not UTF-8 text ({error.reason} at byte {error.start})") from None
+
+
+MAX_JSON_BYTES = 64 << 20  # a run's largest JSON, trajectories.json of 100 trials, is under 1 MiB
+
+
+def read_json(path: Path, limit: int = MAX_JSON_BYTES) -> Any:
+    """A JSON file read as ``read_regular_text`` reads; a file that is not JSON is a ``UserInputError``
+    naming the line and column (``json``'s own message), never quoting the file."""
+    text = read_regular_text(path, limit)
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as error:
+        raise UserInputError(f"'{path}' is not JSON (at line {error.lineno}, column {error.colno})") from None
+    except RecursionError:
+        raise UserInputError(f"'{path}' nests too deep to be ours") from None
+
+
+MAX_YAML_DEPTH = 16  # a world nests 5 levels (obstacles, an obstacle, its points, a point)
+MAX_YAML_EVENTS = 100_000  # parser events (nodes and their ends): 1000 boxes are about 20,000
+
+
+def parse_yaml(text: str, what: str, error: type[UserInputError] = UserInputError) -> Any:
+    """``yaml.safe_load`` without anchors and aliases, at most MAX_YAML_DEPTH levels and MAX_YAML_EVENTS
+    nodes: a nest of aliases (an "alias bomb") expands into gigabytes in whatever walks it afterwards.
+    Errors say where, not what (the text may be another file's lines) and begin with ``what``."""
+    try:
+        _check_events(yaml.parse(text, Loader=yaml.SafeLoader), what, error)
+        return yaml.safe_load(text)
+    except yaml.YAMLError as problem:
+        mark = getattr(problem, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        raise error(f"{what} is not valid YAML{at}") from None
+
+
+def _check_events(events: Iterator[Any], what: str, error: type[UserInputError]) -> None:
+    """The bounds, checked on the parser's events before anything is built (building is recursive and slow)."""
+    depth = 0
+    for count, event in enumerate(events):
+        if isinstance(event, yaml.AliasEvent):
+            raise error(f"{what} uses YAML aliases (*name), which it may not")
+        depth += isinstance(event, yaml.CollectionStartEvent) - isinstance(event, yaml.CollectionEndEvent)
+        if depth > MAX_YAML_DEPTH:
+            raise error(f"{what} nests deeper than {MAX_YAML_DEPTH} levels")
+        if count >= MAX_YAML_EVENTS:
+            raise error(f"{what} holds more than {MAX_YAML_EVENTS} YAML nodes")
 
 
 _NOT_WRITTEN = "tb3rl writes only regular files of its own in a run folder (remove it or choose another folder)"

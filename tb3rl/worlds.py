@@ -9,23 +9,21 @@ turns itself into the segments and circles those functions take with :meth:`Worl
 from __future__ import annotations
 
 import math
+import os
 import re
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from tb3rl import robot
 from tb3rl.errors import UserInputError, shown
+from tb3rl.files import parse_yaml, read_regular_text
 from tb3rl.resources import conf_dir
 
 # what a world may ask for: the simulator's cost grows with obstacles, its buffers with the arena
 MAX_WORLD_FILE_BYTES = 1 << 20
 MAX_OBSTACLES = 1000
-MAX_YAML_DEPTH = 16  # a world nests 5 levels (obstacles, an obstacle, its points, a point)
-MAX_YAML_EVENTS = 100_000  # parser events (nodes and their ends): 1000 boxes are about 20,000
 MAX_ARENA_SIDE = 1000.0  # m
 OBSTACLE_SPEEDS = (1e-4, 5.0)  # m/s a moving cylinder's centre may go (the Burger drives at most 0.22)
 MAX_MOTION_START = 1e6  # s: an obstacle clock's start
@@ -642,15 +640,9 @@ def load_world(name_or_path: str | Path) -> World:
         if not path.is_file() or name_or_path == FILE_OPTION:
             known = sorted(p.stem for p in WORLD_DIR.glob("*.yaml") if p.stem != FILE_OPTION)
             raise WorldError(f"unknown world '{name_or_path}' (expected one of {known} or a path to a .yaml file)")
-    if not path.is_file():
+    if not os.path.lexists(path):
         raise WorldError(f"world file '{path}' does not exist")
-    if path.stat().st_size > MAX_WORLD_FILE_BYTES:
-        raise WorldError(f"world file '{path}' is larger than {MAX_WORLD_FILE_BYTES} bytes")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as error:
-        raise WorldError(f"world file '{path}' is not UTF-8 text ({error.reason} at byte {error.start})") from None
-    data = _safe_yaml(text, path)
+    data = _read_world_yaml(path)
     if path.parent == WORLD_DIR and isinstance(data, Mapping) and set(data) == {"defaults"}:
         return load_world(_alias_target(data["defaults"], path))
     return parse_world(data, source=str(path))
@@ -662,45 +654,24 @@ def _alias_target(defaults: Any, path: Path) -> str:
     if not (isinstance(defaults, list) and len(defaults) == 1 and defaults[0] in names and defaults[0] != path.stem):
         raise WorldError(f"world file '{path}': defaults: expected one other built-in world's name")
     target = WORLD_DIR / f"{defaults[0]}.yaml"
-    if set(_safe_yaml(target.read_text(encoding="utf-8"), target)) == {"defaults"}:
+    if set(_read_world_yaml(target)) == {"defaults"}:
         raise WorldError(f"world file '{path}': an alias of an alias ('{defaults[0]}')")
     return defaults[0]
 
 
 def check_world_file(path: Path) -> None:
     """Size, encoding and aliases of a world file, before Hydra's loader (which expands aliases) reads it."""
-    if path.stat().st_size > MAX_WORLD_FILE_BYTES:
-        raise WorldError(f"world file '{path}' is larger than {MAX_WORLD_FILE_BYTES} bytes")
+    _read_world_yaml(path)
+
+
+def _read_world_yaml(path: Path) -> Any:
+    """A world file's YAML: a regular file (no link, no fifo) of at most MAX_WORLD_FILE_BYTES, parsed
+    within tb3rl.files.parse_yaml's bounds."""
     try:
-        _safe_yaml(path.read_text(encoding="utf-8"), path)
-    except UnicodeDecodeError as error:
-        raise WorldError(f"world file '{path}' is not UTF-8 text ({error.reason} at byte {error.start})") from None
-
-
-def _check_events(events: Iterator[Any], path: Path) -> None:
-    """Bounds checked on the parser's event stream, before anything is built (building is recursive and
-    slow): no aliases, at most MAX_YAML_DEPTH levels of nesting and MAX_YAML_EVENTS events."""
-    depth = 0
-    for count, event in enumerate(events):
-        if isinstance(event, yaml.AliasEvent):
-            raise WorldError(f"world file '{path}' uses YAML aliases (*name), which world files may not")
-        depth += isinstance(event, yaml.CollectionStartEvent) - isinstance(event, yaml.CollectionEndEvent)
-        if depth > MAX_YAML_DEPTH:
-            raise WorldError(f"world file '{path}' nests deeper than {MAX_YAML_DEPTH} levels")
-        if count >= MAX_YAML_EVENTS:
-            raise WorldError(f"world file '{path}' holds more than {MAX_YAML_EVENTS} YAML nodes")
-
-
-def _safe_yaml(text: str, path: Path) -> Any:
-    """``yaml.safe_load`` without anchors and aliases: a world needs none, and a nest of aliases (an
-    "alias bomb") expands into gigabytes in whatever walks it afterwards."""
-    try:
-        _check_events(yaml.parse(text, Loader=yaml.SafeLoader), path)
-        return yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)  # where, not what: the text may be another file's lines
-        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        raise WorldError(f"world file '{path}' is not valid YAML{at}") from None
+        text = read_regular_text(path, MAX_WORLD_FILE_BYTES)
+    except UserInputError as error:
+        raise WorldError(f"world file {error}") from None
+    return parse_yaml(text, f"world file '{path}'", WorldError)
 
 
 def world_from_config(config: Mapping[str, Any] | str | Path | World, source: str | None = None) -> World:

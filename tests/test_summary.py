@@ -173,6 +173,6 @@ def test_a_runs_csv_that_is_a_link_or_not_text_is_refused(tmp_path: Path) -> Non
         write_summary({"link": [tmp_path / "b"]}, tmp_path / "out")
     (tmp_path / "c").mkdir()
     (tmp_path / "c" / "runs.csv").write_bytes(b"world,algo\n\xff\xfe\n")
-    with pytest.raises(UserInputError, match=r"\(not UTF-8 text in CSV form\)$"):
+    with pytest.raises(UserInputError, match=r"runs\.csv' is not UTF-8 text \(invalid start byte at byte 11\)$"):
         write_summary({"binary": [tmp_path / "c"]}, tmp_path / "out")
     assert not (tmp_path / "out").exists()

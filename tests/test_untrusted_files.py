@@ -227,3 +227,77 @@ def test_a_world_file_past_the_parse_bounds_is_refused_before_it_is_built(
     assert path.stat().st_size < 1 << 20  # under the size limit: the bounds are what refuses it
     with pytest.raises(tb3rl.WorldError, match=message):
         tb3rl.load_world(path)
+
+
+def test_json_we_read_is_a_regular_file_and_errors_never_quote_it(tmp_path: Path) -> None:
+    from tb3rl.errors import UserInputError
+    from tb3rl.files import read_json
+
+    (tmp_path / "ok.json").write_text('{"a": [1, 2]}')
+    assert read_json(tmp_path / "ok.json") == {"a": [1, 2]}
+    (tmp_path / "secret").write_text(SECRET)
+    (tmp_path / "link.json").symlink_to(tmp_path / "secret")
+    with pytest.raises(UnsafePathError, match=r"link\.json' is a link \(expected a regular file\)$"):
+        read_json(tmp_path / "link.json")
+    os.mkfifo(tmp_path / "fifo.json")
+    with pytest.raises(UnsafePathError, match=r"fifo\.json' is not a regular file$"):
+        read_json(tmp_path / "fifo.json")
+    with pytest.raises(UserInputError, match=r"secret' is not JSON \(at line 1, column 1\)$") as caught:
+        read_json(tmp_path / "secret")
+    assert "pWn3d" not in str(caught.value)
+    with pytest.raises(UserInputError, match=r"ok\.json' is over 4 bytes$"):
+        read_json(tmp_path / "ok.json", limit=4)
+    (tmp_path / "deep.json").write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(UserInputError, match=r"deep\.json' nests too deep"):
+        read_json(tmp_path / "deep.json")
+
+
+def test_a_report_reads_no_run_through_a_link(finished_run: Path, tmp_path: Path) -> None:
+    """results.json as a link, or a link anywhere in the run folder (its CSV scalars, trajectories and
+    config are read too): the run is skipped with a warning naming it, and nothing is read through it."""
+    from tb3rl.analysis.runs import find_runs
+
+    run = _copy(finished_run, tmp_path)
+    assert [r.path for r in find_runs([run])] == [run]
+    (tmp_path / "results.json").write_bytes((run / "results.json").read_bytes())
+    (run / "results.json").unlink()
+    (run / "results.json").symlink_to(tmp_path / "results.json")
+    with pytest.warns(UserWarning, match=r"results\.json' is a link"), pytest.raises(tb3rl.errors.UserInputError):
+        find_runs([run])
+    (run / "results.json").unlink()
+    (run / "results.json").write_bytes((tmp_path / "results.json").read_bytes())
+    (run / "trajectories.json").unlink(missing_ok=True)
+    (run / "trajectories.json").symlink_to(tmp_path / "results.json")
+    with pytest.warns(UserWarning, match=r"'trajectories\.json' is a link"), pytest.raises(tb3rl.errors.UserInputError):
+        find_runs([run])
+
+
+def test_a_runs_saved_files_are_checked_before_a_report_uses_them(finished_run: Path, tmp_path: Path) -> None:
+    from tb3rl.analysis.runs import find_runs
+
+    run = _copy(finished_run, tmp_path)
+    (run / "trajectories.json").write_text("[[[0, 1], [2]]]")
+    with pytest.raises(tb3rl.errors.UserInputError, match=r"trajectories\.json' is not \d+ trials' paths"):
+        find_runs([run])[0].trajectories()
+    (run / ".hydra" / "config.yaml").write_text("a: &x [1]\nb: *x\n")
+    with pytest.raises(tb3rl.errors.UserInputError, match=r"config\.yaml' uses YAML aliases"):
+        find_runs([run])[0].world()
+    (run / ".hydra" / "config.yaml").write_text("- world\n- algo\n")
+    with pytest.raises(tb3rl.errors.UserInputError, match=r"config\.yaml' is not a run's config"):
+        find_runs([run])[0].world()
+    (run / ".hydra" / "config.yaml").write_text(f"{SECRET}\n  [\n")
+    with pytest.raises(tb3rl.errors.UserInputError, match=r"config\.yaml' is not valid YAML at line \d+") as caught:
+        find_runs([run])[0].world()
+    assert "pWn3d" not in str(caught.value)
+
+
+def test_an_export_whose_policy_json_is_a_link_is_refused(tmp_path: Path) -> None:
+    from tb3rl.bridge.policy import policy_from_export
+
+    (tmp_path / "policy.onnx").write_bytes(b"")
+    (tmp_path / "secret").write_text(SECRET)
+    (tmp_path / "policy.json").symlink_to(tmp_path / "secret")
+    with pytest.raises(
+        tb3rl.errors.UserInputError, match=r"^export: '.*policy\.json' is a link \(expected a regular file\)$"
+    ):
+        policy_from_export(tmp_path)

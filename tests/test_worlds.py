@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import os
 from pathlib import Path
 from typing import Any
 
@@ -149,8 +150,22 @@ def test_world_files_are_bounded(tmp_path: Path) -> None:
         load_world(latin)
     big = tmp_path / "big.yaml"
     big.write_text(yaml.safe_dump(BASE) + "#" * (1 << 20))
-    with pytest.raises(WorldError, match="larger than"):
+    with pytest.raises(WorldError, match=r"big\.yaml' is over 1048576 bytes$"):
         load_world(big)
+
+
+def test_a_world_file_is_read_only_as_a_regular_file(tmp_path: Path) -> None:
+    """A link or a fifo named as a world (or in a run's saved config) is refused before it is opened for
+    reading: a link could point at a file that is not ours, a fifo would block."""
+    real = tmp_path / "real.yaml"
+    real.write_text(yaml.safe_dump(BASE))
+    load_world(real)
+    (tmp_path / "link.yaml").symlink_to(real)
+    with pytest.raises(WorldError, match=r"link\.yaml' is a link \(expected a regular file\)$"):
+        load_world(tmp_path / "link.yaml")
+    os.mkfifo(tmp_path / "fifo.yaml")
+    with pytest.raises(WorldError, match=r"fifo\.yaml' is not a regular file$"):
+        load_world(tmp_path / "fifo.yaml")
 
 
 @pytest.mark.parametrize("name", ["first", "second", "third", "third_lab4m"])

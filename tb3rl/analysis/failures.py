@@ -8,7 +8,6 @@ the learning is to blame; a trial's last position (``trajectories.json``) and it
 from __future__ import annotations
 
 import csv
-import json
 import math
 from collections import Counter, defaultdict
 from dataclasses import asdict, dataclass, replace
@@ -18,7 +17,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from tb3rl.analysis.runs import Run, Section, write_section
+from tb3rl.analysis.runs import TRAJECTORIES, Run, Section, write_section
 from tb3rl.envs.render import draw_world, save_with_outcome_legend, world_grid
 from tb3rl.sim.geometry import WorldGeometry
 from tb3rl.sim.motion import ObstacleMotion
@@ -87,8 +86,8 @@ def failed_trials(runs: list[Run]) -> list[FailedTrial]:
     locators: dict[World, ObstacleLocator] = {}
     failures = []
     for run in sorted(runs, key=lambda r: (r.key, r.results["seed"])):
-        path = run.path / "trajectories.json"
-        if not path.is_file():
+        trajectories = run.trajectories()
+        if trajectories is None:
             continue
         world = run.world()
         if world not in locators:
@@ -96,7 +95,7 @@ def failed_trials(runs: list[Run]) -> list[FailedTrial]:
         locator = locators[world]
         goals = world.test_goals
         for index, (trajectory, trial) in enumerate(
-            zip(json.loads(path.read_text()), run.results["eval"]["trial_outcomes"], strict=True)
+            zip(trajectories, run.results["eval"]["trial_outcomes"], strict=True)
         ):
             if trial["outcome"] == "success":
                 continue
@@ -129,7 +128,7 @@ def failure_rows(runs: list[Run], failures: list[FailedTrial]) -> list[dict[str,
     about the threshold than about the learning)."""
     trials: Counter[tuple[str, str, int]] = Counter()
     for run in runs:
-        if (run.path / "trajectories.json").is_file():
+        if (run.path / TRAJECTORIES).is_file():
             for index, goal in enumerate(run.results["eval"]["per_goal"], start=1):
                 trials[(*run.key, index)] += goal["trials"]
     grouped: dict[tuple[str, str, int], list[FailedTrial]] = defaultdict(list)
@@ -166,7 +165,7 @@ def _median(values: list[float]) -> float | None:
 def write_failures(runs: list[Run], out_dir: Path) -> Section | None:
     """``failures.md`` (the table per cell and goal), ``failed_trials.csv`` (one row a failing
     trial) and ``failures.png``; None when no run saved its trajectories."""
-    if not any((r.path / "trajectories.json").is_file() for r in runs):
+    if not any((r.path / TRAJECTORIES).is_file() for r in runs):
         return None
     failures = failed_trials(runs)
     rows = failure_rows(runs, failures)
@@ -223,7 +222,7 @@ def plot_failures(runs: list[Run], failures: list[FailedTrial], out_path: Path) 
                 mine = by_run.get((world, algo, run.results["seed"]), [])
                 failed += len(mine)
                 if mine:
-                    trajectories = json.loads((run.path / "trajectories.json").read_text())
+                    trajectories = run.trajectories() or []
                     for f in mine:
                         xy = np.asarray(trajectories[f.trial])
                         colour = OUTCOME_COLOURS[f.outcome]

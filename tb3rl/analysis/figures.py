@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import warnings
 import zlib
 from collections import defaultdict
@@ -166,10 +165,9 @@ def plot_trajectories_grid(runs: list[Run], out_path: Path) -> Path:
                 continue
             run = candidates[0]
             draw_world(ax, run.world(), goal_radius=run.goal_radius())
-            trajectories_path = run.path / "trajectories.json"
             trials = run.results["eval"]["trial_outcomes"]
-            if trajectories_path.exists():
-                for path, trial in zip(json.loads(trajectories_path.read_text()), trials, strict=True):
+            if (trajectories := run.trajectories()) is not None:
+                for path, trial in zip(trajectories, trials, strict=True):
                     xy = np.asarray(path)
                     ax.plot(xy[:, 0], xy[:, 1], color=colours[trial["outcome"]], linewidth=0.6, alpha=0.5)
             sr = 100 * run.results["eval"]["success_rate"]

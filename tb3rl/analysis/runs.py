@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import functools
-import json
+import math
 import warnings
 from collections import defaultdict
 from dataclasses import dataclass
@@ -11,9 +11,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from tb3rl.errors import UserInputError
+from tb3rl.files import UnsafePathError, parse_yaml, read_json, read_regular_text, refuse_links
 from tb3rl.training.results_schema import results_problem
 from tb3rl.worlds import World, load_world, world_from_config, world_rank
 
@@ -31,7 +31,24 @@ class Run:
     def saved_config(self) -> dict[str, Any]:
         """The run's saved ``.hydra/config.yaml`` ({} for a copied run without it), read once."""
         saved = self.path / ".hydra" / "config.yaml"
-        return (yaml.safe_load(saved.read_text()) or {}) if saved.is_file() else {}
+        if not saved.is_file():
+            return {}
+        config = parse_yaml(read_regular_text(saved, SAVED_CONFIG_LIMIT), f"report: '{saved}'") or {}
+        if not isinstance(config, dict):
+            raise UserInputError(f"report: '{saved}' is not a run's config (expected a mapping)")
+        return config
+
+    def trajectories(self) -> list[list[list[float]]] | None:
+        """Its test trials' x/y paths (``trajectories.json``), one a trial of its results, or None
+        where it saved none (``eval.save_trajectories=false``)."""
+        path = self.path / TRAJECTORIES
+        if not path.is_file():
+            return None
+        paths = read_json(path)
+        trials = len(self.results["eval"]["trial_outcomes"])
+        if not (isinstance(paths, list) and len(paths) == trials and all(map(_is_xy_path, paths))):
+            raise UserInputError(f"report: '{path}' is not {trials} trials' paths (lists of finite [x, y])")
+        return paths
 
     def world(self) -> World:
         """The world this run was trained in, from its saved config (a built-in's file may have
@@ -57,6 +74,22 @@ class Run:
 
 
 EVALUATIONS = "evaluations"  # <run>/evaluations/<label>/: launch/evaluate.py runs=<sweep> label=<label>
+TRAJECTORIES = "trajectories.json"
+SAVED_CONFIG_LIMIT = 1 << 20  # a run's .hydra/config.yaml is a few kB
+
+
+def _is_xy_path(path: Any) -> bool:
+    """A non-empty list of [x, y] pairs of finite numbers."""
+    return (
+        isinstance(path, list)
+        and len(path) > 0
+        and all(
+            isinstance(xy, list)
+            and len(xy) == 2
+            and all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in xy)
+            for xy in path
+        )
+    )
 
 
 def find_runs(paths: list[Path]) -> list[Run]:
@@ -76,7 +109,7 @@ def find_runs(paths: list[Path]) -> list[Run]:
             if path.parent.parent.name == EVALUATIONS:  # a run's own evaluations: read with the run
                 continue
             results = _readable_results(path)
-            if results is None:
+            if results is None or not _holds_no_links(path.parent):
                 continue
             if "trained_in" in results:
                 warnings.warn(
@@ -99,14 +132,26 @@ def find_runs(paths: list[Path]) -> list[Run]:
 def _readable_results(path: Path) -> dict[str, Any] | None:
     """The file's results if they pass the schema (tb3rl.training.results_schema), else a warning naming it."""
     try:
-        results = json.loads(path.read_text())
-        reason = results_problem(results)
-    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as error:
-        results, reason = None, f"not JSON: {type(error).__name__}"
+        results = read_json(path)
+    except UserInputError as error:  # a link, a fifo, too large, not JSON: the message names only the path
+        warnings.warn(f"report: skipping: {error}", stacklevel=2)
+        return None
+    reason = results_problem(results)
     if reason is None:
         return results
     warnings.warn(f"report: skipping {path}: unreadable results ({reason})", stacklevel=2)
     return None
+
+
+def _holds_no_links(folder: Path) -> bool:
+    """True, or a warning naming the folder: what a report reads from a run (its CSV scalars, trajectories,
+    config) is then never read through a link."""
+    try:
+        refuse_links(folder)
+    except UnsafePathError as error:
+        warnings.warn(f"report: skipping: {error}", stacklevel=2)
+        return False
+    return True
 
 
 def world_groups(worlds: set[str]) -> list[tuple[str, list[str]]]:

@@ -288,14 +288,14 @@ def read_runs_csv(path: Path, role: str = "baseline") -> dict[tuple[str, str], d
             cell["along"].append(_runs_csv_number(row, RUNS_CSV_ALONG, line, 100) if row.get(RUNS_CSV_ALONG) else None)
             cell["seed"].append(int(_runs_csv_number(row, "seed", line, 2**31, whole=True)))
             cell["episodes"].append(int(_runs_csv_number(row, "episodes", line, 2**31, whole=True)))
-    except UserInputError as error:  # a link, a fifo, too large: the message names only the path
+    except UserInputError as error:  # a link, a fifo, too large, not UTF-8: the message names only the path
         raise UserInputError(f"{role}: {error}") from None
     except _RunsCsvError as error:
         raise UserInputError(f"{role} '{path}': {expected} ({error})") from None
     except OSError as error:
         raise UserInputError(f"{role} '{path}': cannot be read ({error.strerror})") from None
-    except (UnicodeDecodeError, csv.Error):
-        raise UserInputError(f"{role} '{path}': {expected} (not UTF-8 text in CSV form)") from None
+    except csv.Error:
+        raise UserInputError(f"{role} '{path}': {expected} (not in CSV form)") from None
     return dict(cells)
 
 

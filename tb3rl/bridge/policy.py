@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -10,6 +9,7 @@ import numpy as np
 
 from tb3rl.bridge.core import Contract, Policy
 from tb3rl.errors import UserInputError
+from tb3rl.files import read_json
 
 
 def policy_from_checkpoint(checkpoint: Path) -> tuple[Policy, Contract]:
@@ -50,9 +50,14 @@ def policy_from_export(folder: Path) -> tuple[Policy, Contract]:
         found = " (a TorchScript archive holds code: drive its checkpoint)" if (folder / "policy.pt").exists() else ""
         raise UserInputError(f"export: '{folder}' holds no policy.onnx{found}")
     try:
-        meta = json.loads((folder / "policy.json").read_text())
+        meta = read_json(folder / "policy.json")
+    except UserInputError as error:  # a link, a fifo, too large, not JSON: the message names only the path
+        raise UserInputError(f"export: {error}") from None
+    except OSError as error:
+        raise UserInputError(f"export: '{folder / 'policy.json'}' cannot be read ({error.strerror})") from None
+    try:
         contract = Contract.from_metadata(meta)
-    except (OSError, ValueError, KeyError, TypeError, AttributeError) as error:
+    except (ValueError, KeyError, TypeError, AttributeError) as error:
         raise UserInputError(
             f"export: '{folder / 'policy.json'}' is missing or not a policy's ({type(error).__name__})"
         ) from None

@@ -27,7 +27,7 @@ from tb3rl.envs.config import EnvConfig, env_config_from
 from tb3rl.envs.nav_env import NavEnv
 from tb3rl.envs.render import plot_trajectories, save_trial_gif
 from tb3rl.errors import ConfigError
-from tb3rl.files import refuse_links, write_text_atomic
+from tb3rl.files import read_json, refuse_links, write_text_atomic
 from tb3rl.training import actor_critic, factories
 from tb3rl.training.checkpoint import POPULATION_FORMAT, SINGLE_RUN_FORMAT, CheckpointError, load_checkpoint
 from tb3rl.training.results_schema import OUTCOMES
@@ -353,7 +353,7 @@ def evaluate_runs(cfg: Any) -> list[dict[str, Any]]:
         refuse_links(run.path)  # its evaluations/ go inside it
         out_dir = run.path / EVALUATIONS / cfg.label
         if (out_dir / RESULTS_NAME).is_file():
-            done.append(json.loads((out_dir / RESULTS_NAME).read_text()))
+            done.append(read_json(out_dir / RESULTS_NAME))
             continue
         one = OmegaConf.create(OmegaConf.to_container(cfg))
         with open_dict(one):

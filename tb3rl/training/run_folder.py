@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from tb3rl.errors import UserInputError
-from tb3rl.files import UnsafePathError, open_for_writing, refuse_links, write_text_atomic
+from tb3rl.files import UnsafePathError, open_for_writing, read_json, refuse_links, write_text_atomic
 from tb3rl.training.results_schema import results_problem
 
 RESULTS_NAME = "results.json"  # written last: its presence means every other artefact is there
@@ -52,8 +52,8 @@ def write_json_atomic(path: Path, data: Any) -> None:
 def read_results(run_dir: Path) -> dict[str, Any] | None:
     """The run's results, or None where there are none or they are unreadable or malformed (evaluate again)."""
     try:
-        results = json.loads((run_dir / RESULTS_NAME).read_text())
-    except (FileNotFoundError, json.JSONDecodeError, UnicodeDecodeError, RecursionError):
+        results = read_json(run_dir / RESULTS_NAME)
+    except (FileNotFoundError, UserInputError):  # none, or a link, fifo, oversized or not JSON
         return None
     problem = results_problem(results)
     if problem is not None:
