@@ -68,3 +68,32 @@ def test_an_error_while_writing_a_set_removes_its_temporary_files(tmp_path: Path
         save_checkpoints(states, POPULATION_FORMAT)
     assert _values(paths) == [1, 1]
     assert not any(p.with_suffix(".pt.tmp").exists() for p in paths)
+
+
+@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_a_stop_while_writing_a_set_acts_once_the_whole_set_is_written(tmp_path: Path, stop: int) -> None:
+    """A Ctrl-C inside torch.save came out as its zip writer's RuntimeError (a traceback and status 1,
+    not the one-line stop): the signal now waits for the set, then acts through its own handler."""
+    paths = [tmp_path / f"member{k}" / "checkpoint.pt" for k in range(3)]
+    save_checkpoints(_states(paths, 1), POPULATION_FORMAT)
+
+    class Stopped(Exception):
+        pass
+
+    def handler(signum: int, frame: object) -> None:
+        raise Stopped(signum)
+
+    def stopped_state() -> dict[str, object]:
+        signal.raise_signal(stop)
+        return {"config": {}, "value": torch.tensor(2)}
+
+    states = [(paths[0], stopped_state), *_states(paths[1:], 2)]
+    previous = signal.signal(stop, handler)
+    try:
+        with pytest.raises(Stopped):
+            save_checkpoints(states, POPULATION_FORMAT)
+        assert signal.getsignal(stop) is handler
+    finally:
+        signal.signal(stop, previous)
+    assert _values(paths) == [2, 2, 2]
+    assert not any(p.with_suffix(".pt.tmp").exists() for p in paths)

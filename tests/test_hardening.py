@@ -155,4 +155,4 @@ def test_an_alias_bomb_in_a_searched_world_file_is_refused_before_hydra_reads_it
     (tmp_path / "world" / "bomb.yaml").write_text("\n".join(lines) + "\n")
     result = run_launcher([f"hydra.searchpath=[file://{tmp_path}]", "world=bomb"], cwd=tmp_path, timeout=60)
     assert result.returncode == 2
-    assert result.stderr.strip().splitlines()[-1].endswith("uses YAML aliases (*name), which world files may not")
+    assert result.stderr.strip().splitlines()[-1].endswith("uses YAML aliases (*name), which it may not")

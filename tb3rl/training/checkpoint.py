@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import pickle
 import re
-from collections.abc import Callable, Iterable, Mapping
+import signal
+import threading
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -50,18 +53,38 @@ def save_checkpoints(
     """Checkpoints that belong together (a population's members, each state built when its turn comes):
     every file written first, then all renamed, so a kill while writing leaves the previous set whole,
     at one moment; only a kill among the renames splits it, and a resume then keeps members of unequal
-    progress apart (tb3rl.population.trainer.train_population)."""
+    progress apart (tb3rl.population.trainer.train_population). Ctrl-C and SIGTERM wait for the set."""
     paths: list[Path] = []
-    try:
-        for path, state in states:
-            paths.append(path)  # before writing: a write that fails half-way leaves its file to remove
-            _write_temporary(path, state(), format)
-    except BaseException:
+    with _stops_deferred():
+        try:
+            for path, state in states:
+                paths.append(path)  # before writing: a write that fails half-way leaves its file to remove
+                _write_temporary(path, state(), format)
+        except BaseException:
+            for path in paths:
+                _temporary(path).unlink(missing_ok=True)
+            raise
         for path in paths:
-            _temporary(path).unlink(missing_ok=True)
-        raise
-    for path in paths:
-        os.replace(_temporary(path), path)
+            os.replace(_temporary(path), path)
+
+
+@contextlib.contextmanager
+def _stops_deferred() -> Iterator[None]:
+    """SIGINT and SIGTERM act when the block ends, as they would have acted: an interrupt inside
+    ``torch.save`` surfaces as its zip writer's RuntimeError, a traceback instead of the one-line stop."""
+    if threading.current_thread() is not threading.main_thread():  # only the main thread sets handlers
+        yield
+        return
+    arrived: list[int] = []
+    stops = (signal.SIGINT, signal.SIGTERM)
+    previous = [signal.signal(stop, lambda signum, _frame: arrived.append(signum)) for stop in stops]
+    try:
+        yield
+    finally:
+        for stop, handler in zip(stops, previous, strict=True):
+            signal.signal(stop, signal.SIG_DFL if handler is None else handler)
+        for signum in dict.fromkeys(arrived):
+            signal.raise_signal(signum)
 
 
 def _temporary(path: Path) -> Path:
