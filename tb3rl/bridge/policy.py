@@ -58,9 +58,7 @@ def policy_from_export(folder: Path) -> tuple[Policy, Contract]:
     try:
         contract = Contract.from_metadata(meta)
     except (ValueError, KeyError, TypeError, AttributeError) as error:
-        raise UserInputError(
-            f"export: '{folder / 'policy.json'}' is not a policy's ({type(error).__name__})"
-        ) from None
+        raise UserInputError(f"export: '{folder / 'policy.json'}' is not a policy's ({type(error).__name__})") from None
     if meta.get("format_version") not in READABLE_FORMAT_VERSIONS:
         raise UserInputError(
             f"export: '{folder / 'policy.json'}' is not of format_version "
