@@ -212,6 +212,23 @@ def test_a_dueling_member_does_not_depend_on_its_mates_and_evaluates_from_its_ch
     assert sum(p.numel() for p in agent.actor.parameters()) == 26 * 256 + 256 + 256 * 256 + 256 + 256 * 6 + 6
 
 
+@pytest.mark.parametrize(
+    ("algo", "extra"),
+    [("ddqn", []), ("td3", ["train.random_frames=100", "replay_buffer.batch_size=256"])],  # TD3 at its own batch
+)
+def test_two_threads_train_the_same_numbers_as_one(algo: str, extra: list[str], tmp_path: Path) -> None:
+    """``train.torch_threads=2`` gives a population the same bits as one thread under the pinned numerics, so
+    a population alone on a machine may take two of its cores."""
+    threads = torch.get_num_threads()
+    try:
+        one = _population(tmp_path / "one", [1, 2], [algo] * 2, [*extra, "train.torch_threads=1"])
+        two = _population(tmp_path / "two", [1, 2], [algo] * 2, [*extra, "train.torch_threads=2"])
+    finally:
+        torch.set_num_threads(threads)
+    for seed in (1, 2):
+        same_run(one / f"{algo}_{seed}", two / f"{algo}_{seed}")
+
+
 @pytest.mark.slow  # the default suite has determinism (test_pipeline) and a member equal alone and beside mates
 def test_population_is_deterministic_and_reports(tmp_path: Path) -> None:
     first = _population(tmp_path / "a", [1, 2], ["dqn", "ddqn"])
