@@ -161,6 +161,23 @@ def test_broken_copied_and_evaluation_folders_are_skipped_by_name(sweep: Path, t
     assert report["runs"] == 4
 
 
+def test_runs_are_read_in_seed_order_whatever_their_folders_are_called(sweep: Path, tmp_path: Path) -> None:
+    """The report resamples in the order runs.csv lists, as the summary does (seed 10's folder sorts first)."""
+    import shutil
+
+    from tb3rl.analysis.runs import find_runs
+
+    for algo in ("dqn", "ddqn"):
+        for seed, name in ((1, "seed=9x"), (2, "seed=10x")):  # folder order: seed 2 before seed 1
+            shutil.copytree(sweep / f"{algo}_{seed}", tmp_path / "runs" / f"{algo}_{name}")
+    order = [(r.key[1], r.results["seed"]) for r in find_runs([tmp_path / "runs"])]
+    assert order == [("ddqn", 1), ("ddqn", 2), ("dqn", 1), ("dqn", 2)]
+    write_report([tmp_path / "runs"], tmp_path / "renamed")
+    write_report([sweep], tmp_path / "plain")
+    for name in ("aggregate.csv", "runs.csv"):
+        assert (tmp_path / "renamed" / name).read_text() == (tmp_path / "plain" / name).read_text(), name
+
+
 def test_report_compares_each_cell_with_a_baseline(sweep: Path, tmp_path: Path) -> None:
     write_report([sweep], tmp_path / "a")
     runs_csv = tmp_path / "a" / "runs.csv"

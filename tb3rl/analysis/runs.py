@@ -93,7 +93,8 @@ def _is_xy_path(path: Any) -> bool:
 
 
 def find_runs(paths: list[Path]) -> list[Run]:
-    """Every training run folder (one holding results.json) under the given folders.
+    """Every training run folder (one holding results.json) under the given folders, in world, algorithm
+    and seed order (not the folders' order, where seed 10 sorts before seed 6), as runs.csv lists them.
 
     Skipped with a warning that names the folder: an unreadable results.json, an evaluation of a
     saved agent (``launch/evaluate.py`` output), and a second folder with the same world, algorithm
@@ -126,7 +127,7 @@ def find_runs(paths: list[Path]) -> list[Run]:
             runs.append(Run(path.parent, results))
     if not runs:
         raise UserInputError(f"report: no results.json under {', '.join(map(str, paths))}")
-    return runs
+    return sorted(runs, key=lambda r: (world_rank(r.key[0]), r.key[1], r.results["seed"]))
 
 
 def _readable_results(path: Path) -> dict[str, Any] | None:
