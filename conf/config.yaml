@@ -29,5 +29,6 @@ hydra:
     name: run  # the same job name whichever program (launch/run.py, tb3rl-train) started it
     config:
       override_dirname:
-        # resuming a sweep re-uses each job's folder, so resume must not change its name
-        exclude_keys: [resume, device, train.progress]
+        # resuming a sweep re-uses each job's folder, so its name leaves out resume and what a resume may
+        # change without changing the numbers (the thread count: tests/test_population.py)
+        exclude_keys: [resume, device, train.progress, train.torch_threads]

@@ -54,7 +54,8 @@ def test_literal_multirun_command_makes_five_seeded_runs(tmp_path: Path) -> None
 
 
 def test_paper_subset_sweep_shares_folders_with_a_larger_sweep(tmp_path: Path) -> None:
-    """Job folders are named by overrides alone, so a bigger sweep skips what a subset finished."""
+    """Job folders are named by overrides alone, so a bigger sweep skips what a subset finished (and a
+    resume may take more threads)."""
     tiny = [
         "+experiment=paper",
         "world=first",
@@ -69,7 +70,7 @@ def test_paper_subset_sweep_shares_folders_with_a_larger_sweep(tmp_path: Path) -
     (folder,) = (tmp_path / "sweep").glob("*seed=1,*")
     assert folder.name.startswith("+experiment=paper,algo=dqn,")  # no job number in front
     before = (folder / "results.json").read_text()
-    both = run_launcher([*tiny, "seed=1,2", "resume=true"], cwd=tmp_path)
+    both = run_launcher([*tiny, "seed=1,2", "resume=true", "train.torch_threads=2"], cwd=tmp_path)
     assert both.returncode == 0, both.stderr[-2000:]
     assert "already finished" in both.stdout
     assert (folder / "results.json").read_text() == before
