@@ -201,8 +201,8 @@ def write_summary(named_paths: dict[str, list[Path]], out_dir: Path) -> dict[str
         + "\n".join(success_table(sets))
         + "\n\nInterquartile mean of the runs' success rates and the probability that a DDQN run beats a DQN "
         "run (ties count half; 'all worlds' averages the worlds), with 95 % stratified bootstrap intervals "
-        "(Agarwal et al., NeurIPS 2021; resampled in seed order, as a report does); the final networks, and the mean of the test "
-        "protocol along training where every run of the cells has it in its runs.csv:\n\n"
+        "(Agarwal et al., NeurIPS 2021; resampled in seed order, as a report does); the final networks, and the "
+        "mean of the test protocol along training where every run of the cells has it in its runs.csv:\n\n"
         + "\n".join(improvement_table(rows))
         + "\n"
         + _challenger_text(challengers)
