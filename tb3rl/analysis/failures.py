@@ -10,7 +10,7 @@ from __future__ import annotations
 import csv
 import math
 from collections import Counter, defaultdict
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +42,7 @@ class FailedTrial:
     nearest_obstacle: str  # "#k <shape at (x, y)>", k counting the world file's obstacles from 1
     clearance: float  # metres from the robot's centre to that obstacle's surface
     distance_to_goal: float
+    path: list[list[float]] = field(repr=False)  # its x/y path, for the figure (not a CSV column)
 
 
 class ObstacleLocator:
@@ -117,6 +118,7 @@ def failed_trials(runs: list[Run]) -> list[FailedTrial]:
                     nearest_obstacle=name,
                     clearance=gap,
                     distance_to_goal=math.hypot(gx - x, gy - y),
+                    path=trajectory,
                 )
             )
     return failures
@@ -171,9 +173,10 @@ def write_failures(runs: list[Run], out_dir: Path) -> Section | None:
     rows = failure_rows(runs, failures)
     trials_csv = out_dir / "failed_trials.csv"
     with trials_csv.open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(FailedTrial.__dataclass_fields__))
+        columns = [f.name for f in fields(FailedTrial) if f.name != "path"]
+        writer = csv.DictWriter(handle, fieldnames=columns)
         writer.writeheader()
-        writer.writerows(asdict(f) for f in failures)
+        writer.writerows({name: getattr(f, name) for name in columns} for f in failures)
     figure = plot_failures(runs, failures, out_dir / FAILURES_FIGURE)
     return write_section(out_dir / "failures.md", _failures_markdown(rows), trials_csv, figure)
 
@@ -221,12 +224,10 @@ def plot_failures(runs: list[Run], failures: list[FailedTrial], out_path: Path) 
                 total += run.results["eval"]["trials"]
                 mine = by_run.get((world, algo, run.results["seed"]), [])
                 failed += len(mine)
-                if mine:
-                    trajectories = run.trajectories() or []
-                    for f in mine:
-                        xy = np.asarray(trajectories[f.trial])
-                        colour = OUTCOME_COLOURS[f.outcome]
-                        ax.plot(xy[:, 0], xy[:, 1], color=colour, linewidth=0.6, alpha=0.5)
-                        ax.plot(f.end_x, f.end_y, marker="x", color=colour, markersize=4)
+                for f in mine:
+                    xy = np.asarray(f.path)
+                    colour = OUTCOME_COLOURS[f.outcome]
+                    ax.plot(xy[:, 0], xy[:, 1], color=colour, linewidth=0.6, alpha=0.5)
+                    ax.plot(f.end_x, f.end_y, marker="x", color=colour, markersize=4)
             ax.set_title(f"{algo}, {world}: {failed} of {total} trials failed ({len(cell)} seeds)", fontsize=9)
     return save_with_outcome_legend(fig, axes, OUTCOME_COLOURS, out_path)
