@@ -127,7 +127,12 @@ def find_runs(paths: list[Path]) -> list[Run]:
             runs.append(Run(path.parent, results))
     if not runs:
         raise UserInputError(f"report: no results.json under {', '.join(map(str, paths))}")
-    return sorted(runs, key=lambda r: (world_rank(r.key[0]), r.key[1], r.results["seed"]))
+    return sorted(runs, key=run_order)
+
+
+def run_order(run: Run) -> tuple[int, str, int]:
+    """World (as ranked), algorithm, seed: the order runs.csv lists and a report resamples."""
+    return world_rank(run.key[0]), run.key[1], run.results["seed"]
 
 
 def _readable_results(path: Path) -> dict[str, Any] | None:

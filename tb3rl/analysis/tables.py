@@ -20,6 +20,7 @@ from tb3rl.analysis.runs import (
     Section,
     along_training_sr,
     find_runs,
+    run_order,
     run_scores,
     world_groups,
     write_section,
@@ -218,7 +219,7 @@ def write_runs_csv(runs: list[Run], out_dir: Path) -> Path:
     with path.open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow([*RUNS_CSV_FIELDS, RUNS_CSV_ALONG])
-        for run in sorted(runs, key=lambda r: (world_rank(r.key[0]), r.key[1], r.results["seed"])):
+        for run in sorted(runs, key=run_order):
             ev = run.results["eval"]
             world, algo = run.key
             row = (world, algo, run.results["seed"], run.results["counters"]["episodes"])
